@@ -1,0 +1,55 @@
+"""Online gain adaptation by gradient descent with momentum (Eq. 30–40).
+
+    F = ½ (γ_x e_x² + γ_y e_y² + γ_θ e_θ²),  Γ = diag(γ)                              (Eq. 30)
+    ∂F/∂K = − e_pᵀ Γ T_e J ∂v_c/∂K                                                   (Eq. 37)
+    ΔK(n) = −η ⊙ ∂F/∂K + β ⊙ ΔK(n−1),  K(n) = Π_[K_min, K_max](K(n−1) + ΔK(n))      (Eq. 38–40)
+
+Reading used here (the paper leaves it open): the command v_c(k) is made with K(k); after the
+period, F is the cost at the next sample, so e_p and T_e are those of sample k+1, J is the
+sensitivity of pose(k+1) to v_c(k) (Eq. 34) and ∂v_c/∂K is taken at e_p(k) (Eq. 35).  This is
+the exact gradient of F(k+1) with respect to K(k) when J is exact and T_e is held, as Eq. 32 does.
+
+The update is an optax transformation: `optax.trace(β)` then `optax.scale(−η)` gives exactly
+ΔK(n) = −η g(n) + β ΔK(n−1) for per-gain η and β.  The momentum holds the unprojected step.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax.numpy as jnp
+import optax
+from jax import Array
+
+from .controllers import T_e, dvc_dK
+
+
+class Adaptation(eqx.Module):
+    gamma: Array  # cost weights (γ_x, γ_y, γ_θ)
+    eta: Array  # learning rates (η_x, η_y, η_θ)
+    beta: Array  # momentum (β_x, β_y, β_θ)
+    K_min: Array  # lower bounds of the gains
+    K_max: Array  # upper bounds of the gains
+
+
+def cost(e_p: Array, gamma: Array) -> Array:
+    """F of Eq. 30 at one sample."""
+    return 0.5 * jnp.sum(gamma * e_p**2)
+
+
+def gain_gradient(
+    e_p_next: Array, theta_next: Array, J: Array, e_p: Array, v_r: Array, gamma: Array
+) -> Array:
+    """∂F/∂K of Eq. 37 (3,)."""
+    return -(gamma * e_p_next) @ T_e(theta_next) @ J @ dvc_dK(e_p, v_r)
+
+
+def optimizer(ad: Adaptation) -> optax.GradientTransformation:
+    """Eq. 38–40 with momentum as an optax chain (elementwise η and β)."""
+    return optax.chain(optax.trace(decay=ad.beta), optax.scale(-ad.eta))
+
+
+def update(K: Array, g: Array, opt_state, ad: Adaptation):
+    """One step of Eq. 38–40 followed by projection into [K_min, K_max]."""
+    dK, opt_state = optimizer(ad).update(g, opt_state)
+    K = optax.projections.projection_box(K + dK, ad.K_min, ad.K_max)
+    return K, opt_state

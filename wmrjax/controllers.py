@@ -1,0 +1,68 @@
+"""The kinematic backstepping law (Eq. 26–27) and the platform's PD velocity loop (Eq. 28–29).
+
+    e_p = T_e (q_r − q),  T_e = [[cos θ, sin θ, 0], [−sin θ, cos θ, 0], [0, 0, 1]]     (Eq. 26)
+    v_c = (v_r cos e_θ + K_x e_x,  ω_r + K_y v_r e_y + K_θ v_r sin e_θ)             (Eq. 27)
+    ∂v_c/∂K = [[e_x, 0, 0], [0, v_r e_y, v_r sin e_θ]]                              (Eq. 35)
+
+The velocity loop works in (u, ω) coordinates (MODEL.md): e_c = v_c − v, the generalised input
+τ̄ = K_P e_c + K_D ė_c with ė_c a backward difference over one substep, mapped to wheel torques by
+τ = B̄⁻¹ τ̄ and clipped to the per-wheel limit.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax.numpy as jnp
+from jax import Array
+
+from .robot import Robot, B_bar_inv
+
+
+class VelocityLoop(eqx.Module):
+    """The platform's built-in PD gains, K_P = diag(k_pu, k_pω), K_D = diag(k_du, k_dω)."""
+
+    kp: Array  # (2,)
+    kd: Array  # (2,)
+
+
+def wrap(angle: Array) -> Array:
+    """Wrap to (−π, π]."""
+    return jnp.pi - jnp.mod(jnp.pi - angle, 2 * jnp.pi)
+
+
+def T_e(theta: Array) -> Array:
+    """Rotation of Eq. 26 from the world frame into the robot frame."""
+    c, s = jnp.cos(theta), jnp.sin(theta)
+    z, o = jnp.zeros_like(c), jnp.ones_like(c)
+    return jnp.stack([jnp.stack([c, s, z]), jnp.stack([-s, c, z]), jnp.stack([z, z, o])])
+
+
+def tracking_error(q: Array, q_r: Array) -> Array:
+    """e_p = T_e (q_r − q) with e_θ wrapped to (−π, π] (Eq. 26)."""
+    e = T_e(q[2]) @ (q_r - q)
+    return e.at[2].set(wrap(q_r[2] - q[2]))
+
+
+def backstepping(e_p: Array, v_r: Array, w_r: Array, K: Array) -> Array:
+    """Kanayama's law, Eq. 27: the velocity command v_c = (u_c, ω_c)."""
+    e_x, e_y, e_th = e_p[0], e_p[1], e_p[2]
+    u_c = v_r * jnp.cos(e_th) + K[0] * e_x
+    w_c = w_r + K[1] * v_r * e_y + K[2] * v_r * jnp.sin(e_th)
+    return jnp.stack([u_c, w_c])
+
+
+def dvc_dK(e_p: Array, v_r: Array) -> Array:
+    """∂v_c/∂K of Eq. 35 (2×3)."""
+    z = jnp.zeros_like(v_r)
+    return jnp.stack(
+        [jnp.stack([e_p[0], z, z]), jnp.stack([z, v_r * e_p[1], v_r * jnp.sin(e_p[2])])]
+    )
+
+
+def pd_torque(
+    e_c: Array, e_c_prev: Array, dt: Array, loop: VelocityLoop, robot: Robot
+) -> Array:
+    """Wheel torques τ = clip(B̄⁻¹ (K_P e_c + K_D (e_c − e_c_prev)/dt)) (Eq. 28–29)."""
+    tau_bar = loop.kp * e_c + loop.kd * (e_c - e_c_prev) / dt
+    tau = B_bar_inv(robot) @ tau_bar
+    return jnp.clip(tau, -robot.tau_max, robot.tau_max)

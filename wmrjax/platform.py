@@ -1,0 +1,68 @@
+"""One control period of the platform: the PD velocity loop and the plant over `n` substeps.
+
+MODEL.md, "Time" and "Velocity loop": the command v_c is held over the period (zero-order hold);
+the digital velocity loop computes τ once per substep (Eq. 28–29) and holds it over that
+substep's integration step of length dt = T_s / n; the plant (Eq. 25) is integrated by RK4
+(default) or Euler.  A bounded generalised disturbance d(t) enters Eq. 25 over a time window.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax.numpy as jnp
+from jax import Array, lax
+
+from .controllers import VelocityLoop, pd_torque
+from .integrators import INTEGRATORS
+from .robot import Robot, dynamics
+
+
+class Disturbance(eqx.Module):
+    """d = (d_u, d_ω) [N, N m] on the generalised axes of Eq. 25 while start ≤ t < end."""
+
+    start: Array
+    end: Array
+    d: Array  # (2,)
+
+
+def disturbance_at(t: Array, dist: Disturbance) -> Array:
+    on = (t >= dist.start) & (t < dist.end)
+    return jnp.where(on, dist.d, jnp.zeros_like(dist.d))
+
+
+class Platform(eqx.Module):
+    """The true robot with its built-in velocity loop, as the controller sees it: a black box."""
+
+    robot: Robot
+    loop: VelocityLoop
+    disturbance: Disturbance
+
+
+def period(
+    platform: Platform,
+    s: Array,
+    e_c_prev: Array,
+    v_c: Array,
+    t0: Array,
+    Ts: Array,
+    n: int,
+    integrator: str = "rk4",
+) -> tuple[Array, Array, Array]:
+    """Advance one control period under the held command v_c.
+
+    Returns (s_next, e_c_prev_next, τ of every substep (n, 2)).
+    """
+    dt = Ts / n
+    rob = platform.robot
+
+    def substep(carry, j):
+        s, e_prev = carry
+        t = t0 + j * dt
+        e_c = v_c - s[3:]
+        tau = pd_torque(e_c, e_prev, dt, platform.loop, rob)
+        d = disturbance_at(t, platform.disturbance)
+        step = INTEGRATORS[integrator](lambda z, tt: dynamics(z, tau, d, rob))
+        return (step(s, t, dt), e_c), tau
+
+    (s_next, e_last), taus = lax.scan(substep, (s, e_c_prev), jnp.arange(n, dtype=s.dtype))
+    return s_next, e_last, taus

@@ -1,0 +1,106 @@
+"""Reference trajectories (MODEL.md, "Reference trajectories"; not given in the paper).
+
+A reference is a planar path p(t) = (x_r, y_r).  The reference pose and velocities follow from
+unicycle kinematics, with the derivatives taken by forward-mode autodiff of p:
+    θ_r = atan2(ẏ_r, ẋ_r),   v_r = |ṗ|,   ω_r = (ẋ_r ÿ_r − ẏ_r ẍ_r) / |ṗ|²
+
+θ_r is returned in (−π, π]; the controller only uses it through the wrapped heading error of
+Eq. 26, and logs are unwrapped on the host (`metrics.unwrap`), so the winding of a multi-lap circle
+costs nothing.
+
+The kind is an integer array leaf chosen with `lax.switch`, so a sweep may mix kinds.  Keys:
+    linear   p = p0 + v t (cos φ, sin φ)
+    sinusoid p = p0 + (v t, A sin(2π t / P))
+    circle   p = p0 + r (sin(v t / r), 1 − cos(v t / r))          (starts at p0 heading +x)
+    square   sides of length ℓ joined by arcs of radius ρ, counter-clockwise, at speed v
+    figure8  p = p0 + (A sin(2π t/P), A sin(2π t/P) cos(2π t/P))
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jax import Array, lax
+
+KINDS = ("linear", "sinusoid", "circle", "square", "figure8")
+
+
+class Reference(eqx.Module):
+    """All path parameters as array leaves; each kind reads the ones it needs."""
+
+    kind: Array  # int index into KINDS
+    p0: Array  # origin / start point (2,)
+    speed: Array  # v [m/s]
+    heading: Array  # φ [rad] (linear)
+    amplitude: Array  # A [m] (sinusoid, figure8)
+    period: Array  # P [s] (sinusoid, figure8)
+    radius: Array  # r [m] (circle)
+    side: Array  # ℓ [m] (square)
+    corner_radius: Array  # ρ [m] (square)
+
+
+def _linear(t, r):
+    return r.speed * t * jnp.stack([jnp.cos(r.heading), jnp.sin(r.heading)])
+
+
+def _sinusoid(t, r):
+    return jnp.stack([r.speed * t, r.amplitude * jnp.sin(2 * jnp.pi * t / r.period)])
+
+
+def _circle(t, r):
+    phi = r.speed * t / r.radius
+    return r.radius * jnp.stack([jnp.sin(phi), 1 - jnp.cos(phi)])
+
+
+def _square(t, r):
+    ell, rho = r.side, r.corner_radius
+    seg = ell + 0.5 * jnp.pi * rho  # one side plus one quarter arc
+    s = jnp.mod(r.speed * t, 4 * seg)
+    i = jnp.floor(s / seg)
+    sigma = s - i * seg
+    alpha = jnp.clip((sigma - ell) / rho, 0.0, 0.5 * jnp.pi)
+    local = jnp.where(
+        sigma < ell,
+        jnp.stack([sigma, jnp.zeros_like(sigma)]),
+        jnp.stack([ell + rho * jnp.sin(alpha), rho * (1 - jnp.cos(alpha))]),
+    )
+    # start of segment i: sum of the rotated displacements (ℓ + ρ, ρ) of the segments before it
+    d = jnp.stack([ell + rho, rho])
+    starts = [jnp.zeros(2, d.dtype)]
+    for j in range(3):
+        starts.append(starts[-1] + _rot(j * 0.5 * jnp.pi) @ d)
+    start = jnp.stack(starts)[i.astype(jnp.int32)]
+    return start + _rot(i * 0.5 * jnp.pi) @ local
+
+
+def _figure8(t, r):
+    w = 2 * jnp.pi * t / r.period
+    return r.amplitude * jnp.stack([jnp.sin(w), jnp.sin(w) * jnp.cos(w)])
+
+
+def _rot(phi):
+    c, s = jnp.cos(phi), jnp.sin(phi)
+    return jnp.stack([jnp.stack([c, -s]), jnp.stack([s, c])])
+
+
+_PATHS = (_linear, _sinusoid, _circle, _square, _figure8)
+
+
+def path(t: Array, ref: Reference) -> Array:
+    """p(t) = (x_r, y_r)."""
+    return ref.p0 + lax.switch(ref.kind, _PATHS, t, ref)
+
+
+def evaluate(t: Array, ref: Reference) -> tuple[Array, Array, Array]:
+    """(q_r, v_r, ω_r) at time t, with q_r = (x_r, y_r, θ_r)."""
+
+    def p_and_pdot(t):
+        return jax.jvp(lambda tt: path(tt, ref), (t,), (jnp.ones_like(t),))
+
+    (p, p_dot), (_, p_ddot) = jax.jvp(p_and_pdot, (t,), (jnp.ones_like(t),))
+    speed2 = p_dot[0] ** 2 + p_dot[1] ** 2
+    theta_r = jnp.arctan2(p_dot[1], p_dot[0])
+    v_r = jnp.sqrt(speed2)
+    w_r = (p_dot[0] * p_ddot[1] - p_dot[1] * p_ddot[0]) / speed2
+    return jnp.stack([p[0], p[1], theta_r]), v_r, w_r
