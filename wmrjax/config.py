@@ -304,6 +304,11 @@ def load(path: str | Path, overrides: list[str] = ()) -> Config:
         table = raw.setdefault(section, {})
         if not isinstance(table, dict):
             raise ConfigError(f"{src}: [{section}]: expected a table of keys")
+        if (section, name) == ("reference", "kind") and value in REFERENCE_KEYS:
+            # a new kind replaces the file's path: drop the keys only the old kind used
+            keep = set(REFERENCE_KEYS[value]) | {"origin"}
+            for k in [k for k in table if k not in keep]:
+                del table[k]
         table[name] = value
     if overrides:
         src = f"{path} (with --set {' '.join(overrides)})"

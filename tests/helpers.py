@@ -1,0 +1,38 @@
+"""Shared test helpers: configs from the repo's files with overrides, and one run call."""
+
+from pathlib import Path
+
+import equinox as eqx
+import jax
+import numpy as np
+
+import wmrjax
+from wmrjax.rollout import run
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIGS = ROOT / "configs"
+
+
+def cfg(name: str, *sets: str):
+    return wmrjax.load(CONFIGS / f"{name}.toml", list(sets))
+
+
+def problem(name: str, *sets: str):
+    return wmrjax.to_problem(cfg(name, *sets))
+
+
+@eqx.filter_jit
+def run_log(pb, record_jacobians=False):
+    return run(pb, "log", record_jacobians)
+
+
+@eqx.filter_jit
+def run_metrics(pb):
+    return run(pb, "metrics")
+
+
+def tree_allclose(a, b, rtol=1e-12, atol=1e-12):
+    la, lb = jax.tree.leaves(a), jax.tree.leaves(b)
+    assert len(la) == len(lb)
+    for x, y in zip(la, lb):
+        np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=rtol, atol=atol)

@@ -1,0 +1,68 @@
+"""Performance indices of Sec. 5 (Eq. 63–67), computed on the host from a run's log.
+
+    e_tr(k) = |(x, y) − (x_r, y_r)|                       (Eq. 63)
+    MSE = mean_k e_tr(k)²,  RMSE = √MSE,  max error       (Eq. 64)
+    SMC_u = Σ_k |u_c(k)|,  SMC_ω = Σ_k |ω_c(k)|             (Eq. 65–66, commanded velocities)
+    PI = (fixed − adaptive) / fixed × 100                  (Eq. 67)
+    PSD of e_tr by Welch's method (Fig. 19)
+
+`rollout.run` accumulates the same sums inside the scan (metrics-only mode); the tests check that
+the two agree.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def e_tr(log: dict) -> np.ndarray:
+    s, q_r = np.asarray(log["s"]), np.asarray(log["q_r"])
+    return np.hypot(s[:, 0] - q_r[:, 0], s[:, 1] - q_r[:, 1])
+
+
+def summary(log: dict) -> dict:
+    """MSE, RMSE, max error, SMC of the commanded and measured velocities, final gains."""
+    e = e_tr(log)
+    v_c, s = np.asarray(log["v_c"]), np.asarray(log["s"])
+    mse = float(np.mean(e**2))
+    return dict(
+        mse=mse, rmse=float(np.sqrt(mse)), max_error=float(np.max(e)),
+        final_error=float(e[-1]),
+        smc_u=float(np.sum(np.abs(v_c[:, 0]))), smc_w=float(np.sum(np.abs(v_c[:, 1]))),
+        smc_u_measured=float(np.sum(np.abs(s[:, 3]))),
+        smc_w_measured=float(np.sum(np.abs(s[:, 4]))),
+        final_gains=np.asarray(log["K"])[-1].tolist(),
+    )
+
+
+def PI(fixed: float, adaptive: float) -> float:
+    """Improvement index of Eq. 67, in percent."""
+    return (fixed - adaptive) / fixed * 100.0
+
+
+def welch(x: np.ndarray, fs: float, nperseg: int = 256) -> tuple[np.ndarray, np.ndarray]:
+    """One-sided PSD by Welch's method: Hann window, 50 % overlap, mean removed per segment,
+    density scaling (as scipy.signal.welch's defaults)."""
+    x = np.asarray(x, float)
+    nperseg = min(nperseg, len(x))
+    step = nperseg // 2
+    w = 0.5 - 0.5 * np.cos(2 * np.pi * np.arange(nperseg) / nperseg)  # periodic Hann
+    starts = range(0, len(x) - nperseg + 1, step)
+    segs = np.stack([x[i:i + nperseg] for i in starts])
+    segs = (segs - segs.mean(axis=1, keepdims=True)) * w
+    P = np.abs(np.fft.rfft(segs, axis=1)) ** 2 / (fs * np.sum(w**2))
+    P[:, 1:] *= 2.0
+    if nperseg % 2 == 0:
+        P[:, -1] /= 2.0
+    return np.fft.rfftfreq(nperseg, 1.0 / fs), P.mean(axis=0)
+
+
+def unwrap_log(log: dict) -> dict:
+    """A host copy of the log with θ_r unwrapped (references return θ_r in (−π, π])."""
+    out = {k: np.asarray(v) for k, v in log.items()}
+    q_r = out["q_r"].copy()
+    q_r[:, 2] = np.unwrap(q_r[:, 2])
+    # put the unwrapped reference heading on the robot's winding
+    q_r[:, 2] += 2 * np.pi * np.round((out["s"][0, 2] - q_r[0, 2]) / (2 * np.pi))
+    out["q_r"] = q_r
+    return out
