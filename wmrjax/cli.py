@@ -29,13 +29,39 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help=SET_HELP)
     r.add_argument("--no-figure", action="store_true", help="skip DIR/run.png")
+    r.add_argument("--jacobians", action="store_true",
+                   help="also log the Jacobian of every source (exact, analytic, nn) per period")
+
+    t = sub.add_parser("table1", help="reproduce the paper's Table 1 (the main job)",
+                       description="Run configs/table1.toml with fixed and NN-adaptive gains; print "
+                       "MSE, SMC_u, SMC_ω and their PI beside the paper's values and a study of "
+                       "the learning rate; write DIR/table1.json and DIR/table1.md.")
+    t.add_argument("config", nargs="?", default="configs/table1.toml",
+                   help="Table 1 protocol config (default: configs/table1.toml)")
+    t.add_argument("--out", type=Path, default=None, help="output folder (default: results/table1)")
+    t.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help=SET_HELP)
+    t.add_argument("--no-study", action="store_true", help="skip the learning-rate study")
+
+    j = sub.add_parser("jacobians", help="compare the exact, analytic and NN Jacobians along a run",
+                       description="Run a config while evaluating all three Jacobian sources at "
+                       "every period; report the relative Frobenius error of analytic and nn "
+                       "against exact, the cosine between the gain gradients (Eq. 37) each gives "
+                       "and the share of periods with the same update sign per gain; write "
+                       "DIR/jacobians.json and DIR/jacobians.png.")
+    j.add_argument("config", help="TOML config file")
+    j.add_argument("--out", type=Path, default=None,
+                   help="output folder (default: results/<config name>-jacobians)")
+    j.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help=SET_HELP)
     return p
 
 
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     try:
-        return {"run": cmd_run}[args.command](args)
+        return {"run": cmd_run, "table1": cmd_table1, "jacobians": cmd_jacobians}[args.command](
+            args)
     except ConfigError as e:
         print(f"wmrjax: error: {e}", file=sys.stderr)
         return 2
@@ -52,9 +78,52 @@ def cmd_run(args) -> int:
     from . import experiment
 
     out = _out_dir(args, Path(args.config).stem)
-    result = experiment.run_and_write(cfg, out, figure=not args.no_figure)
+    result = experiment.run_and_write(cfg, out, figure=not args.no_figure,
+                                      record_jacobians=args.jacobians)
     print(experiment.metrics_table(result["metrics"], cfg))
     print(f"wrote {out}/")
+    return 0
+
+
+def cmd_table1(args) -> int:
+    from .config import load
+
+    cfg = load(args.config, args.set)
+    from . import io, paper
+
+    out = _out_dir(args, "table1")
+    res = paper.table1(cfg, study=not args.no_study)
+    md = paper.markdown(res)
+    logs = res.pop("logs")
+    io.write_json(out / "table1.json", dict(res, provenance=io.provenance()))
+    io.write_text(out / "table1.md", md)
+    io.write_npz(out / "logs.npz", {f"{run}_{k}": v for run, log in logs.items()
+                                    for k, v in log.items()})
+    print(md)
+    print(f"wrote {out}/table1.json, table1.md, logs.npz")
+    return 0
+
+
+def cmd_jacobians(args) -> int:
+    from .config import load
+
+    cfg = load(args.config, args.set)
+    from . import experiment, io, jacobians, plots
+
+    out = _out_dir(args, Path(args.config).stem + "-jacobians")
+    log = experiment.simulate(cfg, record_jacobians=True)["log"]
+    stats = jacobians.compare(log, cfg.adaptation.gamma)
+    io.write_json(out / "jacobians.json", dict(config=cfg.source, stats=stats,
+                                               provenance=io.provenance()))
+    io.write_figure(out / "jacobians.png", plots.jacobian_figure(log))
+    print(f"{cfg.source}: Jacobian sources against exact over {cfg.N} periods")
+    print(f"  {'':<10} {'rel. Frobenius error':>22} {'gradient cosine':>16} "
+          f"{'same sign K_x, K_y, K_θ':>26}")
+    for name, s in stats.items():
+        sh = ", ".join(f"{v:.0%}" for v in s["same_sign_share"].values())
+        print(f"  {name:<10} {s['rel_frobenius_median']:>13.3g} (median) "
+              f"{s['gradient_cosine_median']:>9.3f} (med.) {sh:>26}")
+    print(f"wrote {out}/jacobians.json, jacobians.png")
     return 0
 
 

@@ -139,12 +139,12 @@ class NetworkConfig:
                       "robot frame; command: the paper's (u_c, ω_c) → pose",
                       choices=("increment", "command"))
     hidden: int = key("int", 16, "N tanh units in the hidden layer", positive)
-    learning_rate: float = key("float", 0.01, "Adam learning rate", nonneg)
+    learning_rate: float = key("float", 0.001, "Adam learning rate", nonneg)
     seed: int = key("int", 0, "seed of the initial weights and the excitation", nonneg)
-    warmup: int = key("int", 0, "excitation periods before tracking (robot then reset)", nonneg)
+    warmup: int = key("int", 10000, "excitation periods before tracking (robot then reset)", nonneg)
     excitation_speed: tuple = key("vec", (0.0, 0.6), "u_c range during warm-up [m/s]", ordered, 2)
     excitation_turn_rate: float = key("float", 2.0, "|ω_c| bound during warm-up [rad/s]", nonneg)
-    excitation_hold: int = key("int", 5, "periods each excitation command is held", positive)
+    excitation_hold: int = key("int", 1, "periods each excitation command is held", positive)
 
 
 @dataclass(frozen=True)

@@ -10,18 +10,21 @@ from . import io, metrics, plots
 from .config import Config, to_problem
 from .rollout import run
 
-_run_log = eqx.filter_jit(lambda pb: run(pb, mode="log"))
+@eqx.filter_jit
+def _run_log(pb, record_jacobians: bool):
+    return run(pb, "log", record_jacobians)
 
 
-def simulate(cfg: Config) -> dict:
+def simulate(cfg: Config, record_jacobians: bool = False) -> dict:
     """The host copy of a run's log (θ_r unwrapped) and its metrics."""
-    out = _run_log(to_problem(cfg))
+    out = _run_log(to_problem(cfg), record_jacobians)
     log = metrics.unwrap_log(out["log"])
     return dict(log=log, metrics=metrics.summary(log), finite=bool(out["metrics"]["finite"]))
 
 
-def run_and_write(cfg: Config, out: Path, figure: bool = True) -> dict:
-    result = simulate(cfg)
+def run_and_write(cfg: Config, out: Path, figure: bool = True,
+                  record_jacobians: bool = False) -> dict:
+    result = simulate(cfg, record_jacobians)
     log = result["log"]
     out = Path(out)
     io.write_npz(out / "log.npz", log)

@@ -38,3 +38,23 @@ def run_figure(log: dict, title: str = ""):
         fig.suptitle(title)
     fig.tight_layout()
     return fig
+
+
+def jacobian_figure(log: dict, title: str = ""):
+    """The six entries of J (Eq. 34) over time, one panel each, for every source."""
+    t = log["t"]
+    fig, ax = plt.subplots(3, 2, figsize=(12, 8), sharex=True)
+    rows, cols = ("x", "y", r"\theta"), ("u_c", r"\omega_c")
+    styles = {"exact": ("k", "-"), "analytic": ("C3", "--"), "nn": ("C0", "-")}
+    for i in range(3):
+        for j in range(2):
+            a = ax[i, j]
+            for name, (c, ls) in styles.items():
+                a.plot(t, log[f"J_{name}"][:, i, j], color=c, ls=ls, lw=1.2, label=name)
+            a.set_ylabel(rf"$\partial {rows[i]}/\partial {cols[j]}$")
+    ax[0, 0].legend()
+    ax[2, 0].set_xlabel("t [s]")
+    ax[2, 1].set_xlabel("t [s]")
+    fig.suptitle(title or "J = ∂q(k+1)/∂v_c(k) by source (Eq. 34)")
+    fig.tight_layout()
+    return fig

@@ -60,7 +60,7 @@ class Problem(eqx.Module):
     net_inputs: str = eqx.field(static=True, default="increment")
     hidden: int = eqx.field(static=True, default=16)
     warmup: int = eqx.field(static=True, default=0)  # excitation periods before tracking
-    hold: int = eqx.field(static=True, default=5)  # periods each excitation command is held
+    hold: int = eqx.field(static=True, default=1)  # periods each excitation command is held
 
 
 class Carry(NamedTuple):
@@ -92,23 +92,36 @@ def _learn(pb, net, net_opt, static, opt, v_c, s, s1):
     return eqx.filter(model, eqx.is_array), net_opt, model
 
 
-def _warmup(pb: Problem, net, net_opt, static, opt):
-    """Train the network on excitation commands from s0; the robot is then reset."""
+def excitation_samples(pb: Problem, key: Array, periods: int) -> dict:
+    """Run the platform open loop from s0 under random piecewise-constant commands; return the
+    samples (s_k, v_c(k), s_{k+1}) of every period, the direct model's training data."""
     dtype = pb.s0.dtype
-    key = jax.random.fold_in(jax.random.key(pb.net_seed), 1)
-    u = jax.random.uniform(key, (pb.warmup // pb.hold + 1, 2), dtype)
+    u = jax.random.uniform(key, (periods // pb.hold + 1, 2), dtype)
     ex = pb.excitation
     cmds = jnp.stack([ex.u_lo + (ex.u_hi - ex.u_lo) * u[:, 0], ex.w_max * (2 * u[:, 1] - 1)], 1)
 
     def body(c, k):
-        s, e_prev, net, net_opt = c
+        s, e_prev = c
         v_c = cmds[k // pb.hold]
         s1, e1, _ = period(pb.platform, s, e_prev, v_c, k * pb.Ts, pb.Ts, pb.n, pb.integrator)
-        net, net_opt, _ = _learn(pb, net, net_opt, static, opt, v_c, s, s1)
-        return (s1, e1, net, net_opt), None
+        return (s1, e1), dict(s=s, v_c=v_c, s_next=s1)
 
-    e0 = jnp.zeros(2, dtype)
-    (_, _, net, net_opt), _ = lax.scan(body, (pb.s0, e0, net, net_opt), jnp.arange(pb.warmup))
+    _, data = lax.scan(body, (pb.s0, jnp.zeros(2, dtype)), jnp.arange(periods))
+    return data
+
+
+def _warmup(pb: Problem, net, net_opt, static, opt):
+    """Train the network online, one step per period, on excitation from s0 (the robot is then
+    reset to s0 for tracking)."""
+    key = jax.random.fold_in(jax.random.key(pb.net_seed), 1)
+    data = excitation_samples(pb, key, pb.warmup)
+
+    def body(c, d):
+        net, net_opt = c
+        net, net_opt, _ = _learn(pb, net, net_opt, static, opt, d["v_c"], d["s"], d["s_next"])
+        return (net, net_opt), None
+
+    (net, net_opt), _ = lax.scan(body, (net, net_opt), data)
     return net, net_opt
 
 

@@ -1,0 +1,118 @@
+"""Table 1 of the paper (Sec. 5) and its reproduction.
+
+`table1(cfg)` runs the config twice, as written (NN-adaptive) and with adaptation off (fixed
+gains), computes MSE, SMC_u, SMC_ω (Eq. 64–66) and their PI (Eq. 67), and sets the paper's values
+beside them.  It adds a learning-rate study: the same adaptive run with η scaled by decades, for
+the config's Jacobian source and for the exact one, because the paper's η = 0.9 is tied to its
+units and its Jacobian, neither of which the paper gives.
+
+The paper's numbers come from an experiment on the ERA-MOBI robot whose parameters, sample time
+and trajectory formula are unknown, so a simulation can reproduce the direction and size of the
+results, not the digits.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .config import Config, to_problem
+from .experiment import simulate
+from .metrics import PI
+from .rollout import run
+
+PAPER_TABLE1 = {
+    "mse": (0.1335, 0.0545, 59.18),
+    "smc_u": (465.034, 424.847, 8.64),
+    "smc_w": (1872.5, 1990.1, -6.28),
+}
+INDEX_NAMES = {"mse": "MSE [m²]", "smc_u": "SMC_u", "smc_w": "SMC_ω"}
+CAVEAT = ("The paper's values come from the ERA-MOBI robot, whose parameters, sample time and "
+          "trajectory formula are not given: this simulation can reproduce the direction and size "
+          "of the results, not the digits.")
+ETA_SCALES = (1.0, 10.0, 100.0, 1000.0, 10000.0)
+
+
+def fixed_variant(cfg: Config) -> Config:
+    return dataclasses.replace(cfg, adaptation=dataclasses.replace(cfg.adaptation, enabled=False))
+
+
+def source_variant(cfg: Config, source: str) -> Config:
+    return dataclasses.replace(cfg, adaptation=dataclasses.replace(cfg.adaptation,
+                                                                   jacobian=source))
+
+
+@eqx.filter_jit
+def _eta_sweep(pb, scales):
+    def one(s):
+        return run(eqx.tree_at(lambda p: p.adapt.eta, pb, pb.adapt.eta * s), "metrics")
+
+    return jax.vmap(one)(scales)
+
+
+def eta_study(cfg: Config, scales=ETA_SCALES) -> list[dict]:
+    rows = []
+    for source in dict.fromkeys([cfg.adaptation.jacobian, "exact"]):
+        pb = to_problem(source_variant(cfg, source))
+        out = _eta_sweep(pb, jnp.asarray(scales, pb.Ts.dtype))
+        for i, s in enumerate(scales):
+            m = {k: float(v[i]) for k, v in out["metrics"].items()}
+            rows.append(dict(source=source, eta_scale=s, eta=(np.asarray(cfg.adaptation.eta) * s)
+                             .tolist(), mse=m["mse"], smc_u=m["smc_u"], smc_w=m["smc_w"],
+                             finite=bool(m["finite"]) and np.isfinite(m["mse"]),
+                             final_gains=np.asarray(out["final"]["K"][i]).tolist()))
+    return rows
+
+
+def table1(cfg: Config, study: bool = True) -> dict:
+    fixed = simulate(fixed_variant(cfg))
+    adaptive = simulate(cfg)
+    rows = {}
+    for k, (pf, pa, ppi) in PAPER_TABLE1.items():
+        f, a = fixed["metrics"][k], adaptive["metrics"][k]
+        rows[k] = dict(paper_fixed=pf, paper_adaptive=pa, paper_PI=ppi, fixed=f, adaptive=a,
+                       PI=PI(f, a))
+    result = dict(config=cfg.source, rows=rows, caveat=CAVEAT,
+                  fixed_gains=list(cfg.controller.gains),
+                  adaptive_final_gains=adaptive["metrics"]["final_gains"],
+                  jacobian=cfg.adaptation.jacobian, eta=list(cfg.adaptation.eta),
+                  logs=dict(fixed=fixed["log"], adaptive=adaptive["log"]))
+    if study:
+        result["eta_study"] = eta_study(cfg)
+        for r in result["eta_study"]:
+            r["PI"] = {k: PI(rows[k]["fixed"], r[k]) if r["finite"] else None for k in rows}
+    return result
+
+
+def markdown(res: dict) -> str:
+    src = res["jacobian"]
+    lines = [f"Table 1 reproduction ({res['config']}; adaptive: {src} Jacobian, "
+             f"η = {res['eta']})", "",
+             "| index | paper fixed | paper NN-adaptive | paper PI | sim fixed | sim adaptive "
+             "| sim PI |", "|---|---|---|---|---|---|---|"]
+    for k, r in res["rows"].items():
+        lines.append(f"| {INDEX_NAMES[k]} | {r['paper_fixed']:g} | {r['paper_adaptive']:g} | "
+                     f"{r['paper_PI']:.2f} % | {r['fixed']:.6g} | {r['adaptive']:.6g} | "
+                     f"{r['PI']:.2f} % |")
+    g = ", ".join(f"{x:.4g}" for x in res["adaptive_final_gains"])
+    lines += ["", f"Fixed gains {tuple(res['fixed_gains'])}; adaptive gains at the end: ({g}).",
+              "", f"_{CAVEAT}_"]
+    if "eta_study" in res:
+        lines += ["", "Learning-rate study: the adaptive run with η × scale "
+                  "(PI against the fixed-gain run above)", "",
+                  "| source | η scale | MSE | SMC_u | SMC_ω | PI MSE | PI SMC_u | PI SMC_ω "
+                  "| final gains |", "|---|---|---|---|---|---|---|---|---|"]
+        for r in res["eta_study"]:
+            if not r["finite"]:
+                lines.append(f"| {r['source']} | {r['eta_scale']:g} | diverged | | | | | | |")
+                continue
+            p = r["PI"]
+            g = ", ".join(f"{x:.3g}" for x in r["final_gains"])
+            lines.append(f"| {r['source']} | {r['eta_scale']:g} | {r['mse']:.4g} | "
+                         f"{r['smc_u']:.4g} | {r['smc_w']:.4g} | {p['mse']:.1f} % | "
+                         f"{p['smc_u']:.1f} % | {p['smc_w']:.1f} % | ({g}) |")
+    return "\n".join(lines) + "\n"
