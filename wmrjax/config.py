@@ -73,7 +73,7 @@ class VelocityLoopConfig:
     """The platform's built-in PD velocity loop (Eq. 28–29) in (u, ω) coordinates."""
 
     kp: tuple = key("vec", (140.0, 4.4), "K_P = (k_pu [N s/m], k_pω [N m s])", nonneg, 2)
-    kd: tuple = key("vec", (1.0, 0.03), "K_D = (k_du [N s²/m], k_dω [N m s²])", nonneg, 2)
+    kd: tuple = key("vec", (0.2, 0.006), "K_D = (k_du [N s²/m], k_dω [N m s²])", nonneg, 2)
 
 
 @dataclass(frozen=True)

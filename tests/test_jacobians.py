@@ -1,0 +1,186 @@
+"""The Jacobian sources (Sec. 3.1–3.2) and the gradient of Eq. 37."""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from helpers import problem
+
+from wmrjax import direct_model, jacobians, rollout
+from wmrjax.adaptation import gain_gradient
+from wmrjax.controllers import T_e, backstepping, tracking_error
+from wmrjax.platform import period
+from wmrjax.references import evaluate
+
+RNG = np.random.default_rng(42)
+
+
+def random_case(pb, rng=RNG):
+    s = jnp.asarray([*rng.normal(size=2), rng.uniform(-3, 3), rng.uniform(0, 0.6),
+                     rng.uniform(-1.5, 1.5)])
+    v_c = s[3:] + jnp.asarray(rng.normal(size=2) * [0.2, 0.5])
+    e_prev = jnp.asarray(rng.normal(size=2) * 0.05)
+    return s, e_prev, v_c
+
+
+def test_exact_matches_central_differences():
+    pb = problem("table1", "robot.com_offset=0.08")
+    assert float(pb.platform.loop.kd[0]) > 0
+    for _ in range(8):
+        s, e_prev, v_c = random_case(pb)
+        t0 = jnp.asarray(RNG.uniform(0, 10))
+        J, (s1, _, _) = jacobians.exact(pb.platform, s, e_prev, v_c, t0, pb.Ts, pb.n, "rk4")
+        h = 1e-6
+        fd = np.stack([(period(pb.platform, s, e_prev, v_c + h * d, t0, pb.Ts, pb.n)[0][:3]
+                        - period(pb.platform, s, e_prev, v_c - h * d, t0, pb.Ts, pb.n)[0][:3])
+                       / (2 * h) for d in jnp.eye(2)], axis=1)
+        # rtol 1e-6 of the matrix: FD round-off (eps·|x|/h ≈ 1e-10) swamps the tiny entries
+        np.testing.assert_allclose(J, fd, rtol=1e-6, atol=1e-6 * np.max(np.abs(J)))
+        assert np.linalg.norm(J - fd) < 1e-6 * np.linalg.norm(J)
+        np.testing.assert_array_equal(s1, period(pb.platform, s, e_prev, v_c, t0, pb.Ts, pb.n)[0])
+
+
+@pytest.mark.parametrize("inputs", ["increment", "command"])
+def test_nn_jacobian_matches_central_differences_of_the_network(inputs):
+    pb = problem("table1", f"network.inputs='{inputs}'")
+    model = direct_model.init(jax.random.key(3), inputs, 16, jnp.float64)
+    for _ in range(5):
+        s, _, v_c = random_case(pb)
+        J = direct_model.jacobian(model, inputs, v_c, s, pb.Ts)
+
+        def q_hat(vc):
+            y = model(direct_model.features(inputs, vc, s))
+            return T_e(s[2]).T @ (pb.Ts * y) if inputs == "increment" else y
+
+        h = 1e-6
+        fd = np.stack([(q_hat(v_c + h * d) - q_hat(v_c - h * d)) / (2 * h) for d in jnp.eye(2)],
+                      axis=1)
+        np.testing.assert_allclose(J, fd, rtol=1e-7, atol=1e-12)
+
+
+def test_eq37_equals_autodiff_of_F_through_the_period():
+    """With J exact and T_e held (as Eq. 32 does), Eq. 37 is the exact gradient of F(k+1)."""
+    pb = problem("table1")
+    gamma = pb.adapt.gamma
+    for _ in range(5):
+        s, e_prev, _ = random_case(pb)
+        t = jnp.asarray(RNG.uniform(0, 20))
+        q_r, v_r, w_r = evaluate(t, pb.ref)
+        q_r1, _, _ = evaluate(t + pb.Ts, pb.ref)
+        e_p = tracking_error(s[:3], q_r)
+        K = jnp.asarray(RNG.uniform([0.5, 20, 1], [3, 150, 6]))
+
+        def next_pose(K):
+            v_c = backstepping(e_p, v_r, w_r, K)
+            return period(pb.platform, s, e_prev, v_c, t, pb.Ts, pb.n)[0][:3]
+
+        q1 = next_pose(K)
+
+        def F(K):
+            e = tracking_error(next_pose(K), q_r1)
+            e = T_e(q1[2]) @ T_e(next_pose(K)[2]).T @ e  # hold T_e at its value
+            return 0.5 * jnp.sum(gamma * e**2)
+
+        v_c = backstepping(e_p, v_r, w_r, K)
+        J, _ = jacobians.exact(pb.platform, s, e_prev, v_c, t, pb.Ts, pb.n, "rk4")
+        g = gain_gradient(tracking_error(q1, q_r1), q1[2], J, e_p, v_r, gamma)
+        np.testing.assert_allclose(g, jax.grad(F)(K), rtol=1e-9, atol=1e-14)
+
+        # the same identity for any J, through the one-period linear model q1 + J Δv_c
+        Jn = jnp.asarray(RNG.normal(size=(3, 2)))
+
+        def F_lin(Kp):
+            q = q1 + Jn @ (backstepping(e_p, v_r, w_r, Kp) - v_c)
+            e = T_e(q1[2]) @ (q_r1 - q)
+            return 0.5 * jnp.sum(gamma * e**2)
+
+        e1 = tracking_error(q1, q_r1)
+        np.testing.assert_allclose(gain_gradient(e1, q1[2], Jn, e_p, v_r, gamma),
+                                   jax.grad(F_lin)(K), rtol=1e-9, atol=1e-14)
+
+
+def ratio_theory(Ts, tau):
+    """Eq. 52 over one period against a first-order velocity loop: (T_s²/τ)/(T_s − τ(1−e^{−T_s/τ}))."""
+    return (Ts**2 / tau) / (Ts - tau * (1 - np.exp(-Ts / tau)))
+
+
+def gradients(pb, n_cases=50):
+    rng = np.random.default_rng(7)
+    out = []
+    for _ in range(n_cases):
+        s, e_prev, v_c = random_case(pb, rng)
+        e_prev = v_c - s[3:]  # no derivative kick (K_D = 0 here anyway)
+        Je, (s1, _, _) = jacobians.exact(pb.platform, s, e_prev, v_c, 0.0, pb.Ts, pb.n, "rk4")
+        Ja = jacobians.analytic(pb.platform, s[2], pb.Ts)
+        e_p, e_p1 = jnp.asarray(rng.normal(size=3) * 0.1), jnp.asarray(rng.normal(size=3) * 0.1)
+        args = (e_p1, s1[2], e_p, jnp.asarray(0.3), pb.adapt.gamma)
+        ge = gain_gradient(args[0], args[1], Je, *args[2:])
+        ga = gain_gradient(args[0], args[1], Ja, *args[2:])
+        out.append((Je, Ja, ge, ga))
+    return out
+
+
+def stats(cases):
+    cos = [float(ge @ ga / (jnp.linalg.norm(ge) * jnp.linalg.norm(ga))) for _, _, ge, ga in cases]
+    ratio = np.median([np.asarray(ga / ge) for *_, ge, ga in cases], axis=0)
+    same = np.mean([np.sign(ga) == np.sign(ge) for *_, ge, ga in cases], axis=0)
+    J_ratio = np.array([float(Ja[2, 1] / Je[2, 1]) for Je, Ja, _, _ in cases])
+    return np.median(cos), np.min(cos), ratio, same, J_ratio
+
+
+def test_analytic_against_exact_where_eq52_holds_and_where_it_breaks():
+    """Eq. 52 read over one period multiplies ∫S dt by ∫M̄⁻¹ dt where the exact sensitivity
+    integrates their product.  Measured over 50 random states and errors each (float64, seed 7):
+    - its regime (a = 0, K_D = 0, T_s = 0.01 s ≪ τ = 1 s): median gradient cosine 0.9998, but
+      twice the size (median ratio 1.99, 2.01, 2.01; theory 2.0067); same update sign for K_y
+      and K_θ always, for K_x in 92 % (K_x's gradient is a near-cancelling sum);
+    - the Table 1 platform (T_s/τ = 0.5, a ≠ 0, K_D ≠ 0): median cosine 0.998, ~2.25× too big,
+      same sign 80 / 98 / 98 %;
+    - T_s/τ = 5: J is 6× too big (theory 6.1) and K_y's and K_θ's updates take the exact sign
+      in only 62 % of the cases.
+    """
+    slow = ["robot.com_offset=0.0", "velocity_loop.kd=[0.0, 0.0]", "sim.control_period=0.01",
+            "sim.duration=1.0", "velocity_loop.kp=[14.0, 0.4]"]  # τ = m/k_p = I_c/k_pω = 1 s
+    cos, _, ratio, same, J_ratio = stats(gradients(problem("table1", *slow)))
+    assert cos > 0.999 and np.all(same[1:] == 1.0) and same[0] >= 0.85
+    np.testing.assert_allclose(ratio, 2.0, rtol=0.02)
+    np.testing.assert_allclose(J_ratio, ratio_theory(0.01, 1.0), rtol=0.01)
+
+    cos, _, ratio, same, J_ratio = stats(gradients(problem("table1")))
+    assert cos > 0.99 and np.all(same[1:] >= 0.95)
+    assert np.all((1.8 < ratio) & (ratio < 2.8)) and np.all((1.8 < J_ratio) & (J_ratio < 2.8))
+
+    fast = ["sim.control_period=0.5", "sim.duration=5.0", "velocity_loop.kd=[0.0, 0.0]"]
+    tau_w = (0.4 + 14 * 0.05**2) / 4.4
+    cos, cos_min, ratio, same, J_ratio = stats(gradients(problem("table1", *fast)))
+    assert np.all(J_ratio > 4.0)
+    np.testing.assert_allclose(np.median(J_ratio), ratio_theory(0.5, tau_w), rtol=0.1)
+    assert np.all(same[1:] < 0.8)  # the agreement breaks down
+
+
+def held_out_errors(pb):
+    carry, static = eqx.filter_jit(rollout.init)(pb)
+    model = eqx.combine(carry.net, static)
+    d = jax.tree.map(lambda x: x[100::2], rollout.excitation_samples(pb, jax.random.key(99), 500))
+    y = jax.vmap(lambda s, s1: direct_model.target("increment", s, s1, pb.Ts))(d["s"], d["s_next"])
+    yh = jax.vmap(lambda v, s: model(direct_model.features("increment", v, s)))(d["v_c"], d["s"])
+    Jn = jax.vmap(lambda v, s: direct_model.jacobian(model, "increment", v, s, pb.Ts))(
+        d["v_c"], d["s"])
+    Jx = jax.vmap(lambda v, s: jacobians.exact(pb.platform, s, jnp.zeros(2), v, 0.0, pb.Ts, pb.n,
+                                               "rk4")[0])(d["v_c"], d["s"])
+    pred = np.linalg.norm(yh - y, axis=1) / np.linalg.norm(y, axis=1)
+    jac = np.linalg.norm(Jn - Jx, axis=(1, 2)) / np.linalg.norm(Jx, axis=(1, 2))
+    return np.median(pred), np.median(jac)
+
+
+def test_network_after_warmup_predicts_held_out_periods():
+    """Held out: another excitation sequence (seed 99) than the warm-up's.  Measured with the
+    table1 config, network seeds 0, 1, 2: prediction 2.7, 3.3, 3.1 %; Jacobian 6.0, 8.8, 7.4 %
+    (median relative errors)."""
+    pred, jac = held_out_errors(problem("table1"))
+    assert pred < 0.05
+    assert jac < 0.10
+    # and the warm-up is what does it: an untrained network is far off
+    pred0, jac0 = held_out_errors(problem("table1", "network.warmup=0"))
+    assert pred0 > 0.5 and jac0 > 0.5
