@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import argparse
 import sys
+
+import numpy as np
 from pathlib import Path
 
 from .config import ConfigError
@@ -54,14 +56,26 @@ def _parser() -> argparse.ArgumentParser:
                    help="output folder (default: results/<config name>-jacobians)")
     j.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help=SET_HELP)
+
+    w = sub.add_parser("sweep", help="run a sweep of many variants in one compiled, vmapped call",
+                       description="Run a sweep config (configs/sweep_*.toml): every member in "
+                       "chunks of one jit(vmap(run)) sharded over the visible devices; each chunk "
+                       "is saved at once, so rerunning the same command resumes.  Writes "
+                       "DIR/manifest.json, DIR/chunks/, DIR/results.npz, DIR/results.csv, "
+                       "DIR/summary.json and DIR/sweep.png.")
+    w.add_argument("config", help="sweep TOML file")
+    w.add_argument("--out", type=Path, default=None,
+                   help="output folder (default: results/<sweep name>); a folder holding another "
+                   "sweep is refused")
+    w.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
 
 
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     try:
-        return {"run": cmd_run, "table1": cmd_table1, "jacobians": cmd_jacobians}[args.command](
-            args)
+        return {"run": cmd_run, "table1": cmd_table1, "jacobians": cmd_jacobians,
+                "sweep": cmd_sweep}[args.command](args)
     except ConfigError as e:
         print(f"wmrjax: error: {e}", file=sys.stderr)
         return 2
@@ -124,6 +138,31 @@ def cmd_jacobians(args) -> int:
         print(f"  {name:<10} {s['rel_frobenius_median']:>13.3g} (median) "
               f"{s['gradient_cosine_median']:>9.3f} (med.) {sh:>26}")
     print(f"wrote {out}/jacobians.json, jacobians.png")
+    return 0
+
+
+def cmd_sweep(args) -> int:
+    from . import sweep
+
+    sw = sweep.load_sweep(args.config)
+    from . import io, plots
+
+    out = _out_dir(args, Path(args.config).stem)
+    table = sweep.run_sweep(sw, out, quiet=args.quiet)
+    if sw.heatmap or sw.profile:
+        io.write_figure(out / "sweep.png", plots.sweep_figure(table, sw.heatmap, sw.profile,
+                                                              Path(sw.source).name))
+    n = len(table["member"])
+    ok = table["status"] == "ok"
+    best = int(np.argmin(np.where(ok, table["mse"], np.inf))) if ok.any() else None
+    print(f"{sw.source}: {n} members, {int(ok.sum())} ok, {n - int(ok.sum())} diverged, "
+          f"{table['seconds']:.1f} s")
+    if best is not None:
+        vals = ", ".join(f"{k}={table[k][best]}" for k in table
+                         if k not in ("member", "status", "seconds", *sweep.METRICS)
+                         and not k.startswith("final_"))
+        print(f"  best MSE {table['mse'][best]:.6g} m² at {vals}")
+    print(f"wrote {out}/")
     return 0
 
 

@@ -58,3 +58,65 @@ def jacobian_figure(log: dict, title: str = ""):
     fig.suptitle(title or "J = ∂q(k+1)/∂v_c(k) by source (Eq. 34)")
     fig.tight_layout()
     return fig
+
+
+def _bins(x: np.ndarray, max_bins: int = 12):
+    """Category index of each value: the distinct values if few, else equal-count bins."""
+    u = np.unique(x)
+    if len(u) <= max_bins:
+        return np.searchsorted(u, x), u
+    edges = np.quantile(x, np.linspace(0, 1, max_bins + 1))
+    i = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, max_bins - 1)
+    return i, 0.5 * (edges[:-1] + edges[1:])
+
+
+def sweep_heatmap_data(table: dict, a: str, b: str):
+    """Median MSE over the other axes for each (a, b) cell (NaN where every member diverged)."""
+    ia, ua = _bins(np.asarray(table[a], float))
+    ib, ub = _bins(np.asarray(table[b], float))
+    Z = np.full((len(ub), len(ua)), np.nan)
+    mse = np.asarray(table["mse"], float)
+    for j in range(len(ua)):
+        for i in range(len(ub)):
+            cell = mse[(ia == j) & (ib == i)]
+            if np.any(np.isfinite(cell)):
+                Z[i, j] = np.nanmedian(cell)
+    return ua, ub, Z
+
+
+def sweep_profile_data(table: dict, a: str):
+    """Median and 10–90 % band of MSE against one axis, across all the others."""
+    ia, ua = _bins(np.asarray(table[a], float))
+    mse = np.asarray(table["mse"], float)
+    q = np.array([np.nanpercentile(mse[ia == j], [10, 50, 90])
+                  if np.any(np.isfinite(mse[ia == j])) else [np.nan] * 3
+                  for j in range(len(ua))])
+    return ua, q
+
+
+def sweep_figure(table: dict, heatmap=None, profile=None, title: str = ""):
+    panels = int(heatmap is not None) + int(profile is not None)
+    fig, axs = plt.subplots(1, max(panels, 1), figsize=(6.5 * max(panels, 1), 4.8), squeeze=False)
+    axs = list(axs[0])
+    if heatmap is not None:
+        a, b = heatmap
+        ua, ub, Z = sweep_heatmap_data(table, a, b)
+        ax = axs.pop(0)
+        im = ax.imshow(np.log10(Z), origin="lower", aspect="auto", cmap="viridis")
+        ax.set_xticks(range(len(ua)), [f"{v:.3g}" for v in ua], rotation=45)
+        ax.set_yticks(range(len(ub)), [f"{v:.3g}" for v in ub])
+        ax.set(xlabel=a, ylabel=b, title="log10 median MSE [m²] (blank: diverged)")
+        fig.colorbar(im, ax=ax)
+    if profile is not None:
+        ua, q = sweep_profile_data(table, profile)
+        ax = axs.pop(0)
+        ax.fill_between(ua, q[:, 0], q[:, 2], alpha=0.3, label="10–90 % over the other axes")
+        ax.plot(ua, q[:, 1], "o-", label="median")
+        ax.set(xlabel=profile, ylabel="MSE [m²]", yscale="log", title="MSE against " + profile)
+        if np.all(ua > 0) and ua.max() / ua.min() > 50:
+            ax.set_xscale("log")
+        ax.legend()
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig

@@ -1,0 +1,499 @@
+"""Sweeps: many closed-loop runs as one `jit(vmap(run))`, sharded over devices, resumable.
+
+A sweep file (`configs/sweep_*.toml`) names a base config and axes over traced values:
+
+    [sweep]
+    base = "table1.toml"        # relative to the sweep file
+    mode = "grid"               # grid | zip | random
+    chunk = 256                 # members per compiled call (rounded up to the device count)
+    error_bound = 10.0          # a member whose e_tr passes this [m] is flagged diverged
+    heatmap = ["adaptation.eta", "adaptation.gamma[1]"]   # optional: MSE over two axes
+    profile = "adaptation.eta"  # optional: MSE against one axis, spread over the others
+
+    [[axis]]
+    key = "adaptation.eta"      # any traced config key; `key[i]` picks one element of a vector
+    values = [0.9, 9.0, 90.0]   # grid/zip; a scalar sets every element of a vector key
+    # range = [0.5, 2.0]        # random mode: drawn in [low, high]
+    # relative = true           # values multiply the base config's value (e.g. mass ± 30 %)
+
+    [[axis]]
+    key = "reference"           # whole reference paths, taken from other config files
+    values = ["sinusoid.toml", "circle.toml"]
+
+Random mode takes `samples`, `method` ("lhs" or "uniform") and `seed` in [sweep].  Keys that
+change array shapes or the traced program (duration, substeps, control period, network width,
+warm-up, integrator, Jacobian source, dtype, ...) are not axes.
+
+Every member is validated with the config's own checks.  The members run in chunks of one shape,
+so a sweep compiles once (the last chunk is padded); each finished chunk is written at once,
+atomically, under `DIR/chunks/`, next to `DIR/manifest.json`, and a rerun of the same sweep resumes
+there.  A member whose state goes non-finite or whose error passes the bound is flagged and its
+metrics masked; vmap keeps the others untouched.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import time
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from . import config as C
+from . import io
+from .config import ConfigError
+from .rollout import run
+
+# config key -> (path to the Problem leaf, slice of that leaf or None)
+LEAVES = {
+    "robot.mass": (lambda p: p.platform.robot.m, None),
+    "robot.inertia": (lambda p: p.platform.robot.I_c, None),
+    "robot.com_offset": (lambda p: p.platform.robot.a, None),
+    "robot.wheel_radius": (lambda p: p.platform.robot.R, None),
+    "robot.half_axle": (lambda p: p.platform.robot.L, None),
+    "robot.torque_limit": (lambda p: p.platform.robot.tau_max, None),
+    "velocity_loop.kp": (lambda p: p.platform.loop.kp, None),
+    "velocity_loop.kd": (lambda p: p.platform.loop.kd, None),
+    "disturbance.start": (lambda p: p.platform.disturbance.start, None),
+    "disturbance.end": (lambda p: p.platform.disturbance.end, None),
+    "disturbance.torque": (lambda p: p.platform.disturbance.d, None),
+    "sim.initial_pose": (lambda p: p.s0, slice(0, 3)),
+    "sim.initial_velocity": (lambda p: p.s0, slice(3, 5)),
+    "controller.gains": (lambda p: p.K0, None),
+    "adaptation.gamma": (lambda p: p.adapt.gamma, None),
+    "adaptation.eta": (lambda p: p.adapt.eta, None),
+    "adaptation.beta": (lambda p: p.adapt.beta, None),
+    "adaptation.gain_min": (lambda p: p.adapt.K_min, None),
+    "adaptation.gain_max": (lambda p: p.adapt.K_max, None),
+    "network.learning_rate": (lambda p: p.net_lr, None),
+    "network.seed": (lambda p: p.net_seed, None),
+    "network.excitation_turn_rate": (lambda p: p.excitation.w_max, None),
+    **{f"reference.{k}": ((lambda p, leaf=leaf: getattr(p.ref, leaf)), None) for k, leaf in [
+        ("origin", "p0"), ("speed", "speed"), ("heading", "heading"), ("amplitude", "amplitude"),
+        ("period", "period"), ("radius", "radius"), ("side", "side"),
+        ("corner_radius", "corner_radius")]},
+}
+STATIC = {"sim.duration", "sim.control_period", "sim.substeps", "sim.integrator", "sim.dtype",
+          "network.hidden", "network.warmup", "network.inputs", "network.excitation_hold",
+          "adaptation.enabled", "adaptation.jacobian", "network.excitation_speed"}
+METRICS = ("mse", "rmse", "max_error", "smc_u", "smc_w", "smc_u_measured", "smc_w_measured")
+
+
+@dataclass(frozen=True)
+class Axis:
+    key: str  # config key, e.g. "adaptation.gamma"
+    index: int | None  # element of a vector key, or None
+    values: tuple  # grid/zip values, or () in random mode
+    range: tuple | None  # (low, high) in random mode
+    relative: bool
+    references: tuple = ()  # for key == "reference": the Reference pytrees of the files
+
+    @property
+    def name(self) -> str:
+        return self.key if self.index is None else f"{self.key}[{self.index}]"
+
+
+@dataclass(frozen=True)
+class Sweep:
+    source: str
+    base: C.Config
+    axes: tuple
+    mode: str
+    chunk: int
+    error_bound: float
+    samples: int
+    method: str
+    seed: int
+    heatmap: tuple | None
+    profile: str | None
+    raw: dict  # the sweep file's tables, for the manifest
+
+    def describe(self) -> dict:
+        return dict(sweep=self.raw, base=self.base.to_dict(), source=self.source)
+
+    def digest(self) -> str:
+        text = json.dumps(self.describe(), sort_keys=True, default=str)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _err(src, where, msg):
+    return ConfigError(f"{src}: {where}: {msg}")
+
+
+def _spec(key: str):
+    section, name = key.split(".", 1)
+    cls = C._SECTION_CLASSES[section]
+    return next(f for f in dataclasses.fields(cls) if f.name == name).metadata
+
+
+def load_sweep(path: str | Path) -> Sweep:
+    path = Path(path)
+    raw = C.read_toml(path)
+    src = str(path)
+    unknown = sorted(set(raw) - {"sweep", "axis"})
+    if unknown:
+        raise _err(src, f"[{unknown[0]}]", "unknown section (expected [sweep] and [[axis]])")
+    sw = raw.get("sweep")
+    if not isinstance(sw, dict):
+        raise _err(src, "[sweep]", "missing section (expected base, mode, chunk, ...)")
+    allowed = {"base", "mode", "chunk", "error_bound", "samples", "method", "seed", "heatmap",
+               "profile"}
+    for k in sw:
+        if k not in allowed:
+            raise _err(src, f"[sweep] {k}", f"unknown key (expected one of: {', '.join(allowed)})")
+    if not isinstance(sw.get("base"), str):
+        raise _err(src, "[sweep] base", "expected the path of a base config (a string)")
+    base = C.load(path.parent / sw["base"])
+    mode = sw.get("mode", "grid")
+    if mode not in ("grid", "zip", "random"):
+        raise _err(src, "[sweep] mode", f"expected one of 'grid', 'zip', 'random', got {mode!r}")
+
+    def pos_int(k, default):
+        v = sw.get(k, default)
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise _err(src, f"[sweep] {k}", f"expected a positive integer, got {v!r}")
+        return v
+
+    chunk = pos_int("chunk", 256)
+    samples = pos_int("samples", 1) if mode == "random" else 0
+    if mode == "random" and "samples" not in sw:
+        raise _err(src, "[sweep] samples", "missing (expected the number of random members)")
+    seed = sw.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise _err(src, "[sweep] seed", f"expected a non-negative integer, got {seed!r}")
+    method = sw.get("method", "lhs")
+    if method not in ("lhs", "uniform"):
+        raise _err(src, "[sweep] method", f"expected 'lhs' or 'uniform', got {method!r}")
+    bound = sw.get("error_bound", 10.0)
+    if isinstance(bound, bool) or not isinstance(bound, (int, float)) or not bound > 0:
+        raise _err(src, "[sweep] error_bound", f"expected a positive number [m], got {bound!r}")
+
+    tables = raw.get("axis", [])
+    if not isinstance(tables, list) or not tables:
+        raise _err(src, "[[axis]]", "expected at least one [[axis]] table")
+    axes = tuple(_axis(src, i, t, mode, base, path.parent) for i, t in enumerate(tables))
+    names = [a.name for a in axes]
+    if len(set(names)) != len(names):
+        raise _err(src, "[[axis]] key", f"an axis is given twice: {names}")
+    if mode == "zip" and len({len(a.values) for a in axes}) > 1:
+        lens = ", ".join(f"{a.name}: {len(a.values)}" for a in axes)
+        raise _err(src, "[[axis]] values", f"zip mode needs axes of equal length, got {lens}")
+    heatmap = sw.get("heatmap")
+    if heatmap is not None and (not isinstance(heatmap, list) or len(heatmap) != 2
+                                or any(h not in names for h in heatmap)):
+        raise _err(src, "[sweep] heatmap", f"expected two axis names out of {names}, "
+                   f"got {heatmap!r}")
+    profile = sw.get("profile")
+    if profile is not None and profile not in names:
+        raise _err(src, "[sweep] profile", f"expected an axis name out of {names}, got {profile!r}")
+    return Sweep(src, base, axes, mode, chunk, float(bound), samples, method, seed,
+                 tuple(heatmap) if heatmap else None, profile, raw)
+
+
+def _axis(src, i, t, mode, base: C.Config, folder: Path) -> Axis:
+    where = f"[[axis]] #{i + 1}"
+    if not isinstance(t, dict):
+        raise _err(src, where, "expected a table")
+    for k in t:
+        if k not in ("key", "values", "range", "relative"):
+            raise _err(src, f"{where} {k}", "unknown key (expected key, values, range, relative)")
+    key = t.get("key")
+    if not isinstance(key, str):
+        raise _err(src, f"{where} key", "expected a config key such as 'adaptation.eta'")
+    index = None
+    name = key
+    if key.endswith("]") and "[" in key:
+        name, idx = key[:-1].split("[", 1)
+        if not idx.isdigit():
+            raise _err(src, f"{where} key", f"expected key[index] with an integer index, got {key!r}")
+        index = int(idx)
+    if name == "reference":
+        return _reference_axis(src, where, t, mode, folder)
+    if name in STATIC:
+        raise _err(src, f"{where} key", f"'{name}' changes array shapes or the compiled program, "
+                   "so it is not a sweep axis (run separate sweeps instead)")
+    if name == "reference.kind":
+        raise _err(src, f"{where} key", "sweep whole references with key = 'reference' and "
+                   "values = config files, so that each kind brings its own keys")
+    if name not in LEAVES:
+        raise _err(src, f"{where} key", f"unknown sweep axis {name!r} (expected one of: "
+                   f"{', '.join(sorted(LEAVES))}, reference)")
+    meta = _spec(name)
+    section, field = name.split(".", 1)
+    base_value = getattr(getattr(base, section), field)
+    length = meta["length"]
+    if index is not None and (length is None or index >= length):
+        raise _err(src, f"{where} key", f"{name} has no element {index}")
+    relative = t.get("relative", False)
+    if not isinstance(relative, bool):
+        raise _err(src, f"{where} relative", "expected true or false")
+    if mode == "random":
+        r = t.get("range")
+        if (not isinstance(r, list) or len(r) != 2
+                or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in r)
+                or not r[0] <= r[1]):
+            raise _err(src, f"{where} range", f"expected [low, high] with low <= high, got {r!r}")
+        if meta["kind"] == "int":
+            raise _err(src, f"{where} key", f"{name} is an integer: sweep it in grid or zip mode")
+        if "values" in t:
+            raise _err(src, f"{where} values", "random mode draws from range; give no values")
+        checks, values, rng = r, (), (float(r[0]), float(r[1]))
+    else:
+        v = t.get("values")
+        if not isinstance(v, list) or not v:
+            raise _err(src, f"{where} values", f"expected a non-empty list, got {v!r}")
+        if "range" in t:
+            raise _err(src, f"{where} range", "range is for random mode; give values")
+        checks, values, rng = v, tuple(v), None
+    for value in checks:
+        _check_value(src, f"{where} ({name})", meta, base_value, index, value, relative)
+    return Axis(key=name, index=index, values=values, range=rng, relative=relative)
+
+
+def _check_value(src, where, meta, base_value, index, value, relative):
+    """Run the config key's own check on the value this axis would give it."""
+    length = meta["length"]
+    if isinstance(value, list):
+        if index is not None or length is None:
+            raise _err(src, where, f"expected a number, got {value!r}")
+        candidate = [x * b for x, b in zip(value, base_value)] if relative else value
+    elif length is not None:
+        vals = list(base_value)
+        rows = [index] if index is not None else range(length)
+        for j in rows:
+            vals[j] = value * base_value[j] if relative else value
+        candidate = vals
+    else:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise _err(src, where, f"expected a number, got {value!r}")
+        candidate = value * base_value if relative else value
+    C._value(src, where, meta, candidate)
+
+
+def _reference_axis(src, where, t, mode, folder: Path) -> Axis:
+    if mode == "random":
+        raise _err(src, f"{where} key", "'reference' takes config files: use grid or zip mode")
+    v = t.get("values")
+    if not isinstance(v, list) or not v or not all(isinstance(x, str) for x in v):
+        raise _err(src, f"{where} values", "expected a non-empty list of config files")
+    refs = tuple(C.to_problem(C.load(folder / f)).ref for f in v)
+    return Axis(key="reference", index=None, values=tuple(v), range=None, relative=False,
+                references=refs)
+
+
+def members(sw: Sweep) -> dict:
+    """The value of every axis for every member: {axis name: array (M,) or (M, k)}."""
+    axes = sw.axes
+    if sw.mode == "random":
+        rng = np.random.default_rng(sw.seed)
+        d, n = len(axes), sw.samples
+        if sw.method == "lhs":
+            u = (np.stack([rng.permutation(n) for _ in range(d)], 1) + rng.random((n, d))) / n
+        else:
+            u = rng.random((n, d))
+        return {a.name: a.range[0] + (a.range[1] - a.range[0]) * u[:, j]
+                for j, a in enumerate(axes)}
+    if sw.mode == "zip":
+        idx = [np.arange(len(axes[0].values))] * len(axes)
+    else:
+        grids = np.meshgrid(*[np.arange(len(a.values)) for a in axes], indexing="ij")
+        idx = [g.ravel() for g in grids]
+    out = {}
+    for a, ix in zip(axes, idx):
+        if a.key == "reference":
+            out[a.name] = ix  # index into the axis' files
+        else:
+            out[a.name] = np.asarray([a.values[i] for i in ix], dtype=float)
+    return out
+
+
+def _set(batch, axis: Axis, vals: np.ndarray, base):
+    """Put one axis' values for a chunk into the batched Problem."""
+    if axis.key == "reference":
+        refs = jax.tree.map(lambda *x: jnp.stack(x), *axis.references)
+        return eqx.tree_at(lambda p: p.ref, batch,
+                           jax.tree.map(lambda r: r[jnp.asarray(vals)], refs))
+    get, sl = LEAVES[axis.key]
+    leaf = get(batch)
+    base_leaf = get(base)
+    v = jnp.asarray(vals, jnp.float64 if leaf.dtype == jnp.uint32 else leaf.dtype)
+    if sl is not None:
+        part = leaf[:, sl]
+        base_part = base_leaf[sl]
+    else:
+        part, base_part = leaf, base_leaf
+    if axis.index is not None:
+        new = part.at[:, axis.index].set(
+            (v * base_part[axis.index] if axis.relative else v).astype(part.dtype))
+    elif part.ndim == 2 and v.ndim == 1:  # a scalar for every element of a vector key
+        new = (v[:, None] * base_part if axis.relative else
+               jnp.broadcast_to(v[:, None], part.shape)).astype(part.dtype)
+    else:
+        new = (v * base_part if axis.relative else v).astype(part.dtype).reshape(part.shape)
+    if sl is not None:
+        new = leaf.at[:, sl].set(new)
+    return eqx.tree_at(get, batch, new)
+
+
+def chunk_problem(base, sw: Sweep, values: dict, idx: np.ndarray):
+    """The batched Problem of members idx (leading axis = member)."""
+    n = len(idx)
+    batch = jax.tree.map(lambda x: jnp.broadcast_to(x, (n, *jnp.shape(x))), base)
+    for a in sw.axes:
+        batch = _set(batch, a, values[a.name][idx], base)
+    return batch
+
+
+TRACES = {"count": 0}
+
+
+def _run_member(pb, bound):
+    TRACES["count"] += 1  # runs at trace time only: counts compilations
+    out = run(pb, "metrics")
+    m = out["metrics"]
+    finite = m["finite"] & jnp.all(jnp.isfinite(out["final"]["K"]))
+    over = m["max_error"] > bound
+    ok = finite & ~over
+    masked = {k: jnp.where(ok, m[k], jnp.nan) for k in METRICS}
+    masked["final_gains"] = jnp.where(ok, out["final"]["K"], jnp.nan)
+    masked["status"] = jnp.where(finite, jnp.where(over, 2, 0), 1)  # 0 ok, 1 non-finite, 2 bound
+    return masked
+
+
+_run_chunk = eqx.filter_jit(eqx.filter_vmap(_run_member, in_axes=(0, None)))
+
+
+def mesh() -> Mesh:
+    """A 1-D mesh over every visible device (all hosts' devices under jax.distributed)."""
+    return Mesh(np.asarray(jax.devices()), ("members",))
+
+
+def _shard(batch, m: Mesh):
+    sharding = NamedSharding(m, PartitionSpec("members"))
+    return jax.tree.map(lambda x: jax.device_put(x, sharding) if eqx.is_array(x) else x, batch)
+
+
+def _gather(x):
+    if jax.process_count() > 1:
+        from jax.experimental import multihost_utils
+
+        return np.asarray(multihost_utils.process_allgather(x, tiled=True))
+    return np.asarray(x)
+
+
+STATUS = {0: "ok", 1: "diverged: non-finite state", 2: "diverged: error above bound"}
+
+
+def run_sweep(sw: Sweep, out: Path, quiet: bool = False, stop_after: int | None = None) -> dict:
+    """Run (or resume) a sweep into `out`; returns the final table (None if stopped early)."""
+    out = Path(out)
+    manifest = dict(sw.describe(), digest=sw.digest(), chunk=sw.chunk)
+    _claim(out, manifest, sw)
+    base = C.to_problem(sw.base)
+    values = members(sw)
+    M = len(next(iter(values.values())))
+    m = mesh()
+    chunk = math.ceil(min(sw.chunk, M) / m.size) * m.size
+    n_chunks = math.ceil(M / chunk)
+    bar = None
+    if not quiet and jax.process_index() == 0:
+        from tqdm import tqdm
+
+        bar = tqdm(total=M, unit="member", desc=Path(sw.source).stem)
+    t0 = time.perf_counter()
+    for c in range(n_chunks):
+        path = out / "chunks" / f"chunk_{c:05d}.npz"
+        idx = np.arange(c * chunk, min((c + 1) * chunk, M))
+        if not path.exists():
+            if stop_after is not None and c >= stop_after:
+                if bar:
+                    bar.close()
+                return None
+            padded = np.concatenate([idx, np.full(chunk - len(idx), idx[0])])
+            res = _run_chunk(_shard(chunk_problem(base, sw, values, padded), m), sw.error_bound)
+            res = {k: _gather(v)[: len(idx)] for k, v in res.items()}
+            if jax.process_index() == 0:
+                io.write_npz(path, dict(res, members=idx))
+        if bar:
+            bar.update(len(idx))
+    if bar:
+        bar.close()
+    table = _collect(out, sw, values, n_chunks)
+    table["seconds"] = time.perf_counter() - t0
+    if jax.process_index() == 0:
+        _write_results(out, sw, table)
+    return table
+
+
+def _claim(out: Path, manifest: dict, sw: Sweep):
+    """Refuse a non-empty folder that holds another sweep; write the manifest otherwise."""
+    mf = out / "manifest.json"
+    if mf.exists():
+        old = json.loads(mf.read_text())
+        if old.get("digest") == manifest["digest"] and old.get("chunk") == manifest["chunk"]:
+            return
+        raise ConfigError(f"{sw.source}: --out {out}: holds the results of a different sweep "
+                          f"({old.get('source')}, digest {old.get('digest')}); refusing to "
+                          "overwrite them (choose another --out)")
+    if out.exists() and any(out.iterdir()):
+        raise ConfigError(f"{sw.source}: --out {out}: is not empty and holds no sweep manifest; "
+                          "refusing to write into it (choose another --out)")
+    if jax.process_index() == 0:
+        io.write_json(mf, manifest)
+
+
+def _collect(out: Path, sw: Sweep, values: dict, n_chunks: int) -> dict:
+    parts = [dict(np.load(out / "chunks" / f"chunk_{c:05d}.npz")) for c in range(n_chunks)]
+    res = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    cols = {"member": res.pop("members")}
+    for a in sw.axes:
+        v = values[a.name]
+        if a.key == "reference":
+            cols[a.name] = np.asarray([a.values[i] for i in v])
+        elif v.ndim == 2:  # vector values: one column per element
+            cols.update({f"{a.name}[{j}]": v[:, j] for j in range(v.shape[1])})
+        else:
+            cols[a.name] = v
+    for k in METRICS:
+        cols[k] = res[k]
+    for i, g in enumerate(("K_x", "K_y", "K_theta")):
+        cols[f"final_{g}"] = res["final_gains"][:, i]
+    cols["status"] = np.asarray([STATUS[int(s)] for s in res["status"]])
+    return cols
+
+
+def _write_results(out: Path, sw: Sweep, table: dict):
+    cols = {k: v for k, v in table.items() if k != "seconds"}
+    io.write_npz(out / "results.npz", cols)
+    names = list(cols)
+    lines = [",".join(names)]
+    for i in range(len(cols["member"])):
+        lines.append(",".join(_csv(cols[k][i]) for k in names))
+    io.write_text(out / "results.csv", "\n".join(lines) + "\n")
+    ok = cols["status"] == "ok"
+    order = np.argsort(np.where(ok, cols["mse"], np.inf))[: min(10, int(ok.sum()))]
+    best = [{k: _py(cols[k][i]) for k in names} for i in order]
+    io.write_json(out / "summary.json", dict(
+        source=sw.source, members=len(cols["member"]), ok=int(ok.sum()),
+        diverged=int((~ok).sum()), seconds=table["seconds"], devices=jax.device_count(),
+        best=best, provenance=io.provenance()))
+
+
+def _py(x):
+    return x.item() if hasattr(x, "item") else x
+
+
+def _csv(x):
+    x = _py(x)
+    if isinstance(x, str):
+        return '"' + x.replace('"', '""') + '"' if "," in x else x
+    return repr(x) if isinstance(x, float) else str(x)
