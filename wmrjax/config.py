@@ -139,7 +139,9 @@ class NetworkConfig:
                       "robot frame; command: the paper's (u_c, ω_c) → pose",
                       choices=("increment", "command"))
     hidden: int = key("int", 16, "N tanh units in the hidden layer", positive)
-    learning_rate: float = key("float", 0.001, "Adam learning rate", nonneg)
+    optimizer: str = key("str", "adam", "online training rule: adam, or sgd (plain gradient "
+                         "descent, the paper's back-propagation)", choices=("adam", "sgd"))
+    learning_rate: float = key("float", 0.001, "learning rate of the online training", nonneg)
     seed: int = key("int", 0, "seed of the initial weights and the excitation", nonneg)
     warmup: int = key("int", 10000, "excitation periods before tracking (robot then reset)", nonneg)
     excitation_speed: tuple = key("vec", (0.0, 0.6), "u_c range during warm-up [m/s]", ordered, 2)
@@ -370,4 +372,5 @@ def to_problem(cfg: Config, record_dtype: str | None = None):
         excitation=excitation, s0=a(cfg.sim.initial_pose + cfg.sim.initial_velocity),
         Ts=a(cfg.sim.control_period), n=cfg.sim.substeps, N=cfg.N,
         integrator=cfg.sim.integrator, jacobian=ad.jacobian if ad.enabled else "none",
-        net_inputs=net.inputs, hidden=net.hidden, warmup=net.warmup, hold=net.excitation_hold)
+        net_inputs=net.inputs, net_optimizer=net.optimizer, hidden=net.hidden, warmup=net.warmup,
+        hold=net.excitation_hold)

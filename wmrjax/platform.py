@@ -14,7 +14,7 @@ from jax import Array, lax
 
 from .controllers import VelocityLoop, pd_torque
 from .integrators import INTEGRATORS
-from .robot import Robot, dynamics
+from .robot import Robot, dynamics_cs
 
 
 class Disturbance(eqx.Module):
@@ -50,19 +50,22 @@ def period(
 ) -> tuple[Array, Array, Array]:
     """Advance one control period under the held command v_c.
 
-    Returns (s_next, e_c_prev_next, τ of every substep (n, 2)).
+    Returns (s_next, e_c_prev_next, τ of every substep (n, 2)).  The plant is integrated as
+    `robot.dynamics_cs`, with cos θ and sin θ as states started from θ: the same ODE as
+    `robot.dynamics`, with two transcendental calls per period instead of 8 n.
     """
     dt = Ts / n
     rob = platform.robot
 
     def substep(carry, j):
-        s, e_prev = carry
+        z, e_prev = carry
         t = t0 + j * dt
-        e_c = v_c - s[3:]
+        e_c = v_c - z[3:5]
         tau = pd_torque(e_c, e_prev, dt, platform.loop, rob)
         d = disturbance_at(t, platform.disturbance)
-        step = INTEGRATORS[integrator](lambda z, tt: dynamics(z, tau, d, rob))
-        return (step(s, t, dt), e_c), tau
+        step = INTEGRATORS[integrator](lambda zz, tt: dynamics_cs(zz, tau, d, rob))
+        return (step(z, t, dt), e_c), tau
 
-    (s_next, e_last), taus = lax.scan(substep, (s, e_c_prev), jnp.arange(n, dtype=s.dtype))
-    return s_next, e_last, taus
+    z = jnp.concatenate([s, jnp.stack([jnp.cos(s[2]), jnp.sin(s[2])])])
+    (z_next, e_last), taus = lax.scan(substep, (z, e_c_prev), jnp.arange(n, dtype=s.dtype))
+    return z_next[:5], e_last, taus

@@ -95,13 +95,30 @@ def M_bar_diag(p: Robot) -> Array:
     return jnp.stack([p.m, p.I_c + p.m * p.a**2])
 
 
-def dynamics(s: Array, tau: Array, d: Array, p: Robot) -> Array:
-    """ṡ for s = (x, y, θ, u, ω): unicycle kinematics of A and the dynamics of Eq. 25."""
-    theta, u, w = s[2], s[3], s[4]
+def v_dot(v: Array, tau: Array, d: Array, p: Robot) -> Array:
+    """(u̇, ω̇) of Eq. 25; it does not depend on the pose."""
+    u, w = v[0], v[1]
     tau_bar = B_bar(p) @ tau + d
     u_dot = p.a * w**2 + tau_bar[0] / p.m
     w_dot = (tau_bar[1] - p.m * p.a * w * u) / (p.I_c + p.m * p.a**2)
-    return jnp.stack([u * jnp.cos(theta), u * jnp.sin(theta), w, u_dot, w_dot])
+    return jnp.stack([u_dot, w_dot])
+
+
+def dynamics(s: Array, tau: Array, d: Array, p: Robot) -> Array:
+    """ṡ for s = (x, y, θ, u, ω): unicycle kinematics of A and the dynamics of Eq. 25."""
+    theta, u, w = s[2], s[3], s[4]
+    return jnp.concatenate([jnp.stack([u * jnp.cos(theta), u * jnp.sin(theta), w]),
+                            v_dot(s[3:], tau, d, p)])
+
+
+def dynamics_cs(z: Array, tau: Array, d: Array, p: Robot) -> Array:
+    """The same motion on z = (x, y, θ, u, ω, c, s) with c = cos θ and s = sin θ carried as
+    states (ċ = −s ω, ṡ = c ω): a vector field with no transcendental function, so that the
+    4 n RK4 stages of a control period need none (`platform.period` resets c, s from θ once per
+    period)."""
+    u, w, c, s = z[3], z[4], z[5], z[6]
+    return jnp.concatenate([jnp.stack([u * c, u * s, w]), v_dot(z[3:5], tau, d, p),
+                            jnp.stack([-s * w, c * w])])
 
 
 def q_dot(s: Array, p: Robot) -> tuple[Array, Array]:

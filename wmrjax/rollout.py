@@ -58,6 +58,7 @@ class Problem(eqx.Module):
     integrator: str = eqx.field(static=True, default="rk4")
     jacobian: str = eqx.field(static=True, default="none")  # "none" (fixed gains) or a source
     net_inputs: str = eqx.field(static=True, default="increment")
+    net_optimizer: str = eqx.field(static=True, default="adam")  # "adam" or "sgd"
     hidden: int = eqx.field(static=True, default=16)
     warmup: int = eqx.field(static=True, default=0)  # excitation periods before tracking
     hold: int = eqx.field(static=True, default=1)  # periods each excitation command is held
@@ -81,7 +82,11 @@ def _network(pb: Problem, dtype):
     key = jax.random.key(pb.net_seed)
     model = direct_model.init(key, pb.net_inputs, pb.hidden, dtype)
     params, static = eqx.partition(model, eqx.is_array)
-    return params, static, optax.adam(pb.net_lr)
+    return params, static, _net_optimizer(pb)
+
+
+def _net_optimizer(pb: Problem) -> optax.GradientTransformation:
+    return optax.adam(pb.net_lr) if pb.net_optimizer == "adam" else optax.sgd(pb.net_lr)
 
 
 def _learn(pb, net, net_opt, static, opt, v_c, s, s1):
@@ -171,7 +176,7 @@ def step(pb: Problem, static, carry: Carry, k: Array, record_jacobians: bool = F
         s1, e1, tau = period(*args)
     net, net_opt = carry.net, carry.net_opt
     if _uses_network(pb, record_jacobians):  # 4
-        opt = optax.adam(pb.net_lr)
+        opt = _net_optimizer(pb)
         net, net_opt, model = _learn(pb, net, net_opt, static, opt, v_c, s, s1)
         Js["nn"] = direct_model.jacobian(model, pb.net_inputs, v_c, s, pb.Ts)
     if pb.jacobian == "analytic" or record_jacobians:

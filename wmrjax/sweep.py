@@ -316,21 +316,20 @@ def members(sw: Sweep) -> dict:
     return out
 
 
+def _getter(axis: Axis):
+    return (lambda p: p.ref) if axis.key == "reference" else LEAVES[axis.key][0]
+
+
 def _set(batch, axis: Axis, vals: np.ndarray, base):
-    """Put one axis' values for a chunk into the batched Problem."""
+    """Put one axis' values for a chunk into the batched leaf of the Problem."""
+    get = _getter(axis)
     if axis.key == "reference":
         refs = jax.tree.map(lambda *x: jnp.stack(x), *axis.references)
-        return eqx.tree_at(lambda p: p.ref, batch,
-                           jax.tree.map(lambda r: r[jnp.asarray(vals)], refs))
-    get, sl = LEAVES[axis.key]
-    leaf = get(batch)
-    base_leaf = get(base)
+        return eqx.tree_at(get, batch, jax.tree.map(lambda r: r[jnp.asarray(vals)], refs))
+    sl = LEAVES[axis.key][1]
+    leaf, base_leaf = get(batch), get(base)
     v = jnp.asarray(vals, jnp.float64 if leaf.dtype == jnp.uint32 else leaf.dtype)
-    if sl is not None:
-        part = leaf[:, sl]
-        base_part = base_leaf[sl]
-    else:
-        part, base_part = leaf, base_leaf
+    part, base_part = (leaf[:, sl], base_leaf[sl]) if sl is not None else (leaf, base_leaf)
     if axis.index is not None:
         new = part.at[:, axis.index].set(
             (v * base_part[axis.index] if axis.relative else v).astype(part.dtype))
@@ -345,12 +344,19 @@ def _set(batch, axis: Axis, vals: np.ndarray, base):
 
 
 def chunk_problem(base, sw: Sweep, values: dict, idx: np.ndarray):
-    """The batched Problem of members idx (leading axis = member)."""
+    """(batch, varies): the Problem of members idx, where only the leaves that some axis sets
+    carry a leading member axis (`varies` marks them), so the rest stay unbatched in the vmap
+    (a reference kind shared by all members stays one `lax.switch` branch, for instance)."""
     n = len(idx)
-    batch = jax.tree.map(lambda x: jnp.broadcast_to(x, (n, *jnp.shape(x))), base)
+    batch, varies = base, jax.tree.map(lambda _: False, base)
     for a in sw.axes:
+        get = _getter(a)
+        if not any(jax.tree.leaves(get(varies))):
+            batch = eqx.tree_at(get, batch, jax.tree.map(
+                lambda x: jnp.broadcast_to(x, (n, *jnp.shape(x))), get(batch)))
+            varies = eqx.tree_at(get, varies, jax.tree.map(lambda _: True, get(varies)))
         batch = _set(batch, a, values[a.name][idx], base)
-    return batch
+    return batch, varies
 
 
 TRACES = {"count": 0}
@@ -369,7 +375,9 @@ def _run_member(pb, bound):
     return masked
 
 
-_run_chunk = eqx.filter_jit(eqx.filter_vmap(_run_member, in_axes=(0, None)))
+@eqx.filter_jit
+def _run_chunk(varying, fixed, bound):
+    return jax.vmap(lambda v: _run_member(eqx.combine(v, fixed), bound))(varying)
 
 
 def mesh() -> Mesh:
@@ -377,9 +385,9 @@ def mesh() -> Mesh:
     return Mesh(np.asarray(jax.devices()), ("members",))
 
 
-def _shard(batch, m: Mesh):
-    sharding = NamedSharding(m, PartitionSpec("members"))
-    return jax.tree.map(lambda x: jax.device_put(x, sharding) if eqx.is_array(x) else x, batch)
+def _shard(tree, m: Mesh, spec):
+    sharding = NamedSharding(m, spec)
+    return jax.tree.map(lambda x: jax.device_put(x, sharding) if eqx.is_array(x) else x, tree)
 
 
 def _gather(x):
@@ -419,7 +427,10 @@ def run_sweep(sw: Sweep, out: Path, quiet: bool = False, stop_after: int | None 
                     bar.close()
                 return None
             padded = np.concatenate([idx, np.full(chunk - len(idx), idx[0])])
-            res = _run_chunk(_shard(chunk_problem(base, sw, values, padded), m), sw.error_bound)
+            batch, varies = chunk_problem(base, sw, values, padded)
+            varying, fixed = eqx.partition(batch, varies)
+            res = _run_chunk(_shard(varying, m, PartitionSpec("members")),
+                             _shard(fixed, m, PartitionSpec()), sw.error_bound)
             res = {k: _gather(v)[: len(idx)] for k, v in res.items()}
             if jax.process_index() == 0:
                 io.write_npz(path, dict(res, members=idx))
