@@ -68,6 +68,12 @@ def _parser() -> argparse.ArgumentParser:
                    help="output folder (default: results/<sweep name>); a folder holding another "
                    "sweep is refused")
     w.add_argument("--quiet", action="store_true", help="no progress bar")
+    w.add_argument("--distributed", action="store_true",
+                   help="call jax.distributed.initialize() first (one process per host, as "
+                   "launched by SLURM, Open MPI or with JAX's coordinator variables): the members "
+                   "are then sharded over every host's devices; process 0 writes the results")
+    w.add_argument("--figure", type=Path, default=None,
+                   help="also write the heatmap/profile figure to this PNG path")
     return p
 
 
@@ -142,6 +148,10 @@ def cmd_jacobians(args) -> int:
 
 
 def cmd_sweep(args) -> int:
+    if args.distributed:
+        import jax
+
+        jax.distributed.initialize()
     from . import sweep
 
     sw = sweep.load_sweep(args.config)
@@ -150,8 +160,9 @@ def cmd_sweep(args) -> int:
     out = _out_dir(args, Path(args.config).stem)
     table = sweep.run_sweep(sw, out, quiet=args.quiet)
     if sw.heatmap or sw.profile:
-        io.write_figure(out / "sweep.png", plots.sweep_figure(table, sw.heatmap, sw.profile,
-                                                              Path(sw.source).name))
+        for path in [out / "sweep.png"] + ([args.figure] if args.figure else []):
+            io.write_figure(path, plots.sweep_figure(table, sw.heatmap, sw.profile,
+                                                     Path(sw.source).name))
     n = len(table["member"])
     ok = table["status"] == "ok"
     best = int(np.argmin(np.where(ok, table["mse"], np.inf))) if ok.any() else None

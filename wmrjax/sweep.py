@@ -386,8 +386,15 @@ def mesh() -> Mesh:
 
 
 def _shard(tree, m: Mesh, spec):
+    """Global arrays over the mesh, each device taking its slice of the host's full copy (every
+    process builds the same chunk, so this works across hosts too)."""
     sharding = NamedSharding(m, spec)
-    return jax.tree.map(lambda x: jax.device_put(x, sharding) if eqx.is_array(x) else x, tree)
+
+    def put(x):
+        x = np.asarray(x)
+        return jax.make_array_from_callback(x.shape, sharding, lambda idx: x[idx])
+
+    return jax.tree.map(lambda x: put(x) if eqx.is_array(x) else x, tree)
 
 
 def _gather(x):
