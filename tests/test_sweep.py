@@ -58,12 +58,13 @@ def test_grid_equals_members_run_one_by_one(tmp_path):
                                                "robot.mass"))
         pb = problem("table1", "sim.duration=4.0", "network.warmup=300",
                      f"adaptation.eta=[{eta}, {eta}, {eta}]",
-                     f"adaptation.gamma=[1.0, {g1}, 1.0]", f"robot.mass={mass * 14.0}")
+                     f"adaptation.gamma=[1.0, {g1}, 1.0]", f"robot.mass={mass}")
         m = run_metrics(pb)
         np.testing.assert_allclose(table["mse"][i], float(m["metrics"]["mse"]), rtol=1e-10)
         np.testing.assert_allclose(table["final_K_theta"][i], float(m["final"]["K"][2]),
                                    rtol=1e-10)
     assert len(set(np.round(table["mse"], 12))) == 12
+    assert set(table["robot.mass"]) == {0.8 * 14.0, 1.2 * 14.0}  # relative axes show the value
     csv = (tmp_path / "out" / "results.csv").read_text().splitlines()
     assert len(csv) == 13 and csv[0].startswith("member,adaptation.eta,adaptation.gamma[1]")
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())

@@ -479,6 +479,13 @@ def _collect(out: Path, sw: Sweep, values: dict, n_chunks: int) -> dict:
             cols[a.name] = np.asarray([a.values[i] for i in v])
         elif v.ndim == 2:  # vector values: one column per element
             cols.update({f"{a.name}[{j}]": v[:, j] for j in range(v.shape[1])})
+        elif a.relative:  # the value the member ran with, not its multiplier
+            section, field = a.key.split(".", 1)
+            b = getattr(getattr(sw.base, section), field)
+            if isinstance(b, tuple) and a.index is None:
+                cols[f"{a.name} (x base)"] = v
+            else:
+                cols[a.name] = v * (b[a.index] if isinstance(b, tuple) else b)
         else:
             cols[a.name] = v
     for k in METRICS:
