@@ -74,14 +74,37 @@ def _parser() -> argparse.ArgumentParser:
                    "are then sharded over every host's devices; process 0 writes the results")
     w.add_argument("--figure", type=Path, default=None,
                    help="also write the heatmap/profile figure to this PNG path")
+
+    f = sub.add_parser("figures", help="regenerate the paper's figures (7, 8, 11–19)",
+                       description="Regenerate every figure of the study from its config into "
+                       "DIR (default figures/), each with a caption NAME.md.")
+    f.add_argument("--out", type=Path, default=Path("figures"), help="output folder (figures/)")
+    f.add_argument("--only", action="append", default=None, metavar="NAME",
+                   help="only this figure (repeatable): " + ", ".join(_figure_names()))
+    f.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override a key in every config of the study, e.g. sim.duration=20")
+
+    c = sub.add_parser("claims", help="check each testable claim of the paper",
+                       description="Run the study and print, for each claim of the paper this "
+                       "simulation can test, the measured evidence, the command that shows it and "
+                       "whether it holds; write DIR/claims.json.")
+    c.add_argument("--out", type=Path, default=Path("results/claims"),
+                   help="output folder (results/claims)")
+    c.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override a key in every config of the study")
     return p
+
+
+def _figure_names():
+    return ["fig07", "fig08"] + [f"fig{i}" for i in range(11, 20)]
 
 
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     try:
         return {"run": cmd_run, "table1": cmd_table1, "jacobians": cmd_jacobians,
-                "sweep": cmd_sweep}[args.command](args)
+                "sweep": cmd_sweep, "figures": cmd_figures, "claims": cmd_claims}[args.command](
+            args)
     except ConfigError as e:
         print(f"wmrjax: error: {e}", file=sys.stderr)
         return 2
@@ -174,6 +197,46 @@ def cmd_sweep(args) -> int:
                          and not k.startswith("final_"))
         print(f"  best MSE {table['mse'][best]:.6g} m² at {vals}")
     print(f"wrote {out}/")
+    return 0
+
+
+def _study(args):
+    from .config import parse_override
+    from .study import Study
+
+    for s in args.set:
+        parse_override(s)
+    st = Study(args.set)
+    st.cfg("table1")  # validate the overrides before anything runs
+    st.cfg("disturbance")
+    return st
+
+
+def cmd_figures(args) -> int:
+    from .config import ConfigError as CE
+
+    names = args.only or _figure_names()
+    bad = [n for n in names if n not in _figure_names()]
+    if bad:
+        raise CE(f"--only {bad[0]}: unknown figure (expected one of: "
+                 f"{', '.join(_figure_names())})")
+    st = _study(args)
+    from . import figures
+
+    for path in figures.write(names, args.out, st):
+        print(f"wrote {path} and its caption")
+    return 0
+
+
+def cmd_claims(args) -> int:
+    st = _study(args)
+    from . import claims, io
+
+    res = claims.check(st)
+    print(claims.report(res))
+    io.write_json(args.out / "claims.json", dict(claims=res, sets=list(args.set),
+                                                 provenance=io.provenance()))
+    print(f"wrote {args.out}/claims.json")
     return 0
 
 

@@ -114,8 +114,28 @@ REFERENCE_KEYS = {
 
 @dataclass(frozen=True)
 class ControllerConfig:
+    type: str = key("str", "backstepping", "backstepping: Eq. 27 through the platform's PD loop "
+                    "(gains adaptive or fixed); dynamic_nn: Eq. 27 with fixed gains and the "
+                    "dynamic-level NN torque controller of Fig. 5", choices=("backstepping",
+                                                                             "dynamic_nn"))
     gains: tuple = key("vec", (1.0, 120.0, 3.0), "(K_x, K_y, K_θ) of Eq. 27 (initial if adaptive)",
                        all_positive, 3)
+
+
+@dataclass(frozen=True)
+class DynamicNNConfig:
+    """The dynamic-level NN controller (Fig. 5, Fierro & Lewis), see `dynamic_nn`."""
+
+    k4: tuple = key("vec", (140.0, 4.4), "K_4 gains on the velocity error", nonneg, 2)
+    network: bool = key("bool", True, "add the network's torque (false: computed torque only)")
+    hidden: int = key("int", 10, "hidden tanh units", positive)
+    tuning_w: float = key("float", 10.0, "F, tuning rate of the output weights", nonneg)
+    tuning_v: float = key("float", 1.0, "G, tuning rate of the input weights", nonneg)
+    kappa: float = key("float", 0.1, "e-modification gain", nonneg)
+    nominal_mass: float = key("float", None, "the controller's model of m (default: [robot])",
+                              positive)
+    nominal_inertia: float = key("float", None, "its model of I_c (default: [robot])", positive)
+    nominal_com_offset: float = key("float", None, "its model of a (default: [robot])")
 
 
 @dataclass(frozen=True)
@@ -168,6 +188,7 @@ class Config:
     adaptation: AdaptationConfig = AdaptationConfig()
     network: NetworkConfig = NetworkConfig()
     disturbance: DisturbanceConfig = DisturbanceConfig()
+    dynamic_nn: DynamicNNConfig = DynamicNNConfig()
     source: str = "<dict>"
 
     @property
@@ -184,6 +205,7 @@ _SECTION_CLASSES = {
     "robot": RobotConfig, "velocity_loop": VelocityLoopConfig, "sim": SimConfig,
     "reference": ReferenceConfig, "controller": ControllerConfig,
     "adaptation": AdaptationConfig, "network": NetworkConfig, "disturbance": DisturbanceConfig,
+    "dynamic_nn": DynamicNNConfig,
 }
 
 
@@ -274,6 +296,9 @@ def from_dict(raw: dict, source: str = "<dict>") -> Config:
         raise ConfigError(f"{source}: [sim] duration: expected a whole number (≥ 1) of control "
                           f"periods of {sim.control_period} s, got {sim.duration}")
     ad = cfg.adaptation
+    if cfg.controller.type == "dynamic_nn" and ad.enabled:
+        raise ConfigError(f"{source}: [adaptation] enabled: expected false with [controller] "
+                          "type = 'dynamic_nn' (its kinematic gains are held fixed)")
     if any(lo > hi for lo, hi in zip(ad.gain_min, ad.gain_max)):
         raise ConfigError(f"{source}: [adaptation] gain_max: expected values ≥ gain_min "
                           f"{list(ad.gain_min)}, got {list(ad.gain_max)}")
@@ -338,6 +363,7 @@ def to_problem(cfg: Config, record_dtype: str | None = None):
 
     from .adaptation import Adaptation
     from .controllers import VelocityLoop
+    from .dynamic_nn import DynamicNN
     from .platform import Disturbance, Platform
     from .references import KINDS, Reference
     from .robot import Robot
@@ -366,8 +392,17 @@ def to_problem(cfg: Config, record_dtype: str | None = None):
                        K_max=a(ad.gain_max))
     excitation = Excitation(u_lo=a(net.excitation_speed[0]), u_hi=a(net.excitation_speed[1]),
                             w_max=a(net.excitation_turn_rate))
+    dn = cfg.dynamic_nn
+
+    def nom(v, robot_value):
+        return a(robot_value if v is None else v)
+
+    dyn = DynamicNN(K4=a(dn.k4), F=a(dn.tuning_w), G=a(dn.tuning_v), kappa=a(dn.kappa),
+                    m0=nom(dn.nominal_mass, r.mass), I0=nom(dn.nominal_inertia, r.inertia),
+                    a0=nom(dn.nominal_com_offset, r.com_offset), network=dn.network,
+                    hidden=dn.hidden)
     return Problem(
-        platform=platform, ref=reference, K0=a(cfg.controller.gains), adapt=adapt,
+        platform=platform, dyn=dyn, controller=cfg.controller.type, ref=reference, K0=a(cfg.controller.gains), adapt=adapt,
         net_lr=a(net.learning_rate), net_seed=jnp.asarray(net.seed, jnp.uint32),
         excitation=excitation, s0=a(cfg.sim.initial_pose + cfg.sim.initial_velocity),
         Ts=a(cfg.sim.control_period), n=cfg.sim.substeps, N=cfg.N,

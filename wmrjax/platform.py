@@ -69,3 +69,35 @@ def period(
     z = jnp.concatenate([s, jnp.stack([jnp.cos(s[2]), jnp.sin(s[2])])])
     (z_next, e_last), taus = lax.scan(substep, (z, e_c_prev), jnp.arange(n, dtype=s.dtype))
     return z_next[:5], e_last, taus
+
+
+def period_dynamic(
+    platform: Platform,
+    ctrl,
+    s: Array,
+    weights: tuple[Array, Array],
+    v_c: Array,
+    vc_dot: Array,
+    t0: Array,
+    Ts: Array,
+    n: int,
+    integrator: str = "rk4",
+):
+    """One control period under the dynamic-level NN controller (`dynamic_nn`) in place of the
+    platform's PD loop.  Returns (s_next, weights_next, τ of every substep (n, 2))."""
+    from . import dynamic_nn
+
+    dt = Ts / n
+    rob = platform.robot
+
+    def substep(carry, j):
+        z, (W, V) = carry
+        t = t0 + j * dt
+        tau, x, sig, e_c = dynamic_nn.torque(ctrl, W, V, z[3:5], v_c, vc_dot, rob)
+        d = disturbance_at(t, platform.disturbance)
+        step = INTEGRATORS[integrator](lambda zz, tt: dynamics_cs(zz, tau, d, rob))
+        return (step(z, t, dt), dynamic_nn.tune(ctrl, W, V, x, sig, e_c, dt)), tau
+
+    z = jnp.concatenate([s, jnp.stack([jnp.cos(s[2]), jnp.sin(s[2])])])
+    (z_next, weights), taus = lax.scan(substep, (z, weights), jnp.arange(n, dtype=s.dtype))
+    return z_next[:5], weights, taus

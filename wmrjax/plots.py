@@ -120,3 +120,153 @@ def sweep_figure(table: dict, heatmap=None, profile=None, title: str = ""):
         fig.suptitle(title)
     fig.tight_layout()
     return fig
+
+
+# ---- the paper's figures (Figs. 7, 8, 11–19); each takes host logs and plots their arrays ----
+
+def _e_tr(log):
+    return metrics.e_tr(log)
+
+
+def _pair(ax, runs: dict, y, label_suffix=""):
+    for (name, log), c in zip(runs.items(), ("C0", "C3", "C2", "C1")):
+        ax.plot(log["t"], y(log), color=c, lw=1.2, label=f"{name}{label_suffix}")
+
+
+def fig07_disturbance(runs: dict, start: float, end: float):
+    """e_tr and the path under a disturbance pulse, for each controller in `runs`."""
+    fig, ax = plt.subplots(1, 2, figsize=(13, 4.3))
+    _pair(ax[0], runs, _e_tr)
+    ax[0].axvspan(start, end, color="0.85", label="disturbance")
+    ax[0].set(xlabel="t [s]", ylabel="$e_{tr}$ [m]", title="trajectory error")
+    ax[0].legend()
+    ref = next(iter(runs.values()))["q_r"]
+    ax[1].plot(ref[:, 0], ref[:, 1], "k--", lw=1, label="reference")
+    for (name, log), c in zip(runs.items(), ("C0", "C3")):
+        ax[1].plot(log["s"][:, 0], log["s"][:, 1], color=c, lw=1.2, label=name)
+    ax[1].set(xlabel="x [m]", ylabel="y [m]", title="path")
+    ax[1].legend()
+    fig.tight_layout()
+    return fig
+
+
+def fig08_trajectories(study_runs: dict):
+    """x–y paths of each controller on each reference: {path: {controller: log}}."""
+    fig, ax = plt.subplots(1, len(study_runs), figsize=(5 * len(study_runs), 4.5))
+    for a, (path, runs) in zip(np.atleast_1d(ax), study_runs.items()):
+        ref = next(iter(runs.values()))["q_r"]
+        a.plot(ref[:, 0], ref[:, 1], "k--", lw=1, label="reference")
+        for (name, log), c in zip(runs.items(), ("C0", "C3")):
+            a.plot(log["s"][:, 0], log["s"][:, 1], color=c, lw=1.2, label=name)
+        a.set(xlabel="x [m]", ylabel="y [m]", title=path)
+        a.axis("equal")
+        a.legend()
+    fig.tight_layout()
+    return fig
+
+
+def fig11_linear_tuning(runs: dict):
+    """The robot's y(x) on the linear reference for each γ_y: {label: log}."""
+    fig, ax = plt.subplots(figsize=(7, 4.3))
+    ref = next(iter(runs.values()))["q_r"]
+    ax.plot(ref[:, 0], ref[:, 1], "k--", lw=1, label="reference")
+    for name, log in runs.items():
+        ax.plot(log["s"][:, 0], log["s"][:, 1], lw=1.2, label=name)
+    ax.set(xlabel="x [m]", ylabel="y [m]", title="gain tuning on a linear reference")
+    ax.legend()
+    fig.tight_layout()
+    return fig
+
+
+def _velocities(runs: dict, title: str):
+    fig, ax = plt.subplots(1, 2, figsize=(13, 4.2))
+    for name, log in runs.items():
+        ax[0].plot(log["t"], log["v_c"][:, 0], lw=1.1, label=name)
+        ax[1].plot(log["t"], log["v_c"][:, 1], lw=1.1, label=name)
+    ax[0].set(xlabel="t [s]", ylabel="$u_c$ [m/s]", title=title + ": linear velocity")
+    ax[1].set(xlabel="t [s]", ylabel=r"$\omega_c$ [rad/s]", title=title + ": angular velocity")
+    ax[0].legend()
+    fig.tight_layout()
+    return fig
+
+
+def fig12_linear_velocities(runs: dict):
+    """Commanded (u_c, ω_c) on the linear reference for each γ_y."""
+    return _velocities(runs, "linear reference")
+
+
+def _state_errors(runs: dict, title: str):
+    fig, ax = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+    for name, log in runs.items():
+        for i in range(3):
+            ax[i].plot(log["t"], log["e_p"][:, i], lw=1.1, label=name)
+    for i, lab in enumerate(("$e_x$ [m]", "$e_y$ [m]", r"$e_\theta$ [rad]")):
+        ax[i].set_ylabel(lab)
+    ax[0].set_title(title)
+    ax[0].legend()
+    ax[2].set_xlabel("t [s]")
+    fig.tight_layout()
+    return fig
+
+
+def fig13_linear_errors(runs: dict):
+    """e_x, e_y, e_θ (Eq. 26) on the linear reference."""
+    return _state_errors(runs, "state errors, linear reference")
+
+
+def fig14_sinusoid_paths(runs: dict):
+    """x–y paths of fixed against adaptive gains on the sinusoid."""
+    fig, ax = plt.subplots(figsize=(9, 4.3))
+    ref = next(iter(runs.values()))["q_r"]
+    ax.plot(ref[:, 0], ref[:, 1], "k--", lw=1, label="reference")
+    for (name, log), c in zip(runs.items(), ("C0", "C3")):
+        ax.plot(log["s"][:, 0], log["s"][:, 1], color=c, lw=1.2, label=name)
+    ax.set(xlabel="x [m]", ylabel="y [m]", title="sinusoidal reference")
+    ax.legend()
+    fig.tight_layout()
+    return fig
+
+
+def fig15_sinusoid_errors(runs: dict):
+    return _state_errors(runs, "state errors, sinusoidal reference")
+
+
+def fig16_sinusoid_velocities(runs: dict):
+    return _velocities(runs, "sinusoid")
+
+
+def fig17_gains(runs: dict):
+    """K_x, K_y, K_θ over time."""
+    fig, ax = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+    for name, log in runs.items():
+        for i in range(3):
+            ax[i].plot(log["t"], log["K"][:, i], lw=1.2, label=name)
+    for i, lab in enumerate(("$K_x$", "$K_y$", r"$K_\theta$")):
+        ax[i].set_ylabel(lab)
+    ax[0].legend()
+    ax[2].set_xlabel("t [s]")
+    fig.tight_layout()
+    return fig
+
+
+def fig18_trajectory_error(runs: dict):
+    """e_tr (Eq. 63) over time."""
+    fig, ax = plt.subplots(figsize=(9, 4))
+    _pair(ax, runs, _e_tr)
+    ax.set(xlabel="t [s]", ylabel="$e_{tr}$ [m]", title="trajectory position error")
+    ax.legend()
+    fig.tight_layout()
+    return fig
+
+
+def fig19_psd(runs: dict, fs: float):
+    """Welch PSD of e_tr."""
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for (name, log), c in zip(runs.items(), ("C0", "C3")):
+        f, P = metrics.welch(_e_tr(log), fs)
+        ax.semilogy(f, P, color=c, lw=1.2, label=name)
+    ax.set(xlabel="frequency [Hz]", ylabel="PSD of $e_{tr}$ [m²/Hz]",
+           title="power spectral density of the trajectory error")
+    ax.legend()
+    fig.tight_layout()
+    return fig

@@ -29,7 +29,8 @@ from jax import Array, lax
 from . import direct_model, jacobians
 from .adaptation import Adaptation, gain_gradient, optimizer, update
 from .controllers import backstepping, tracking_error
-from .platform import Platform, period
+from .dynamic_nn import DynamicNN, init_weights
+from .platform import Platform, period, period_dynamic
 from .references import Reference, evaluate
 
 
@@ -53,9 +54,11 @@ class Problem(eqx.Module):
     excitation: Excitation
     s0: Array  # initial state (x, y, θ, u, ω)
     Ts: Array  # control period [s]
+    dyn: DynamicNN  # the dynamic-level NN controller (used when controller == "dynamic_nn")
     n: int = eqx.field(static=True)  # substeps per period
     N: int = eqx.field(static=True)  # periods
     integrator: str = eqx.field(static=True, default="rk4")
+    controller: str = eqx.field(static=True, default="backstepping")  # or "dynamic_nn"
     jacobian: str = eqx.field(static=True, default="none")  # "none" (fixed gains) or a source
     net_inputs: str = eqx.field(static=True, default="increment")
     net_optimizer: str = eqx.field(static=True, default="adam")  # "adam" or "sgd"
@@ -66,11 +69,12 @@ class Problem(eqx.Module):
 
 class Carry(NamedTuple):
     s: Array
-    e_c_prev: Array
+    e_c_prev: Array  # PD loop's last velocity error; the last command v_c for dynamic_nn
     K: Array
     opt_state: optax.OptState
-    net: object  # array part of the network (None without one)
+    net: object  # array part of the direct-model network (None without one)
     net_opt: optax.OptState
+    dyn: object  # (Ŵ, V̂) of the dynamic-level controller (None without it)
     acc: dict
 
 
@@ -149,6 +153,11 @@ def init(pb: Problem, record_jacobians: bool = False) -> tuple[Carry, object]:
     q_r, v_r, w_r = evaluate(jnp.zeros((), dtype), pb.ref)
     v_c0 = backstepping(tracking_error(pb.s0[:3], q_r), v_r, w_r, K)
     e_c_prev = v_c0 - pb.s0[3:]  # no derivative kick at t = 0
+    dyn = None
+    if pb.controller == "dynamic_nn":
+        e_c_prev = v_c0  # v̇_c(0) = 0
+        dyn = init_weights(jax.random.fold_in(jax.random.key(pb.net_seed), 2), pb.dyn.hidden,
+                           dtype)
     net = net_opt = static = None
     if _uses_network(pb, record_jacobians):
         net, static, opt = _network(pb, dtype)
@@ -158,7 +167,7 @@ def init(pb: Problem, record_jacobians: bool = False) -> tuple[Carry, object]:
     z = jnp.zeros((), dtype)
     acc = dict(e2=z, e_max=z, smc_u=z, smc_w=z, smc_u_meas=z, smc_w_meas=z,
                finite=jnp.array(True))
-    return Carry(pb.s0, e_c_prev, K, optimizer(pb.adapt).init(K), net, net_opt, acc), static
+    return Carry(pb.s0, e_c_prev, K, optimizer(pb.adapt).init(K), net, net_opt, dyn, acc), static
 
 
 def step(pb: Problem, static, carry: Carry, k: Array, record_jacobians: bool = False):
@@ -170,7 +179,13 @@ def step(pb: Problem, static, carry: Carry, k: Array, record_jacobians: bool = F
     v_c = backstepping(e_p, v_r, w_r, K)  # 2
     Js = {}
     args = (pb.platform, s, e_prev, v_c, t, pb.Ts, pb.n, pb.integrator)
-    if pb.jacobian == "exact" or record_jacobians:  # 3
+    dyn = carry.dyn
+    if pb.controller == "dynamic_nn":  # 3, with the torque controller of Fig. 5
+        vc_dot = (v_c - e_prev) / pb.Ts
+        s1, dyn, tau = period_dynamic(pb.platform, pb.dyn, s, dyn, v_c, vc_dot, t, pb.Ts, pb.n,
+                                      pb.integrator)
+        e1 = v_c
+    elif pb.jacobian == "exact" or record_jacobians:  # 3
         Js["exact"], (s1, e1, tau) = jacobians.exact(*args)
     else:
         s1, e1, tau = period(*args)
@@ -194,7 +209,9 @@ def step(pb: Problem, static, carry: Carry, k: Array, record_jacobians: bool = F
     e_tr = jnp.hypot(e_p[0], e_p[1])  # |T_e (p_r − p)| = |p − p_r|  (Eq. 63)
     log["e_tr"] = e_tr
     acc = _accumulate(carry.acc, e_tr, v_c, s)
-    return Carry(s1, e1, K1, opt_state, net, net_opt, acc), log
+    if dyn is not None:
+        log["W_norm"] = jnp.sqrt(jnp.sum(dyn[0] ** 2) + jnp.sum(dyn[1] ** 2))
+    return Carry(s1, e1, K1, opt_state, net, net_opt, dyn, acc), log
 
 
 def run(pb: Problem, mode: str = "log", record_jacobians: bool = False) -> dict:

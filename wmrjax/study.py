@@ -1,0 +1,113 @@
+"""The paper's simulation study (Sec. 4) and experiment (Sec. 5) as runs of configs: every
+figure and every claim check takes its data from here.
+
+- Table 1 protocol (`configs/table1.toml`): fixed gains against NN-adaptive, on the sinusoid.
+- Gain tuning on a linear reference (Figs. 11–13): the adaptive run for several γ_y.
+- Dynamic-level NN controller (Fig. 5): its kinematic gains tuned once, by a grid search on the
+  linear reference, then held fixed for every other path, as the paper does.
+- Disturbance (Fig. 7, `configs/disturbance.toml`) and trajectories (Fig. 8: sinusoid, square,
+  circle): the dynamic-level NN controller against the indirect adaptive one.
+
+`Study(sets)` applies `--set` overrides to every config it loads, so the whole study can be
+shortened (`sim.duration=10`) for tests or changed in one line.
+"""
+
+from __future__ import annotations
+
+import itertools
+from functools import cached_property
+from pathlib import Path
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import config as C
+from .experiment import simulate
+from .rollout import run
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+LINEAR = ("reference.kind=linear", "reference.speed=0.3", "reference.heading=0.0")
+PATHS = {
+    "sinusoid": (),
+    "square": ("reference.kind=square", "reference.speed=0.3", "reference.side=3.0",
+               "reference.corner_radius=0.5"),
+    "circle": ("reference.kind=circle", "reference.speed=0.3", "reference.radius=1.5"),
+}
+GAMMA_Y = (1.0, 5.0, 20.0, 80.0)
+GAIN_GRID = dict(K_x=(0.5, 1.0, 2.0, 4.0), K_y=(10.0, 30.0, 60.0, 120.0), K_theta=(1.0, 3.0, 6.0))
+
+
+def _dynamic(gains) -> tuple:
+    return ("controller.type=dynamic_nn", "adaptation.enabled=false",
+            f"controller.gains=[{gains[0]}, {gains[1]}, {gains[2]}]")
+
+
+@eqx.filter_jit
+def _grid_mse(pb, K):
+    return jax.vmap(lambda k: run(eqx.tree_at(lambda p: p.K0, pb, k), "metrics")["metrics"]
+                    ["mse"])(K)
+
+
+class Study:
+    def __init__(self, sets=(), configs: Path = CONFIGS):
+        self.sets = tuple(sets)
+        self.configs = Path(configs)
+
+    def cfg(self, name: str, *extra) -> C.Config:
+        return C.load(self.configs / f"{name}.toml", [*self.sets, *extra])
+
+    def command(self, what: str) -> str:
+        sets = "".join(f" --set {s}" for s in self.sets)
+        return f"wmrjax {what}{sets}"
+
+    @cached_property
+    def table1(self) -> dict:
+        """Fixed gains and NN-adaptive on the sinusoid (Figs. 14–19, Table 1)."""
+        cfg = self.cfg("table1")
+        return dict(fixed=simulate(self.cfg("table1", "adaptation.enabled=false")),
+                    adaptive=simulate(cfg), config=cfg)
+
+    @cached_property
+    def linear_gamma(self) -> dict:
+        """The adaptive run on a linear reference for several γ_y (Figs. 11–13)."""
+        return {g: simulate(self.cfg("table1", *LINEAR, f"adaptation.gamma=[1.0, {g}, 1.0]"))
+                for g in GAMMA_Y}
+
+    @cached_property
+    def dynamic_gains(self) -> tuple:
+        """Kinematic gains of the dynamic-level NN controller: the best of a grid on the linear
+        reference (MSE), then held fixed."""
+        grid = np.array(list(itertools.product(*GAIN_GRID.values())))
+        pb = C.to_problem(self.cfg("table1", *LINEAR, *_dynamic((1.0, 1.0, 1.0))))
+        mse = np.asarray(_grid_mse(pb, jnp.asarray(grid, pb.K0.dtype)))
+        mse = np.where(np.isfinite(mse), mse, np.inf)
+        return tuple(float(k) for k in grid[int(np.argmin(mse))])
+
+    @cached_property
+    def disturbance(self) -> dict:
+        """Fig. 7: both controllers under the disturbance pulse of configs/disturbance.toml."""
+        return dict(indirect=simulate(self.cfg("disturbance")),
+                    dynamic=simulate(self.cfg("disturbance", *_dynamic(self.dynamic_gains))),
+                    config=self.cfg("disturbance"))
+
+    @cached_property
+    def trajectories(self) -> dict:
+        """Fig. 8: both controllers on the sinusoid, the square and the circle."""
+        out = {}
+        for name, sets in PATHS.items():
+            out[name] = dict(indirect=simulate(self.cfg("table1", *sets)),
+                             dynamic=simulate(self.cfg("table1", *sets,
+                                                       *_dynamic(self.dynamic_gains))))
+        return out
+
+
+def window_error(result: dict, cfg: C.Config, after: float = 2.0) -> dict:
+    """RMS and max of e_tr from the start of the disturbance to `after` seconds past its end."""
+    log = result["log"]
+    t = log["t"]
+    e = np.hypot(log["s"][:, 0] - log["q_r"][:, 0], log["s"][:, 1] - log["q_r"][:, 1])
+    w = (t >= cfg.disturbance.start) & (t < cfg.disturbance.end + after)
+    return dict(rms=float(np.sqrt(np.mean(e[w] ** 2))), max=float(np.max(e[w])),
+                samples=int(w.sum()))
