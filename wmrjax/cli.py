@@ -84,6 +84,30 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="override a key in every config of the study, e.g. sim.duration=20")
 
+    u = sub.add_parser("tune", help="tune traced parameters by gradient through the whole loop",
+                       description="Gradient descent (Adam) through the entire closed-loop scan "
+                       "on MSE plus optional weighted SMC_u, SMC_ω and smoothness, over the "
+                       "[tune] params of CONFIG, on its training references and initial poses; "
+                       "reports the held-out references too.  Writes DIR/tune.json, "
+                       "DIR/loss.png and a run with the tuned values in DIR/run/.")
+    u.add_argument("config", help="TOML config with a [tune] section (e.g. configs/tune.toml)")
+    u.add_argument("--out", type=Path, default=None, help="output folder (results/<name>-tune)")
+    u.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help=SET_HELP)
+
+    b = sub.add_parser("robustness", help="every controller under robot and sensing uncertainty",
+                       description="The robustness study of configs/robustness.toml: the paper's "
+                       "fixed gains, differentiably tuned fixed gains, adaptive (exact and NN "
+                       "Jacobians) and the dynamic-level NN controller, each on the same random "
+                       "draws of robot parameters, velocity noise, control delay and torque "
+                       "limit.  Writes DIR/robustness.md, robustness.json, robustness.csv and "
+                       "robustness.png.")
+    b.add_argument("config", nargs="?", default="configs/robustness.toml",
+                   help="robustness study file (default: configs/robustness.toml)")
+    b.add_argument("--out", type=Path, default=None, help="output folder (results/robustness)")
+    b.add_argument("--samples", type=int, default=None, help="override the number of draws")
+    b.add_argument("--quiet", action="store_true", help="no progress bars")
+
     c = sub.add_parser("claims", help="check each testable claim of the paper",
                        description="Run the study and print, for each claim of the paper this "
                        "simulation can test, the measured evidence, the command that shows it and "
@@ -103,8 +127,8 @@ def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     try:
         return {"run": cmd_run, "table1": cmd_table1, "jacobians": cmd_jacobians,
-                "sweep": cmd_sweep, "figures": cmd_figures, "claims": cmd_claims}[args.command](
-            args)
+                "sweep": cmd_sweep, "figures": cmd_figures, "claims": cmd_claims,
+                "tune": cmd_tune, "robustness": cmd_robustness}[args.command](args)
     except ConfigError as e:
         print(f"wmrjax: error: {e}", file=sys.stderr)
         return 2
@@ -237,6 +261,46 @@ def cmd_claims(args) -> int:
     io.write_json(args.out / "claims.json", dict(claims=res, sets=list(args.set),
                                                  provenance=io.provenance()))
     print(f"wrote {args.out}/claims.json")
+    return 0
+
+
+def cmd_tune(args) -> int:
+    from .config import load
+
+    cfg = load(args.config, args.set)
+    from . import experiment, io, plots, tune
+
+    tune.initial_theta(cfg, cfg.tune.params)  # refuse non-positive starting values early
+    out = _out_dir(args, Path(args.config).stem + "-tune")
+    print(f"{cfg.source}: tuning {', '.join(cfg.tune.params)} for {cfg.tune.steps} steps")
+    res = tune.tune(cfg, log_every=max(1, cfg.tune.steps // 10))
+    io.write_json(out / "tune.json", dict(res, config=cfg.source, provenance=io.provenance()))
+    io.write_figure(out / "loss.png", plots.loss_curve(res["history"]))
+    experiment.run_and_write(tune.tuned_config(cfg, res["tuned"]), out / "run")
+    h = res["history"]
+    print(f"  training loss {h[0]['loss']:.6g} -> {h[-1]['loss']:.6g} "
+          f"({res['train_members']} members)")
+    for k in res["params"]:
+        print(f"  {k}: {res['initial'][k]} -> {[round(v, 6) for v in res['tuned'][k]]}")
+    if "held_out" in res:
+        ho = res["held_out"]
+        print(f"  held-out {', '.join(ho['references'])}: MSE {ho['initial']['mse']:.6g} -> "
+              f"{ho['tuned']['mse']:.6g}")
+    print(f"wrote {out}/tune.json, loss.png, run/")
+    return 0
+
+
+def cmd_robustness(args) -> int:
+    from . import robustness
+
+    study = robustness.load(args.config, samples=args.samples)
+    from . import io
+
+    out = _out_dir(args, "robustness")
+    res = robustness.run_study(study, out, quiet=args.quiet)
+    print(res["markdown"])
+    io.write_text(out / "robustness.md", res["markdown"])
+    print(f"wrote {out}/robustness.md, robustness.json, robustness.csv, robustness.png")
     return 0
 
 

@@ -84,6 +84,10 @@ class SimConfig:
     initial_pose: tuple = key("vec", (0.0, 0.0, 0.0), "(x, y, θ) of A at t = 0", finite_vec, 3)
     initial_velocity: tuple = key("vec", (0.0, 0.0), "(u, ω) at t = 0", finite_vec, 2)
     integrator: str = key("str", "rk4", "plant integrator", choices=("rk4", "euler"))
+    velocity_noise: tuple = key("vec", (0.0, 0.0), "std of the (u, ω) measurement noise seen by "
+                                "the velocity loop and the network", nonneg, 2)
+    control_delay: int = key("int", 0, "periods the command waits before it is applied (0 or 1)",
+                             lambda v: None if v in (0, 1) else "0 or 1")
     dtype: str = key("str", "float64", "array dtype", choices=("float64", "float32"))
 
 
@@ -178,6 +182,35 @@ class DisturbanceConfig:
     torque: tuple = key("vec", (0.0, 0.0), "(d_u, d_ω)", finite_vec, 2)
 
 
+TUNABLE = ("controller.gains", "adaptation.eta", "adaptation.gamma", "adaptation.beta",
+           "velocity_loop.kp", "velocity_loop.kd")
+
+
+def _tunable(v):
+    bad = [p for p in v if p not in TUNABLE]
+    if bad or not v:
+        return "a non-empty list out of " + ", ".join(TUNABLE)
+    return None
+
+
+@dataclass(frozen=True)
+class TuneConfig:
+    """Differentiable tuning through the whole closed loop (`wmrjax tune`, see `tune`)."""
+
+    params: tuple = key("strs", ("controller.gains",), "the traced values to tune", _tunable)
+    steps: int = key("int", 50, "Adam steps", positive)
+    learning_rate: float = key("float", 0.05, "Adam learning rate (in log space)", positive)
+    weight_smc_u: float = key("float", 0.0, "loss weight of SMC_u / N", nonneg)
+    weight_smc_w: float = key("float", 0.0, "loss weight of SMC_ω / N", nonneg)
+    weight_smoothness: float = key("float", 0.0, "loss weight of Σ|Δv_c|² / N", nonneg)
+    checkpoint: bool = key("bool", True, "jax.checkpoint on the period step (bounded memory)")
+    train_references: tuple = key("strs", (), "config files whose [reference] to tune on, "
+                                  "relative to this file (default: this config's)")
+    held_out_references: tuple = key("strs", (), "config files whose [reference] to test on")
+    initial_poses: tuple = key("vecs", (), "initial poses to tune on (default: [sim] "
+                               "initial_pose)", length=3)
+
+
 @dataclass(frozen=True)
 class Config:
     robot: RobotConfig = RobotConfig()
@@ -189,6 +222,7 @@ class Config:
     network: NetworkConfig = NetworkConfig()
     disturbance: DisturbanceConfig = DisturbanceConfig()
     dynamic_nn: DynamicNNConfig = DynamicNNConfig()
+    tune: TuneConfig = TuneConfig()
     source: str = "<dict>"
 
     @property
@@ -205,7 +239,7 @@ _SECTION_CLASSES = {
     "robot": RobotConfig, "velocity_loop": VelocityLoopConfig, "sim": SimConfig,
     "reference": ReferenceConfig, "controller": ControllerConfig,
     "adaptation": AdaptationConfig, "network": NetworkConfig, "disturbance": DisturbanceConfig,
-    "dynamic_nn": DynamicNNConfig,
+    "dynamic_nn": DynamicNNConfig, "tune": TuneConfig,
 }
 
 
@@ -232,6 +266,17 @@ def _value(src: str, where: str, meta: dict, v: Any):
             raise bad("a string")
         if meta["choices"] and v not in meta["choices"]:
             raise bad("one of " + ", ".join(repr(c) for c in meta["choices"]))
+    elif kind == "strs":
+        if not isinstance(v, list) or not all(isinstance(x, str) for x in v):
+            raise bad("a list of strings")
+        v = tuple(v)
+    elif kind == "vecs":
+        n = meta["length"]
+        if (not isinstance(v, list) or not all(
+                isinstance(r, list) and len(r) == n and all(
+                    not isinstance(x, bool) and isinstance(x, (int, float)) for x in r) for r in v)):
+            raise bad(f"a list of lists of {n} numbers")
+        v = tuple(tuple(float(x) for x in r) for r in v)
     elif kind == "vec":
         n = meta["length"]
         if not isinstance(v, list) or len(v) != n:
@@ -402,7 +447,9 @@ def to_problem(cfg: Config, record_dtype: str | None = None):
                     a0=nom(dn.nominal_com_offset, r.com_offset), network=dn.network,
                     hidden=dn.hidden)
     return Problem(
-        platform=platform, dyn=dyn, controller=cfg.controller.type, ref=reference, K0=a(cfg.controller.gains), adapt=adapt,
+        platform=platform, dyn=dyn, controller=cfg.controller.type,
+        delay=a(float(cfg.sim.control_delay)), noise_v=a(cfg.sim.velocity_noise),
+        noisy=any(v > 0 for v in cfg.sim.velocity_noise), ref=reference, K0=a(cfg.controller.gains), adapt=adapt,
         net_lr=a(net.learning_rate), net_seed=jnp.asarray(net.seed, jnp.uint32),
         excitation=excitation, s0=a(cfg.sim.initial_pose + cfg.sim.initial_velocity),
         Ts=a(cfg.sim.control_period), n=cfg.sim.substeps, N=cfg.N,

@@ -20,11 +20,11 @@ from .robot import M_bar_diag, S_A
 SOURCES = ("exact", "analytic", "nn")
 
 
-def exact(platform: Platform, s, e_c_prev, v_c, t0, Ts, n: int, integrator: str):
+def exact(platform: Platform, s, e_c_prev, v_c, t0, Ts, n: int, integrator: str, noise=None):
     """(J (3×2), (s_next, e_c_prev_next, τ)) from one forward-mode pass over the period."""
 
     def pose_next(vc):
-        out = period(platform, s, e_c_prev, vc, t0, Ts, n, integrator)
+        out = period(platform, s, e_c_prev, vc, t0, Ts, n, integrator, noise)
         return out[0][:3], out
 
     return jax.jacfwd(pose_next, has_aux=True)(v_c)

@@ -47,8 +47,10 @@ def period(
     Ts: Array,
     n: int,
     integrator: str = "rk4",
+    noise: Array | None = None,
 ) -> tuple[Array, Array, Array]:
-    """Advance one control period under the held command v_c.
+    """Advance one control period under the held command v_c; `noise` (n, 2), if given, is added
+    to the velocity the loop measures at each substep.
 
     Returns (s_next, e_c_prev_next, τ of every substep (n, 2)).  The plant is integrated as
     `robot.dynamics_cs`, with cos θ and sin θ as states started from θ: the same ODE as
@@ -60,7 +62,7 @@ def period(
     def substep(carry, j):
         z, e_prev = carry
         t = t0 + j * dt
-        e_c = v_c - z[3:5]
+        e_c = v_c - (z[3:5] if noise is None else z[3:5] + noise[j.astype(jnp.int32)])
         tau = pd_torque(e_c, e_prev, dt, platform.loop, rob)
         d = disturbance_at(t, platform.disturbance)
         step = INTEGRATORS[integrator](lambda zz, tt: dynamics_cs(zz, tau, d, rob))
@@ -82,6 +84,7 @@ def period_dynamic(
     Ts: Array,
     n: int,
     integrator: str = "rk4",
+    noise: Array | None = None,
 ):
     """One control period under the dynamic-level NN controller (`dynamic_nn`) in place of the
     platform's PD loop.  Returns (s_next, weights_next, τ of every substep (n, 2))."""
@@ -93,7 +96,8 @@ def period_dynamic(
     def substep(carry, j):
         z, (W, V) = carry
         t = t0 + j * dt
-        tau, x, sig, e_c = dynamic_nn.torque(ctrl, W, V, z[3:5], v_c, vc_dot, rob)
+        v = z[3:5] if noise is None else z[3:5] + noise[j.astype(jnp.int32)]
+        tau, x, sig, e_c = dynamic_nn.torque(ctrl, W, V, v, v_c, vc_dot, rob)
         d = disturbance_at(t, platform.disturbance)
         step = INTEGRATORS[integrator](lambda zz, tt: dynamics_cs(zz, tau, d, rob))
         return (step(z, t, dt), dynamic_nn.tune(ctrl, W, V, x, sig, e_c, dt)), tau

@@ -270,3 +270,38 @@ def fig19_psd(runs: dict, fs: float):
     ax.legend()
     fig.tight_layout()
     return fig
+
+
+def loss_curve(history: list[dict]):
+    """The tuning loss (and its MSE part) per Adam step."""
+    fig, ax = plt.subplots(figsize=(7, 4))
+    steps = [h["step"] for h in history]
+    ax.semilogy(steps, [h["loss"] for h in history], label="loss")
+    ax.semilogy(steps, [h["mse"] for h in history], "--", label="MSE part")
+    ax.set(xlabel="Adam step", ylabel="training loss", title="differentiable tuning")
+    ax.legend()
+    fig.tight_layout()
+    return fig
+
+
+def robustness_figure(mse: dict, delay: dict):
+    """Distribution of log10 MSE per controller, without and with the one-period delay."""
+    fig, ax = plt.subplots(figsize=(11, 4.8))
+    names = list(mse)
+    pos, data, colors = [], [], []
+    for i, n in enumerate(names):
+        m, d = np.asarray(mse[n], float), np.asarray(delay[n]) > 0.5
+        for j, sel in enumerate((~d, d)):
+            x = np.log10(m[sel & np.isfinite(m)])
+            if len(x):
+                pos.append(3 * i + j)
+                data.append(x)
+                colors.append("C0" if j == 0 else "C3")
+    parts = ax.violinplot(data, positions=pos, showmedians=True, widths=0.9)
+    for body, c in zip(parts["bodies"], colors):
+        body.set_facecolor(c)
+    ax.set_xticks([3 * i + 0.5 for i in range(len(names))], names, rotation=10)
+    ax.set(ylabel="log10 MSE [m²]", title="MSE under uncertainty (blue: no delay, red: one-period "
+           "delay; diverged members left out)")
+    fig.tight_layout()
+    return fig

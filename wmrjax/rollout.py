@@ -55,10 +55,13 @@ class Problem(eqx.Module):
     s0: Array  # initial state (x, y, θ, u, ω)
     Ts: Array  # control period [s]
     dyn: DynamicNN  # the dynamic-level NN controller (used when controller == "dynamic_nn")
+    delay: Array  # 1.0: the command of period k is applied in period k+1 (0.0: none)
+    noise_v: Array  # std of the velocity measurement noise (u, ω) seen by the loops (noisy only)
     n: int = eqx.field(static=True)  # substeps per period
     N: int = eqx.field(static=True)  # periods
     integrator: str = eqx.field(static=True, default="rk4")
     controller: str = eqx.field(static=True, default="backstepping")  # or "dynamic_nn"
+    noisy: bool = eqx.field(static=True, default=False)  # draw velocity measurement noise
     jacobian: str = eqx.field(static=True, default="none")  # "none" (fixed gains) or a source
     net_inputs: str = eqx.field(static=True, default="increment")
     net_optimizer: str = eqx.field(static=True, default="adam")  # "adam" or "sgd"
@@ -134,8 +137,11 @@ def _warmup(pb: Problem, net, net_opt, static, opt):
     return net, net_opt
 
 
-def _accumulate(acc, e_tr, v_c, s):
+def _accumulate(acc, e_tr, v_c, s, v_made):
+    """Running sums of sample k; v_c: the command sent to the platform in period k, v_made: the
+    one the controller made at sample k (they differ under a control delay)."""
     return dict(
+        v_prev=v_made, smooth=acc["smooth"] + jnp.sum((v_made - acc["v_prev"]) ** 2),
         e2=acc["e2"] + e_tr**2,
         e_max=jnp.maximum(acc["e_max"], e_tr),
         smc_u=acc["smc_u"] + jnp.abs(v_c[0]),
@@ -165,8 +171,8 @@ def init(pb: Problem, record_jacobians: bool = False) -> tuple[Carry, object]:
         if pb.warmup > 0:
             net, net_opt = _warmup(pb, net, net_opt, static, opt)
     z = jnp.zeros((), dtype)
-    acc = dict(e2=z, e_max=z, smc_u=z, smc_w=z, smc_u_meas=z, smc_w_meas=z,
-               finite=jnp.array(True))
+    acc = dict(e2=z, e_max=z, smc_u=z, smc_w=z, smc_u_meas=z, smc_w_meas=z, smooth=z,
+               v_prev=v_c0, finite=jnp.array(True))
     return Carry(pb.s0, e_c_prev, K, optimizer(pb.adapt).init(K), net, net_opt, dyn, acc), static
 
 
@@ -177,13 +183,19 @@ def step(pb: Problem, static, carry: Carry, k: Array, record_jacobians: bool = F
     q_r, v_r, w_r = evaluate(t, pb.ref)  # 1
     e_p = tracking_error(s[:3], q_r)
     v_c = backstepping(e_p, v_r, w_r, K)  # 2
+    v_c_made = v_c
+    v_c = v_c + pb.delay * (carry.acc["v_prev"] - v_c)  # sent: a one-period delay if delay = 1
+    noise = None
+    if pb.noisy:
+        key = jax.random.fold_in(jax.random.fold_in(jax.random.key(pb.net_seed), 3), k)
+        noise = pb.noise_v * jax.random.normal(key, (pb.n, 2), s.dtype)
     Js = {}
-    args = (pb.platform, s, e_prev, v_c, t, pb.Ts, pb.n, pb.integrator)
+    args = (pb.platform, s, e_prev, v_c, t, pb.Ts, pb.n, pb.integrator, noise)
     dyn = carry.dyn
     if pb.controller == "dynamic_nn":  # 3, with the torque controller of Fig. 5
         vc_dot = (v_c - e_prev) / pb.Ts
         s1, dyn, tau = period_dynamic(pb.platform, pb.dyn, s, dyn, v_c, vc_dot, t, pb.Ts, pb.n,
-                                      pb.integrator)
+                                      pb.integrator, noise)
         e1 = v_c
     elif pb.jacobian == "exact" or record_jacobians:  # 3
         Js["exact"], (s1, e1, tau) = jacobians.exact(*args)
@@ -192,8 +204,9 @@ def step(pb: Problem, static, carry: Carry, k: Array, record_jacobians: bool = F
     net, net_opt = carry.net, carry.net_opt
     if _uses_network(pb, record_jacobians):  # 4
         opt = _net_optimizer(pb)
-        net, net_opt, model = _learn(pb, net, net_opt, static, opt, v_c, s, s1)
-        Js["nn"] = direct_model.jacobian(model, pb.net_inputs, v_c, s, pb.Ts)
+        s_meas = s if noise is None else s.at[3:].add(noise[0])
+        net, net_opt, model = _learn(pb, net, net_opt, static, opt, v_c, s_meas, s1)
+        Js["nn"] = direct_model.jacobian(model, pb.net_inputs, v_c, s_meas, pb.Ts)
     if pb.jacobian == "analytic" or record_jacobians:
         Js["analytic"] = jacobians.analytic(pb.platform, s[2], pb.Ts)
     opt_state, K1 = carry.opt_state, K
@@ -208,15 +221,18 @@ def step(pb: Problem, static, carry: Carry, k: Array, record_jacobians: bool = F
         log.update({f"J_{name}": J for name, J in Js.items()})
     e_tr = jnp.hypot(e_p[0], e_p[1])  # |T_e (p_r − p)| = |p − p_r|  (Eq. 63)
     log["e_tr"] = e_tr
-    acc = _accumulate(carry.acc, e_tr, v_c, s)
+    acc = _accumulate(carry.acc, e_tr, v_c, s, v_c_made)
     if dyn is not None:
         log["W_norm"] = jnp.sqrt(jnp.sum(dyn[0] ** 2) + jnp.sum(dyn[1] ** 2))
     return Carry(s1, e1, K1, opt_state, net, net_opt, dyn, acc), log
 
 
-def run(pb: Problem, mode: str = "log", record_jacobians: bool = False) -> dict:
+def run(pb: Problem, mode: str = "log", record_jacobians: bool = False,
+        checkpoint: bool = False) -> dict:
     """Roll out N periods.  mode="log": the stacked log of every sample plus `final`;
-    mode="metrics": only the running metrics and the final carry's state and gains."""
+    mode="metrics": only the running metrics and the final carry's state and gains.
+    checkpoint=True wraps the period in `jax.checkpoint`, so reverse-mode differentiation
+    through the rollout stores the carry per period and recomputes the rest."""
     if mode not in ("log", "metrics"):
         raise ValueError(f"mode must be 'log' or 'metrics', got {mode!r}")
     carry, static = init(pb, record_jacobians)
@@ -224,6 +240,9 @@ def run(pb: Problem, mode: str = "log", record_jacobians: bool = False) -> dict:
     def body(c, k):
         c, log = step(pb, static, c, k, record_jacobians)
         return c, (log if mode == "log" else None)
+
+    if checkpoint:
+        body = jax.checkpoint(body)
 
     carry, logs = lax.scan(body, carry, jnp.arange(pb.N))
     out = dict(metrics=metrics_from_acc(carry.acc, pb.N), final=dict(s=carry.s, K=carry.K))
@@ -237,4 +256,5 @@ def metrics_from_acc(acc: dict, N: int) -> dict:
     mse = acc["e2"] / N
     return dict(mse=mse, rmse=jnp.sqrt(mse), max_error=acc["e_max"], smc_u=acc["smc_u"],
                 smc_w=acc["smc_w"], smc_u_measured=acc["smc_u_meas"],
-                smc_w_measured=acc["smc_w_meas"], finite=acc["finite"])
+                smc_w_measured=acc["smc_w_meas"], smoothness=acc["smooth"],
+                finite=acc["finite"])

@@ -69,6 +69,8 @@ LEAVES = {
     "sim.initial_pose": (lambda p: p.s0, slice(0, 3)),
     "sim.initial_velocity": (lambda p: p.s0, slice(3, 5)),
     "controller.gains": (lambda p: p.K0, None),
+    "sim.control_delay": (lambda p: p.delay, None),
+    "sim.velocity_noise": (lambda p: p.noise_v, None),
     "adaptation.gamma": (lambda p: p.adapt.gamma, None),
     "adaptation.eta": (lambda p: p.adapt.eta, None),
     "adaptation.beta": (lambda p: p.adapt.beta, None),
@@ -230,6 +232,9 @@ def _axis(src, i, t, mode, base: C.Config, folder: Path) -> Axis:
     meta = _spec(name)
     section, field = name.split(".", 1)
     base_value = getattr(getattr(base, section), field)
+    if name == "sim.velocity_noise" and not any(base_value):
+        raise _err(src, f"{where} key", "the base config draws no velocity noise: give it a "
+                   "nonzero [sim] velocity_noise, which switches the noise on for the sweep")
     length = meta["length"]
     if index is not None and (length is None or index >= length):
         raise _err(src, f"{where} key", f"{name} has no element {index}")
@@ -408,13 +413,16 @@ def _gather(x):
 STATUS = {0: "ok", 1: "diverged: non-finite state", 2: "diverged: error above bound"}
 
 
-def run_sweep(sw: Sweep, out: Path, quiet: bool = False, stop_after: int | None = None) -> dict:
-    """Run (or resume) a sweep into `out`; returns the final table (None if stopped early)."""
+def run_sweep(sw: Sweep, out: Path, quiet: bool = False, stop_after: int | None = None,
+              values: dict | None = None) -> dict:
+    """Run (or resume) a sweep into `out`; returns the final table (None if stopped early).
+    `values` ({axis name: array}) replaces the members drawn from `sw` (its `raw` must then
+    describe them, for the manifest)."""
     out = Path(out)
     manifest = dict(sw.describe(), digest=sw.digest(), chunk=sw.chunk)
     _claim(out, manifest, sw)
     base = C.to_problem(sw.base)
-    values = members(sw)
+    values = members(sw) if values is None else values
     M = len(next(iter(values.values())))
     m = mesh()
     chunk = math.ceil(min(sw.chunk, M) / m.size) * m.size

@@ -1,0 +1,121 @@
+"""Differentiable tuning, the delay and noise models, and the robustness study."""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from helpers import CONFIGS, cfg, run_log
+
+from wmrjax import robustness, tune
+from wmrjax.config import to_problem
+from wmrjax.platform import period
+
+
+@pytest.mark.parametrize("sets", [["adaptation.enabled=false"],
+                                  ["adaptation.jacobian=exact", "adaptation.eta=[90.0, 90.0, 90.0]"]])
+def test_rollout_gradient_matches_central_differences(sets):
+    c = cfg("table1", "sim.duration=2.0", "network.warmup=0", *sets)
+    pb = to_problem(c)
+    refs, s0s = tune.members(c, (), ())
+    theta = tune.initial_theta(c, ("controller.gains",))
+
+    def L(th):
+        return tune.loss_fn({"controller.gains": th}, pb, refs, s0s, c.tune, False)[0]
+
+    g = jax.jit(jax.grad(L))(theta["controller.gains"])
+    Lj = jax.jit(L)
+    h = 1e-5
+    fd = np.array([(Lj(theta["controller.gains"] + h * e) - Lj(theta["controller.gains"] - h * e))
+                   / (2 * h) for e in jnp.eye(3)])
+    np.testing.assert_allclose(g, fd, rtol=1e-5, atol=1e-12)
+    assert np.all(np.abs(fd) > 1e-8)  # every gain matters, so the check is not of zeros
+
+
+def test_checkpoint_gives_the_same_gradient():
+    c = cfg("table1", "sim.duration=3.0", "network.warmup=50")
+    pb = to_problem(c)
+    refs, s0s = tune.members(c, (), ())
+    theta = tune.initial_theta(c, ("controller.gains", "adaptation.gamma"))
+
+    def grad(ck):
+        return jax.jit(jax.grad(lambda th: tune.loss_fn(th, pb, refs, s0s, c.tune, ck)[0]))(theta)
+
+    a, b = grad(False), grad(True)
+    for k in theta:
+        np.testing.assert_allclose(a[k], b[k], rtol=1e-10, atol=1e-15)
+
+
+def test_tuning_beats_poor_gains_on_held_out_references():
+    c = cfg("tune", "sim.duration=10.0", "tune.steps=15")
+    res = tune.tune(c)
+    h = res["history"]
+    assert h[-1]["loss"] < 0.5 * h[0]["loss"]
+    ho = res["held_out"]
+    assert ho["tuned"]["mse"] < 0.7 * ho["initial"]["mse"]
+    assert res["train_members"] == 4  # two references × two initial poses
+    assert all(v > 0 for v in res["tuned"]["controller.gains"])
+
+
+def test_tune_refuses_values_that_cannot_be_tuned_in_log_space():
+    c = cfg("tune", "velocity_loop.kd=[0.0, 0.006]", "tune.params=['velocity_loop.kd']")
+    with pytest.raises(Exception, match="must start positive"):
+        tune.initial_theta(c, c.tune.params)
+
+
+def test_one_period_delay_applies_the_previous_command():
+    c = cfg("table1", "sim.duration=1.0", "adaptation.enabled=false", "sim.control_delay=1")
+    pb = to_problem(c)
+    log = run_log(pb)["log"]
+    s, sent = np.asarray(log["s"]), np.asarray(log["v_c"])  # the log holds the commands sent
+    # period 0 sends the command made at 0 (nothing older exists), period 1 that one again
+    np.testing.assert_array_equal(sent[1], sent[0])
+    s1, e1, _ = period(pb.platform, s[0], sent[0] - s[0, 3:], sent[0], 0.0, pb.Ts, pb.n)
+    s2, e2, _ = period(pb.platform, s1, e1, sent[0], pb.Ts, pb.Ts, pb.n)
+    s3, _, _ = period(pb.platform, s2, e2, sent[2], 2 * pb.Ts, pb.Ts, pb.n)
+    # and what period 2 sent is what the controller made at sample 1, from s[1]
+    from wmrjax.controllers import backstepping, tracking_error
+    from wmrjax.references import evaluate
+
+    q_r, v_r, w_r = evaluate(jnp.asarray(pb.Ts), pb.ref)
+    made1 = backstepping(tracking_error(s[1, :3], q_r), v_r, w_r, pb.K0)
+    np.testing.assert_allclose(sent[2], made1, rtol=1e-13)
+    np.testing.assert_allclose(np.stack([s1, s2, s3]), s[1:4], rtol=1e-12, atol=1e-14)
+    plain = np.asarray(run_log(to_problem(cfg("table1", "sim.duration=1.0",
+                                              "adaptation.enabled=false")))["log"]["s"])
+    assert np.any(plain[2] != s[2])
+
+
+def test_velocity_noise_enters_only_when_drawn():
+    base = ["sim.duration=3.0", "adaptation.enabled=false"]
+    quiet = run_log(to_problem(cfg("table1", *base)))["log"]
+    pb = to_problem(cfg("table1", *base, "sim.velocity_noise=[0.02, 0.02]"))
+    zero = run_log(eqx.tree_at(lambda p: p.noise_v, pb, pb.noise_v * 0))["log"]
+    np.testing.assert_array_equal(zero["s"], quiet["s"])  # σ = 0: no effect at all
+    noisy = run_log(pb)["log"]
+    assert np.any(noisy["s"] != quiet["s"])
+
+
+def test_robustness_study_has_one_row_per_controller(tmp_path):
+    (tmp_path / "table1.toml").write_text((CONFIGS / "table1.toml").read_text())
+    for f in ("linear.toml",):
+        (tmp_path / f).write_text((CONFIGS / f).read_text())
+    text = (CONFIGS / "robustness.toml").read_text()
+    text = text.replace('set = ["sim.duration=30.0", "network.warmup=5000"]',
+                        'set = ["sim.duration=3.0", "network.warmup=100"]')
+    text = text.replace("samples = 600", "samples = 8").replace("tune_steps = 40",
+                                                                "tune_steps = 2")
+    p = tmp_path / "robustness.toml"
+    p.write_text(text)
+    st = robustness.load(p)
+    res = robustness.run_study(st, tmp_path / "out", quiet=True)
+    assert list(res["summary"]) == list(robustness.CONTROLLERS)
+    rows = [line for line in res["markdown"].splitlines() if line.startswith("| ")][1:]
+    assert len(rows) == 5
+    # the same draws for every controller
+    t = res["tables"]
+    for name in robustness.CONTROLLERS[1:]:
+        np.testing.assert_array_equal(t[name]["robot.mass"], t["paper fixed gains"]["robot.mass"])
+    assert (tmp_path / "out" / "robustness.png").stat().st_size > 10_000
+    csv = (tmp_path / "out" / "robustness.csv").read_text().splitlines()
+    assert len(csv) == 1 + 5 * 8

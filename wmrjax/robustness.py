@@ -1,0 +1,233 @@
+"""Robustness study (beyond the paper): every controller on the same random draws of the
+uncertainty the paper's experiment faced but its simulation did not model.
+
+Controllers (each a base config plus overrides, one compiled sweep each):
+- paper fixed gains: K = (1, 120, 3), adaptation off;
+- tuned fixed gains: K from `tune` (gradient through the whole loop, nominal robot, no noise);
+- adaptive, exact Jacobian, and adaptive, NN Jacobian: the paper's law with η × `eta_scale`;
+- dynamic-level NN (Fig. 5): kinematic gains from the linear-reference grid of `study`.
+Uncertainty (Latin hypercube over the ranges, a Bernoulli draw for the delay): mass, inertia,
+CoM offset and wheel radius relative to the nominal robot (the controllers' models and the
+analytic Jacobian use the true values only where the method itself would know them: the
+dynamic-level NN's nominal model stays at the nominal robot), velocity measurement noise, a
+one-period control delay, a per-wheel torque limit.  The draws are the members of a sweep
+(`sweep.run_sweep`), so the study is sharded, resumable and flags divergent members.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+from . import config as C
+from . import io, sweep
+from .config import ConfigError
+
+FACTORS = {  # uncertainty key -> (config key, relative)
+    "mass": ("robot.mass", True), "inertia": ("robot.inertia", True),
+    "com_offset": ("robot.com_offset", True), "wheel_radius": ("robot.wheel_radius", True),
+    "velocity_noise": ("sim.velocity_noise", False), "torque_limit": ("robot.torque_limit", False),
+}
+CONTROLLERS = ("paper fixed gains", "tuned fixed gains", "adaptive (exact J)", "adaptive (NN J)",
+               "dynamic-level NN")
+
+
+@dataclasses.dataclass(frozen=True)
+class Robustness:
+    source: str
+    base: Path
+    sets: tuple
+    samples: int
+    seed: int
+    chunk: int
+    error_bound: float
+    eta_scale: float
+    tune_steps: int
+    ranges: dict
+    delay_share: float
+    raw: dict
+
+
+def load(path, samples: int | None = None) -> Robustness:
+    path = Path(path)
+    raw = C.read_toml(path)
+    src = str(path)
+    for sec in raw:
+        if sec not in ("robustness", "uncertainty"):
+            raise ConfigError(f"{src}: [{sec}]: unknown section (expected [robustness], "
+                              "[uncertainty])")
+    r, u = raw.get("robustness", {}), raw.get("uncertainty", {})
+    known = {"base", "set", "samples", "seed", "chunk", "error_bound", "eta_scale", "tune_steps"}
+    for k in r:
+        if k not in known:
+            raise ConfigError(f"{src}: [robustness] {k}: unknown key (expected one of: "
+                              f"{', '.join(sorted(known))})")
+    for k in u:
+        if k not in (*FACTORS, "delay_share"):
+            raise ConfigError(f"{src}: [uncertainty] {k}: unknown key (expected one of: "
+                              f"{', '.join([*FACTORS, 'delay_share'])})")
+
+    def num(table, sec, k, default, check, what):
+        v = table.get(k, default)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not check(v):
+            raise ConfigError(f"{src}: [{sec}] {k}: expected {what}, got {v!r}")
+        return v
+
+    if not isinstance(r.get("base"), str):
+        raise ConfigError(f"{src}: [robustness] base: expected the path of a base config")
+    sets = r.get("set", [])
+    if not isinstance(sets, list) or not all(isinstance(s, str) for s in sets):
+        raise ConfigError(f"{src}: [robustness] set: expected a list of 'section.key=value'")
+    ranges = {}
+    for k in FACTORS:
+        if k in u:
+            v = u[k]
+            if (not isinstance(v, list) or len(v) != 2 or not all(
+                    isinstance(x, (int, float)) and not isinstance(x, bool) and x >= 0 for x in v)
+                    or v[0] > v[1]):
+                raise ConfigError(f"{src}: [uncertainty] {k}: expected [low, high] with "
+                                  f"0 <= low <= high, got {v!r}")
+            ranges[k] = (float(v[0]), float(v[1]))
+    if "torque_limit" in ranges and ranges["torque_limit"][0] <= 0:
+        raise ConfigError(f"{src}: [uncertainty] torque_limit: expected a positive low end")
+    study = Robustness(
+        source=src, base=path.parent / r["base"], sets=tuple(sets),
+        samples=samples or num(r, "robustness", "samples", 600, lambda v: int(v) == v and v >= 1,
+                               "a positive integer"),
+        seed=num(r, "robustness", "seed", 0, lambda v: int(v) == v and v >= 0, "an integer ≥ 0"),
+        chunk=num(r, "robustness", "chunk", 256, lambda v: int(v) == v and v >= 1,
+                  "a positive integer"),
+        error_bound=num(r, "robustness", "error_bound", 5.0, lambda v: v > 0, "a positive number"),
+        eta_scale=num(r, "robustness", "eta_scale", 1.0, lambda v: v >= 0, "a number ≥ 0"),
+        tune_steps=num(r, "robustness", "tune_steps", 40, lambda v: int(v) == v and v >= 1,
+                       "a positive integer"),
+        ranges=ranges, delay_share=num(u, "uncertainty", "delay_share", 0.0,
+                                       lambda v: 0 <= v <= 1, "a share in [0, 1]"),
+        raw=raw)
+    for name in CONTROLLERS:  # validate every controller's config before anything runs
+        _controller_cfg(study, name, gains=(1.0, 1.0, 1.0))
+    return study
+
+
+def _controller_cfg(st: Robustness, name: str, gains=None) -> C.Config:
+    sets = [*st.sets, "sim.velocity_noise=[0.01, 0.01]"]  # noise drawn (its size is an axis)
+    eta = [f"adaptation.eta=[{', '.join(str(x * st.eta_scale) for x in (0.9, 0.9, 0.9))}]"]
+    g = f"controller.gains=[{', '.join(str(x) for x in gains)}]" if gains else None
+    extra = {
+        "paper fixed gains": ["adaptation.enabled=false", "controller.gains=[1.0, 120.0, 3.0]"],
+        "tuned fixed gains": ["adaptation.enabled=false", g],
+        "adaptive (exact J)": ["adaptation.enabled=true", "adaptation.jacobian=exact", *eta],
+        "adaptive (NN J)": ["adaptation.enabled=true", "adaptation.jacobian=nn", *eta],
+        "dynamic-level NN": ["adaptation.enabled=false", "controller.type=dynamic_nn", g],
+    }[name]
+    return C.load(st.base, [*sets, *[e for e in extra if e]])
+
+
+def draws(st: Robustness) -> dict:
+    """The uncertainty of every draw: {sweep axis name: values}, shared by every controller."""
+    rng = np.random.default_rng(st.seed)
+    n, names = st.samples, list(st.ranges)
+    u = (np.stack([rng.permutation(n) for _ in names], 1) + rng.random((n, len(names)))) / n
+    out = {FACTORS[k][0]: lo + (hi - lo) * u[:, j] for j, (k, (lo, hi)) in
+           enumerate(st.ranges.items())}
+    out["sim.control_delay"] = (rng.random(n) < st.delay_share).astype(float)
+    return out
+
+
+def _axes(st: Robustness) -> tuple:
+    axes = [sweep.Axis(key=FACTORS[k][0], index=None, values=(), range=r, relative=FACTORS[k][1])
+            for k, r in st.ranges.items()]
+    axes.append(sweep.Axis(key="sim.control_delay", index=None, values=(), range=(0.0, 1.0),
+                           relative=False))
+    return tuple(axes)
+
+
+def gains(st: Robustness, quiet: bool = True) -> dict:
+    """The tuned fixed gains and the dynamic-level NN's linear-tuned gains."""
+    from .study import Study
+    from .tune import tune
+
+    nominal = C.load(st.base, [*st.sets, "adaptation.enabled=false",
+                               "controller.gains=[1.0, 120.0, 3.0]"])
+    nominal = dataclasses.replace(nominal, tune=dataclasses.replace(
+        nominal.tune, params=("controller.gains",), steps=st.tune_steps, learning_rate=0.05,
+        train_references=(), held_out_references=(), initial_poses=()))
+    tuned = tuple(tune(nominal)["tuned"]["controller.gains"])
+    dyn = Study(st.sets, configs=st.base.parent).dynamic_gains
+    return {"tuned fixed gains": tuned, "dynamic-level NN": dyn}
+
+
+def run_study(st: Robustness, out: Path, quiet: bool = False) -> dict:
+    out = Path(out)
+    g = gains(st)
+    values = draws(st)
+    tables = {}
+    for name in CONTROLLERS:
+        cfg = _controller_cfg(st, name, g.get(name))
+        sw = sweep.Sweep(source=f"{st.source} [{name}]", base=cfg, axes=_axes(st), mode="random",
+                         chunk=st.chunk, error_bound=st.error_bound, samples=st.samples,
+                         method="lhs", seed=st.seed, heatmap=None, profile=None,
+                         raw=dict(st.raw, controller=name, gains=g))
+        sub = out / name.replace(" ", "_").replace("(", "").replace(")", "")
+        tables[name] = sweep.run_sweep(sw, sub, quiet=quiet, values=values)
+    summary = summarize(tables)
+    md = markdown(st, g, summary)
+    rows = ["controller,member," + ",".join(FACTORS[k][0] for k in st.ranges)
+            + ",sim.control_delay,mse,status"]
+    for name, t in tables.items():
+        for i in range(len(t["member"])):
+            vals = ",".join(repr(float(t[FACTORS[k][0]][i])) for k in st.ranges)
+            rows.append(f'"{name}",{i},{vals},{int(t["sim.control_delay"][i])},'
+                        f'{float(t["mse"][i])!r},{t["status"][i]}')
+    io.write_text(out / "robustness.csv", "\n".join(rows) + "\n")
+    io.write_json(out / "robustness.json", dict(source=st.source, gains=g, summary=summary,
+                                                provenance=io.provenance()))
+    from . import plots
+
+    io.write_figure(out / "robustness.png", plots.robustness_figure(
+        {k: t["mse"] for k, t in tables.items()},
+        {k: t["sim.control_delay"] for k, t in tables.items()}))
+    return dict(tables=tables, summary=summary, gains=g, markdown=md)
+
+
+def summarize(tables: dict) -> dict:
+    out = {}
+    for name, t in tables.items():
+        mse = np.asarray(t["mse"], float)
+        ok = np.isfinite(mse)
+        d = np.asarray(t["sim.control_delay"]) > 0.5
+        q = np.nanpercentile(mse, [10, 50, 90]) if ok.any() else [np.nan] * 3
+        corr = {}
+        for k in t:
+            if k.startswith(("robot.", "sim.velocity")) and ok.sum() > 2:
+                x = np.asarray(t[k], float)[ok]
+                rx, ry = np.argsort(np.argsort(x)), np.argsort(np.argsort(np.log(mse[ok])))
+                corr[k] = float(np.corrcoef(rx, ry)[0, 1]) if np.ptp(x) > 0 else 0.0
+        out[name] = dict(members=len(mse), diverged=int((~ok).sum()), p10=float(q[0]),
+                         median=float(q[1]), p90=float(q[2]),
+                         median_no_delay=float(np.nanmedian(mse[~d])) if (~d & ok).any() else None,
+                         median_delay=float(np.nanmedian(mse[d])) if (d & ok).any() else None,
+                         rank_correlation=corr)
+    return out
+
+
+def markdown(st: Robustness, g: dict, summary: dict) -> str:
+    ranges = ", ".join(f"{k} {lo:g}–{hi:g}{' ×' if FACTORS[k][1] else ''}"
+                       for k, (lo, hi) in st.ranges.items())
+    lines = [f"Robustness study ({st.source}): {st.samples} draws of {ranges}; "
+             f"one-period delay in {st.delay_share:.0%} of them.",
+             f"Tuned fixed gains {tuple(round(x, 3) for x in g['tuned fixed gains'])}; "
+             f"dynamic-level NN gains {g['dynamic-level NN']}; adaptive η × {st.eta_scale:g}.", "",
+             "| controller | median MSE [m²] | 10–90 % | no delay | with delay | diverged | "
+             "strongest factor (rank corr. with log MSE) |", "|---|---|---|---|---|---|---|"]
+    for name, s in summary.items():
+        f = max(s["rank_correlation"].items(), key=lambda kv: abs(kv[1]), default=("", 0.0))
+        nd = "–" if s["median_no_delay"] is None else f"{s['median_no_delay']:.4g}"
+        wd = "–" if s["median_delay"] is None else f"{s['median_delay']:.4g}"
+        lines.append(f"| {name} | {s['median']:.4g} | {s['p10']:.3g}–{s['p90']:.3g} | {nd} | "
+                     f"{wd} | {s['diverged']} of {s['members']} | {f[0]} ({f[1]:+.2f}) |")
+    return "\n".join(lines) + "\n"
+
+

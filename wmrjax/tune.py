@@ -1,0 +1,132 @@
+"""Differentiable tuning through the whole closed loop (beyond the paper).
+
+The paper tunes its fixed gains by hand and its adaptive law looks one period ahead.  Here the
+loss of an entire rollout,
+    L(θ) = mean over members [ MSE + w_u SMC_u/N + w_ω SMC_ω/N + w_s Σ_k |v_c(k) − v_c(k−1)|²/N ],
+is differentiated with `jax.value_and_grad` through the `lax.scan` of every period (the PD loop,
+the substeps, the network's training and the gain adaptation included) and minimised with Adam.
+θ are the chosen traced values (`config.TUNABLE`) in log space, so gains stay positive (β in
+logit space, so it stays in (0, 1)).  The members are the product of the training references and
+initial poses; `jax.checkpoint` on the period step keeps memory bounded for long horizons.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+from pathlib import Path
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from . import config as C
+from .rollout import run
+from .sweep import LEAVES
+
+
+def _to_theta(name, x):
+    return jnp.log(x / (1 - x)) if name == "adaptation.beta" else jnp.log(x)
+
+
+def _from_theta(name, th):
+    return jax.nn.sigmoid(th) if name == "adaptation.beta" else jnp.exp(th)
+
+
+def members(cfg: C.Config, refs: tuple, poses: tuple):
+    """(Reference batch, s0 batch): every reference file's path × every initial pose."""
+    folder = Path(cfg.source.split(" (with")[0]).parent
+    base = C.to_problem(cfg)
+    rs = [C.to_problem(C.load(folder / f)).ref for f in refs] if refs else [base.ref]
+    ps = [jnp.asarray(p + cfg.sim.initial_velocity, base.s0.dtype) for p in poses] or [base.s0]
+    pairs = list(itertools.product(rs, ps))
+    return (jax.tree.map(lambda *x: jnp.stack(x), *[r for r, _ in pairs]),
+            jnp.stack([p for _, p in pairs]))
+
+
+def initial_theta(cfg: C.Config, params) -> dict:
+    base = C.to_problem(cfg)
+    out = {}
+    for name in params:
+        v = LEAVES[name][0](base)
+        if not bool(jnp.all(v > 0)) or (name == "adaptation.beta" and not bool(jnp.all(v < 1))):
+            raise C.ConfigError(f"{cfg.source}: [tune] params: {name} must start "
+                                f"{'in (0, 1)' if name == 'adaptation.beta' else 'positive'} "
+                                f"to be tuned in log space, got {np.asarray(v).tolist()}")
+        out[name] = _to_theta(name, v)
+    return out
+
+
+def with_values(pb, values: dict):
+    for name, v in values.items():
+        pb = eqx.tree_at(LEAVES[name][0], pb, v)
+    return pb
+
+
+def loss_fn(theta: dict, pb, refs, s0s, tc: C.TuneConfig, checkpoint: bool):
+    values = {k: _from_theta(k, th) for k, th in theta.items()}
+    q = with_values(pb, values)
+
+    def one(ref, s0):
+        m = run(eqx.tree_at(lambda p: (p.ref, p.s0), q, (ref, s0)), "metrics",
+                checkpoint=checkpoint)["metrics"]
+        return (m["mse"] + (tc.weight_smc_u * m["smc_u"] + tc.weight_smc_w * m["smc_w"]
+                            + tc.weight_smoothness * m["smoothness"]) / pb.N, m["mse"])
+
+    loss, mse = jax.vmap(one)(refs, s0s)
+    return jnp.mean(loss), jnp.mean(mse)
+
+
+@eqx.filter_jit
+def _value_and_grad(theta, pb, refs, s0s, tc, checkpoint):
+    return jax.value_and_grad(loss_fn, has_aux=True)(theta, pb, refs, s0s, tc, checkpoint)
+
+
+@eqx.filter_jit
+def _loss(theta, pb, refs, s0s, tc):
+    return loss_fn(theta, pb, refs, s0s, tc, False)
+
+
+def tune(cfg: C.Config, log_every: int = 0) -> dict:
+    tc = cfg.tune
+    pb = C.to_problem(cfg)
+    theta = initial_theta(cfg, tc.params)
+    refs, s0s = members(cfg, tc.train_references, tc.initial_poses)
+    opt = optax.adam(tc.learning_rate)
+    state = opt.init(theta)
+    history = []
+    for i in range(tc.steps):
+        (loss, mse), g = _value_and_grad(theta, pb, refs, s0s, tc, tc.checkpoint)
+        history.append(dict(step=i, loss=float(loss), mse=float(mse)))
+        if log_every and i % log_every == 0:
+            print(f"  step {i:4d}  loss {float(loss):.6g}  MSE {float(mse):.6g}")
+        if not np.isfinite(float(loss)):
+            break
+        updates, state = opt.update(g, state, theta)
+        theta = optax.apply_updates(theta, updates)
+    final, final_mse = _loss(theta, pb, refs, s0s, tc)
+    history.append(dict(step=len(history), loss=float(final), mse=float(final_mse)))
+    initial = {k: np.asarray(LEAVES[k][0](pb)).tolist() for k in tc.params}
+    tuned = {k: np.asarray(_from_theta(k, th)).tolist() for k, th in theta.items()}
+    out = dict(params=list(tc.params), initial=initial, tuned=tuned, history=history,
+               train_members=int(s0s.shape[0]))
+    if tc.held_out_references:
+        h_refs, h_s0s = members(cfg, tc.held_out_references, tc.initial_poses)
+        th0 = initial_theta(cfg, tc.params)
+        l0, m0 = _loss(th0, pb, h_refs, h_s0s, tc)
+        l1, m1 = _loss(theta, pb, h_refs, h_s0s, tc)
+        out["held_out"] = dict(references=list(tc.held_out_references),
+                               initial=dict(loss=float(l0), mse=float(m0)),
+                               tuned=dict(loss=float(l1), mse=float(m1)))
+    return out
+
+
+def tuned_config(cfg: C.Config, tuned: dict) -> C.Config:
+    """The config with the tuned values written in (for a run, or as a starting point)."""
+    for name, v in tuned.items():
+        section, key = name.split(".")
+        sec = getattr(cfg, section)
+        cfg = dataclasses.replace(cfg, **{section: dataclasses.replace(sec, **{key: tuple(v)})})
+    return cfg
