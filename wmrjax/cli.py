@@ -107,6 +107,8 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--out", type=Path, default=None, help="output folder (results/robustness)")
     b.add_argument("--samples", type=int, default=None, help="override the number of draws")
     b.add_argument("--quiet", action="store_true", help="no progress bars")
+    b.add_argument("--figure", type=Path, default=None,
+                   help="also write the MSE-distribution figure to this PNG path")
 
     c = sub.add_parser("claims", help="check each testable claim of the paper",
                        description="Run the study and print, for each claim of the paper this "
@@ -297,7 +299,7 @@ def cmd_robustness(args) -> int:
     from . import io
 
     out = _out_dir(args, "robustness")
-    res = robustness.run_study(study, out, quiet=args.quiet)
+    res = robustness.run_study(study, out, quiet=args.quiet, figure=args.figure)
     print(res["markdown"])
     io.write_text(out / "robustness.md", res["markdown"])
     print(f"wrote {out}/robustness.md, robustness.json, robustness.csv, robustness.png")

@@ -159,7 +159,7 @@ def gains(st: Robustness, quiet: bool = True) -> dict:
     return {"tuned fixed gains": tuned, "dynamic-level NN": dyn}
 
 
-def run_study(st: Robustness, out: Path, quiet: bool = False) -> dict:
+def run_study(st: Robustness, out: Path, quiet: bool = False, figure: Path | None = None) -> dict:
     out = Path(out)
     g = gains(st)
     values = draws(st)
@@ -186,30 +186,37 @@ def run_study(st: Robustness, out: Path, quiet: bool = False) -> dict:
                                                 provenance=io.provenance()))
     from . import plots
 
-    io.write_figure(out / "robustness.png", plots.robustness_figure(
-        {k: t["mse"] for k, t in tables.items()},
-        {k: t["sim.control_delay"] for k, t in tables.items()}))
+    for path in [out / "robustness.png"] + ([figure] if figure else []):
+        io.write_figure(path, plots.robustness_figure(
+            {k: t["mse"] for k, t in tables.items()},
+            {k: t["sim.control_delay"] for k, t in tables.items()}))
     return dict(tables=tables, summary=summary, gains=g, markdown=md)
 
 
 def summarize(tables: dict) -> dict:
+    """Per controller: survival (no delay / delay), MSE quantiles over every draw with a diverged
+    draw counted as infinite MSE (so survivors are not cherry-picked), the median over the draws
+    that every controller survives (a paired comparison), and the factor whose rank correlates
+    most with log MSE among survivors."""
+    common = np.all([np.isfinite(np.asarray(t["mse"], float)) for t in tables.values()], axis=0)
     out = {}
     for name, t in tables.items():
         mse = np.asarray(t["mse"], float)
         ok = np.isfinite(mse)
         d = np.asarray(t["sim.control_delay"]) > 0.5
-        q = np.nanpercentile(mse, [10, 50, 90]) if ok.any() else [np.nan] * 3
+        q = np.percentile(np.where(ok, mse, np.inf), [10, 50, 90])
         corr = {}
         for k in t:
             if k.startswith(("robot.", "sim.velocity")) and ok.sum() > 2:
                 x = np.asarray(t[k], float)[ok]
                 rx, ry = np.argsort(np.argsort(x)), np.argsort(np.argsort(np.log(mse[ok])))
                 corr[k] = float(np.corrcoef(rx, ry)[0, 1]) if np.ptp(x) > 0 else 0.0
-        out[name] = dict(members=len(mse), diverged=int((~ok).sum()), p10=float(q[0]),
-                         median=float(q[1]), p90=float(q[2]),
-                         median_no_delay=float(np.nanmedian(mse[~d])) if (~d & ok).any() else None,
-                         median_delay=float(np.nanmedian(mse[d])) if (d & ok).any() else None,
-                         rank_correlation=corr)
+        out[name] = dict(members=len(mse), diverged=int((~ok).sum()),
+                         survive_no_delay=float(ok[~d].mean()) if (~d).any() else None,
+                         survive_delay=float(ok[d].mean()) if d.any() else None,
+                         p10=float(q[0]), median=float(q[1]), p90=float(q[2]),
+                         median_common=float(np.median(mse[common])) if common.any() else None,
+                         common_draws=int(common.sum()), rank_correlation=corr)
     return out
 
 
@@ -219,15 +226,23 @@ def markdown(st: Robustness, g: dict, summary: dict) -> str:
     lines = [f"Robustness study ({st.source}): {st.samples} draws of {ranges}; "
              f"one-period delay in {st.delay_share:.0%} of them.",
              f"Tuned fixed gains {tuple(round(x, 3) for x in g['tuned fixed gains'])}; "
-             f"dynamic-level NN gains {g['dynamic-level NN']}; adaptive η × {st.eta_scale:g}.", "",
-             "| controller | median MSE [m²] | 10–90 % | no delay | with delay | diverged | "
-             "strongest factor (rank corr. with log MSE) |", "|---|---|---|---|---|---|---|"]
+             f"dynamic-level NN gains {g['dynamic-level NN']}; adaptive η × {st.eta_scale:g}. "
+             f"Diverged (non-finite or e_tr > {st.error_bound:g} m) counts as infinite MSE.", "",
+             "| controller | survives, no delay | survives, delay | median MSE [m²] | 90 % | "
+             "median on the draws all survive | strongest factor (rank corr.) |",
+             "|---|---|---|---|---|---|---|"]
+
+    def fmt(x):
+        return "∞" if x is None or not np.isfinite(x) else f"{x:.4g}"
+
+    def pct(x):
+        return "–" if x is None else f"{x:.0%}"
+
     for name, s in summary.items():
         f = max(s["rank_correlation"].items(), key=lambda kv: abs(kv[1]), default=("", 0.0))
-        nd = "–" if s["median_no_delay"] is None else f"{s['median_no_delay']:.4g}"
-        wd = "–" if s["median_delay"] is None else f"{s['median_delay']:.4g}"
-        lines.append(f"| {name} | {s['median']:.4g} | {s['p10']:.3g}–{s['p90']:.3g} | {nd} | "
-                     f"{wd} | {s['diverged']} of {s['members']} | {f[0]} ({f[1]:+.2f}) |")
+        lines.append(f"| {name} | {pct(s['survive_no_delay'])} | {pct(s['survive_delay'])} | "
+                     f"{fmt(s['median'])} | {fmt(s['p90'])} | {fmt(s['median_common'])} "
+                     f"({s['common_draws']} draws) | {f[0]} ({f[1]:+.2f}) |")
     return "\n".join(lines) + "\n"
 
 
