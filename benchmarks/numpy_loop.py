@@ -34,8 +34,10 @@ def run(p: dict, net: dict, N: int) -> dict:
     gamma, eta, beta = np.asarray(p["gamma"]), np.asarray(p["eta"]), np.asarray(p["beta"])
     Kmin, Kmax, lr = np.asarray(p["K_min"]), np.asarray(p["K_max"]), p["lr"]
     W1, b1, W2, b2 = (np.array(net[k]) for k in ("W1", "b1", "W2", "b2"))
-    adam = {k: [np.zeros_like(w), np.zeros_like(w)] for k, w in
-            (("W1", W1), ("b1", b1), ("W2", W2), ("b2", b2))}
+    adam = {
+        k: [np.zeros_like(w), np.zeros_like(w)]
+        for k, w in (("W1", W1), ("b1", b1), ("W2", W2), ("b2", b2))
+    }
     Binv = 0.5 * R * np.array([[1.0, 1.0 / L], [1.0, -1.0 / L]])
     dt = Ts / n
 
@@ -43,8 +45,15 @@ def run(p: dict, net: dict, N: int) -> dict:
         th, u, w = s[2], s[3], s[4]
         Fu = (tau[0] + tau[1]) / R
         Fw = L * (tau[0] - tau[1]) / R
-        return np.array([u * math.cos(th), u * math.sin(th), w, a * w * w + Fu / m,
-                         (Fw - m * a * w * u) / (I_c + m * a * a)])
+        return np.array(
+            [
+                u * math.cos(th),
+                u * math.sin(th),
+                w,
+                a * w * w + Fu / m,
+                (Fw - m * a * w * u) / (I_c + m * a * a),
+            ]
+        )
 
     def Te(th):
         c, s = math.cos(th), math.sin(th)
@@ -56,8 +65,12 @@ def run(p: dict, net: dict, N: int) -> dict:
         return e
 
     def command(e, v_r, w_r, K):
-        return np.array([v_r * math.cos(e[2]) + K[0] * e[0],
-                         w_r + K[1] * v_r * e[1] + K[2] * v_r * math.sin(e[2])])
+        return np.array(
+            [
+                v_r * math.cos(e[2]) + K[0] * e[0],
+                w_r + K[1] * v_r * e[1] + K[2] * v_r * math.sin(e[2]),
+            ]
+        )
 
     ref = (p["v"], p["A"], p["P"])
     s = np.array(p["s0"], float)
@@ -76,7 +89,7 @@ def run(p: dict, net: dict, N: int) -> dict:
         smc_u += abs(v_c[0])
         smc_w += abs(v_c[1])
         s_old = s.copy()
-        for j in range(n):  # the PD loop and RK4, torque held over each substep
+        for _ in range(n):  # the PD loop and RK4, torque held over each substep
             e_c = v_c - s[3:]
             tau = Binv @ (kp * e_c + kd * (e_c - e_prev) / dt)
             tau = np.clip(tau, -p["tau_max"], p["tau_max"])

@@ -33,8 +33,10 @@ ROOT = HERE.parent
 def problem(dtype: str, periods: int):
     import wmrjax
 
-    cfg = wmrjax.load(ROOT / "configs" / "table1.toml", [
-        f"sim.dtype='{dtype}'", "network.warmup=0", f"sim.duration={periods * 0.05}"])
+    cfg = wmrjax.load(
+        ROOT / "configs" / "table1.toml",
+        [f"sim.dtype='{dtype}'", "network.warmup=0", f"sim.duration={periods * 0.05}"],
+    )
     return cfg, wmrjax.to_problem(cfg)
 
 
@@ -72,8 +74,15 @@ def time_sweep(dtype: str, members: int, periods: int, repeats: int = 3):
         jax.block_until_ready(compiled(etas))
         ts.append(time.perf_counter() - t0)
     t = min(ts)
-    return dict(dtype=dtype, members=members, periods=periods, compile_s=t_compile, run_s=t,
-                periods_per_s=members * periods / t, devices=len(etas.sharding.device_set))
+    return dict(
+        dtype=dtype,
+        members=members,
+        periods=periods,
+        compile_s=t_compile,
+        run_s=t,
+        periods_per_s=members * periods / t,
+        devices=len(etas.sharding.device_set),
+    )
 
 
 def numpy_check(periods: int):
@@ -90,30 +99,59 @@ def numpy_check(periods: int):
     cfg, pb = problem("float64", periods)
     carry, static = eqx.filter_jit(rollout.init)(pb)
     mlp = eqx.combine(carry.net, static)
-    net = dict(W1=mlp.layers[0].weight, b1=mlp.layers[0].bias, W2=mlp.layers[1].weight,
-               b2=mlp.layers[1].bias)
+    net = dict(
+        W1=mlp.layers[0].weight,
+        b1=mlp.layers[0].bias,
+        W2=mlp.layers[1].weight,
+        b2=mlp.layers[1].bias,
+    )
     r, ad, rb = cfg.robot, cfg.adaptation, cfg.reference
-    p = dict(m=r.mass, I_c=r.inertia, a=r.com_offset, R=r.wheel_radius, L=r.half_axle,
-             tau_max=r.torque_limit, kp=cfg.velocity_loop.kp, kd=cfg.velocity_loop.kd,
-             Ts=cfg.sim.control_period, n=cfg.sim.substeps, gamma=ad.gamma, eta=ad.eta,
-             beta=ad.beta, K_min=ad.gain_min, K_max=ad.gain_max, lr=cfg.network.learning_rate,
-             v=rb.speed, A=rb.amplitude, P=rb.period,
-             s0=cfg.sim.initial_pose + cfg.sim.initial_velocity, K0=cfg.controller.gains)
+    p = dict(
+        m=r.mass,
+        I_c=r.inertia,
+        a=r.com_offset,
+        R=r.wheel_radius,
+        L=r.half_axle,
+        tau_max=r.torque_limit,
+        kp=cfg.velocity_loop.kp,
+        kd=cfg.velocity_loop.kd,
+        Ts=cfg.sim.control_period,
+        n=cfg.sim.substeps,
+        gamma=ad.gamma,
+        eta=ad.eta,
+        beta=ad.beta,
+        K_min=ad.gain_min,
+        K_max=ad.gain_max,
+        lr=cfg.network.learning_rate,
+        v=rb.speed,
+        A=rb.amplitude,
+        P=rb.period,
+        s0=cfg.sim.initial_pose + cfg.sim.initial_velocity,
+        K0=cfg.controller.gains,
+    )
     t0 = time.perf_counter()
     ref = numpy_loop.run(p, {k: np.asarray(v) for k, v in net.items()}, periods)
     t_np = time.perf_counter() - t0
     out = jax.jit(lambda q: rollout.run(q, "metrics"))(pb)
-    return dict(periods=periods, numpy_s=t_np, numpy_periods_per_s=periods / t_np,
-                numpy_mse=ref["mse"], wmrjax_mse=float(out["metrics"]["mse"]),
-                numpy_smc_w=ref["smc_w"], wmrjax_smc_w=float(out["metrics"]["smc_w"]),
-                mse_rel_diff=abs(ref["mse"] - float(out["metrics"]["mse"])) / ref["mse"])
+    return dict(
+        periods=periods,
+        numpy_s=t_np,
+        numpy_periods_per_s=periods / t_np,
+        numpy_mse=ref["mse"],
+        wmrjax_mse=float(out["metrics"]["mse"]),
+        numpy_smc_w=ref["smc_w"],
+        wmrjax_smc_w=float(out["metrics"]["smc_w"]),
+        mse_rel_diff=abs(ref["mse"] - float(out["metrics"]["mse"])) / ref["mse"],
+    )
 
 
 def peak_memory(periods: int, members: int) -> float:
     """Peak RSS [MiB] of a fresh process running one metrics-only sweep of that horizon."""
-    code = (f"import sys; sys.path.insert(0, {str(HERE)!r}); import run as b, resource, jax; "
-            f"r = b.time_sweep('float32', {members}, {periods}, repeats=1); "
-            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)")
+    code = (
+        f"import sys; sys.path.insert(0, {str(HERE)!r}); import run as b, resource, jax; "
+        f"r = b.time_sweep('float32', {members}, {periods}, repeats=1); "
+        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)"
+    )
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     return float(p.stdout.strip().splitlines()[-1])
 
@@ -129,8 +167,10 @@ def machine() -> str:
                 break
     except OSError:
         pass
-    return (f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, "
-            f"jax {jax.__version__} on {jax.default_backend()} ({jax.devices()[0].device_kind})")
+    return (
+        f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, "
+        f"jax {jax.__version__} on {jax.default_backend()} ({jax.devices()[0].device_kind})"
+    )
 
 
 def main():
@@ -152,32 +192,52 @@ def main():
     f32 = next(r for r in rows if r["dtype"] == "float32" and r["members"] == 1024)
     speedup = f32["periods_per_s"] / check["numpy_periods_per_s"]
 
-    lines = ["# Benchmark: the NN-adaptive closed loop", "",
-             f"Machine: {machine()}.  Command: `python benchmarks/run.py"
-             f"{' --quick' if args.quick else ''}`.", "",
-             "The loop: configs/table1.toml (10 substeps per period, the network trained and its "
-             "Jacobian taken every period, the gains adapted every period), warm-up off, "
-             f"metrics-only mode, {P} periods, every member with its own η; the members are "
-             "sharded over the JAX devices (wmrjax exposes one CPU device per core).", "",
-             "| dtype | members | devices | compile [s] | run [s] | control periods / s |",
-             "|---|---|---|---|---|---|"]
-    lines += [f"| {r['dtype']} | {r['members']} | {r['devices']} | {r['compile_s']:.2f} | "
-              f"{r['run_s']:.4f} | {r['periods_per_s']:.3g} |" for r in rows]
-    lines += ["", "Time against horizon (float32, 1024 members):", "",
-              "| periods | run [s] | periods / s |", "|---|---|---|"]
-    lines += [f"| {r['periods']} | {r['run_s']:.4f} | {r['periods_per_s']:.3g} |"
-              for r in horizon]
-    lines += ["", "Numpy loop (one robot, float64, a Python loop over periods and substeps, "
-              "`benchmarks/numpy_loop.py`) against wmrjax on the same run:", "",
-              f"- MSE numpy {check['numpy_mse']:.12g}, wmrjax {check['wmrjax_mse']:.12g} "
-              f"(relative difference {check['mse_rel_diff']:.2g}); SMC_ω numpy "
-              f"{check['numpy_smc_w']:.10g}, wmrjax {check['wmrjax_smc_w']:.10g}",
-              f"- numpy: {check['numpy_periods_per_s']:.3g} periods / s",
-              f"- **speed-up of the 1024-member float32 sweep over the numpy loop: "
-              f"{speedup:.0f}×**"]
+    lines = [
+        "# Benchmark: the NN-adaptive closed loop",
+        "",
+        f"Machine: {machine()}.  Command: `python benchmarks/run.py"
+        f"{' --quick' if args.quick else ''}`.",
+        "",
+        "The loop: configs/table1.toml (10 substeps per period, the network trained and its "
+        "Jacobian taken every period, the gains adapted every period), warm-up off, "
+        f"metrics-only mode, {P} periods, every member with its own η; the members are "
+        "sharded over the JAX devices (wmrjax exposes one CPU device per core).",
+        "",
+        "| dtype | members | devices | compile [s] | run [s] | control periods / s |",
+        "|---|---|---|---|---|---|",
+    ]
+    lines += [
+        f"| {r['dtype']} | {r['members']} | {r['devices']} | {r['compile_s']:.2f} | "
+        f"{r['run_s']:.4f} | {r['periods_per_s']:.3g} |"
+        for r in rows
+    ]
+    lines += [
+        "",
+        "Time against horizon (float32, 1024 members):",
+        "",
+        "| periods | run [s] | periods / s |",
+        "|---|---|---|",
+    ]
+    lines += [f"| {r['periods']} | {r['run_s']:.4f} | {r['periods_per_s']:.3g} |" for r in horizon]
+    lines += [
+        "",
+        "Numpy loop (one robot, float64, a Python loop over periods and substeps, "
+        "`benchmarks/numpy_loop.py`) against wmrjax on the same run:",
+        "",
+        f"- MSE numpy {check['numpy_mse']:.12g}, wmrjax {check['wmrjax_mse']:.12g} "
+        f"(relative difference {check['mse_rel_diff']:.2g}); SMC_ω numpy "
+        f"{check['numpy_smc_w']:.10g}, wmrjax {check['wmrjax_smc_w']:.10g}",
+        f"- numpy: {check['numpy_periods_per_s']:.3g} periods / s",
+        f"- **speed-up of the 1024-member float32 sweep over the numpy loop: {speedup:.0f}×**",
+    ]
     if mem:
-        lines += ["", "Peak resident memory of a fresh process, metrics-only, 64 members, "
-                  "float32:", "", "| periods | peak RSS [MiB] |", "|---|---|"]
+        lines += [
+            "",
+            "Peak resident memory of a fresh process, metrics-only, 64 members, float32:",
+            "",
+            "| periods | peak RSS [MiB] |",
+            "|---|---|",
+        ]
         lines += [f"| {h} | {m:.0f} |" for h, m in mem]
     args.out.write_text("\n".join(lines) + "\n")
     print("\n".join(lines))

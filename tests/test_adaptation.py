@@ -10,8 +10,13 @@ from wmrjax.adaptation import Adaptation, optimizer, update
 
 
 def test_update_is_eq38_40_with_momentum():
-    ad = Adaptation(gamma=jnp.ones(3), eta=jnp.array([0.9, 0.5, 0.1]),
-                    beta=jnp.array([0.1, 0.3, 0.0]), K_min=jnp.full(3, -1e9), K_max=jnp.full(3, 1e9))
+    ad = Adaptation(
+        gamma=jnp.ones(3),
+        eta=jnp.array([0.9, 0.5, 0.1]),
+        beta=jnp.array([0.1, 0.3, 0.0]),
+        K_min=jnp.full(3, -1e9),
+        K_max=jnp.full(3, 1e9),
+    )
     K = jnp.array([1.0, 120.0, 3.0])
     state = optimizer(ad).init(K)
     rng = np.random.default_rng(0)
@@ -25,9 +30,14 @@ def test_update_is_eq38_40_with_momentum():
 
 
 def test_gains_never_leave_their_bounds():
-    pb = problem("table1", "sim.duration=20", "adaptation.eta=[9000.0, 9000.0, 9000.0]",
-                 "adaptation.gain_min=[0.5, 100.0, 2.0]", "adaptation.gain_max=[2.0, 130.0, 6.0]",
-                 "adaptation.jacobian='exact'")
+    pb = problem(
+        "table1",
+        "sim.duration=20",
+        "adaptation.eta=[9000.0, 9000.0, 9000.0]",
+        "adaptation.gain_min=[0.5, 100.0, 2.0]",
+        "adaptation.gain_max=[2.0, 130.0, 6.0]",
+        "adaptation.jacobian='exact'",
+    )
     K = np.asarray(run_log(pb)["log"]["K"])
     assert np.all(K >= [0.5, 100.0, 2.0]) and np.all(K <= [2.0, 130.0, 6.0])
     assert np.any(np.isclose(K, [0.5, 100, 2])) and np.any(np.isclose(K, [2.0, 130.0, 6.0]))
@@ -37,8 +47,11 @@ def test_gains_never_leave_their_bounds():
 def test_eta_zero_equals_fixed_gains_bit_for_bit(source):
     sets = ["sim.duration=10", "network.warmup=200"]
     fixed = run_log(problem("table1", *sets, "adaptation.enabled=false"))["log"]
-    zero = run_log(problem("table1", *sets, f"adaptation.jacobian='{source}'",
-                          "adaptation.eta=[0.0, 0.0, 0.0]"))["log"]
+    zero = run_log(
+        problem(
+            "table1", *sets, f"adaptation.jacobian='{source}'", "adaptation.eta=[0.0, 0.0, 0.0]"
+        )
+    )["log"]
     for k in ["s", "v_c", "tau", "K", "e_p"]:
         np.testing.assert_array_equal(np.asarray(zero[k]), np.asarray(fixed[k]))
     assert np.any(np.asarray(zero["grad"]) != 0)  # the gradient was there; η = 0 dropped it
@@ -52,8 +65,13 @@ def test_adaptation_beats_poor_fixed_gains(name, source):
     sets = ["controller.gains=[0.2, 5.0, 0.5]", "sim.duration=40"]
     fixed = float(run_metrics(problem(name, *sets))["metrics"]["mse"])
     for eta, bound in [(0.9, 0.99), (9.0, 0.8)]:
-        pb = problem(name, *sets, "adaptation.enabled=true", f"adaptation.jacobian='{source}'",
-                     f"adaptation.eta=[{eta}, {eta}, {eta}]")
+        pb = problem(
+            name,
+            *sets,
+            "adaptation.enabled=true",
+            f"adaptation.jacobian='{source}'",
+            f"adaptation.eta=[{eta}, {eta}, {eta}]",
+        )
         out = run_metrics(pb)
         assert float(out["metrics"]["mse"]) < bound * fixed, (eta, fixed, out["metrics"]["mse"])
         assert not np.allclose(out["final"]["K"], [0.2, 5.0, 0.5])

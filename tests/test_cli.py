@@ -15,8 +15,10 @@ BASE = (CONFIGS / "linear.toml").read_text()
 
 def test_run_writes_metrics_log_config_and_figure(tmp_path, capsys):
     out = tmp_path / "out"
-    assert main(["run", str(CONFIGS / "linear.toml"), "--out", str(out),
-                 "--set", "sim.duration=5"]) == 0
+    assert (
+        main(["run", str(CONFIGS / "linear.toml"), "--out", str(out), "--set", "sim.duration=5"])
+        == 0
+    )
     printed = capsys.readouterr().out
     assert "MSE" in printed and "SMC_u" in printed
     m = json.loads((out / "metrics.json").read_text())
@@ -37,27 +39,46 @@ BAD = {
     "toml syntax": ("[robot\nmass = 1", "TOML syntax error"),
     "unknown section": (BASE + "\n[robott]\nmass = 1\n", "[robott]: unknown section"),
     "unknown key": (BASE.replace("mass = 14.0", "mas = 14.0"), "[robot] mas: unknown key"),
-    "wrong type": (BASE.replace("mass = 14.0", 'mass = "heavy"'), "[robot] mass: expected a number"),
-    "vector length": (BASE.replace("kp = [140.0, 4.4]", "kp = [140.0]"),
-                      "[velocity_loop] kp: expected a list of 2 numbers"),
+    "wrong type": (
+        BASE.replace("mass = 14.0", 'mass = "heavy"'),
+        "[robot] mass: expected a number",
+    ),
+    "vector length": (
+        BASE.replace("kp = [140.0, 4.4]", "kp = [140.0]"),
+        "[velocity_loop] kp: expected a list of 2 numbers",
+    ),
     "mass": (BASE.replace("mass = 14.0", "mass = 0.0"), "[robot] mass: expected a positive"),
     "inertia": (BASE.replace("inertia = 0.4", "inertia = -1.0"), "[robot] inertia: expected a pos"),
-    "wheel radius": (BASE.replace("wheel_radius = 0.075", "wheel_radius = 0"),
-                     "[robot] wheel_radius: expected a positive"),
-    "half axle": (BASE.replace("half_axle = 0.19", "half_axle = -0.19"),
-                  "[robot] half_axle: expected a positive"),
-    "period": (BASE.replace("control_period = 0.1", "control_period = 0.0"),
-               "[sim] control_period: expected a positive"),
-    "duration": (BASE.replace("duration = 30.0", "duration = -3.0"),
-                 "[sim] duration: expected a positive"),
+    "wheel radius": (
+        BASE.replace("wheel_radius = 0.075", "wheel_radius = 0"),
+        "[robot] wheel_radius: expected a positive",
+    ),
+    "half axle": (
+        BASE.replace("half_axle = 0.19", "half_axle = -0.19"),
+        "[robot] half_axle: expected a positive",
+    ),
+    "period": (
+        BASE.replace("control_period = 0.1", "control_period = 0.0"),
+        "[sim] control_period: expected a positive",
+    ),
+    "duration": (
+        BASE.replace("duration = 30.0", "duration = -3.0"),
+        "[sim] duration: expected a positive",
+    ),
     "substeps": (BASE.replace("substeps = 10", "substeps = 0"), "[sim] substeps: expected a pos"),
-    "substeps type": (BASE.replace("substeps = 10", "substeps = 2.5"),
-                      "[sim] substeps: expected an integer"),
+    "substeps type": (
+        BASE.replace("substeps = 10", "substeps = 2.5"),
+        "[sim] substeps: expected an integer",
+    ),
     "kind": (BASE.replace('kind = "linear"', 'kind = "spiral"'), "[reference] kind: expected one"),
-    "integrator": (BASE.replace('integrator = "rk4"', 'integrator = "rk45"'),
-                   "[sim] integrator: expected one of 'rk4', 'euler'"),
-    "kind key": (BASE.replace("heading = 0.5235987755982988", "radius = 2.0"),
-                 "[reference] radius: not a key of kind 'linear'"),
+    "integrator": (
+        BASE.replace('integrator = "rk4"', 'integrator = "rk45"'),
+        "[sim] integrator: expected one of 'rk4', 'euler'",
+    ),
+    "kind key": (
+        BASE.replace("heading = 0.5235987755982988", "radius = 2.0"),
+        "[reference] radius: not a key of kind 'linear'",
+    ),
 }
 
 
@@ -79,8 +100,10 @@ def test_bad_override_and_existing_results_are_kept(tmp_path, capsys):
     out = tmp_path / "out"
     out.mkdir()
     (out / "metrics.json").write_text("earlier results")
-    assert main(["run", str(CONFIGS / "linear.toml"), "--out", str(out),
-                 "--set", "sim.substeps=-1"]) == 2
+    assert (
+        main(["run", str(CONFIGS / "linear.toml"), "--out", str(out), "--set", "sim.substeps=-1"])
+        == 2
+    )
     assert "--set sim.substeps=-1" in capsys.readouterr().err
     assert (out / "metrics.json").read_text() == "earlier results"
     assert main(["run", str(CONFIGS / "linear.toml"), "--set", "substeps"]) == 2
@@ -88,8 +111,11 @@ def test_bad_override_and_existing_results_are_kept(tmp_path, capsys):
 
 
 def test_no_traceback_from_the_console_script(tmp_path):
-    p = subprocess.run([sys.executable, "-m", "wmrjax.cli", "run", str(tmp_path / "nope.toml")],
-                       capture_output=True, text=True)
+    p = subprocess.run(
+        [sys.executable, "-m", "wmrjax.cli", "run", str(tmp_path / "nope.toml")],
+        capture_output=True,
+        text=True,
+    )
     assert p.returncode == 2
     assert "Traceback" not in p.stderr and "nope.toml: no such file" in p.stderr
 

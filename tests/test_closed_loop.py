@@ -46,8 +46,13 @@ def test_circle_several_laps_across_heading_wrap():
 
 
 def test_jit_equals_no_jit():
-    pb = problem("sinusoid", "sim.duration=3", "adaptation.enabled=true",
-                 "adaptation.jacobian='nn'", "network.warmup=10")
+    pb = problem(
+        "sinusoid",
+        "sim.duration=3",
+        "adaptation.enabled=true",
+        "adaptation.jacobian='nn'",
+        "network.warmup=10",
+    )
     jitted = run_log(pb)
     with jax.disable_jit():
         eager = run(pb, "log")
@@ -55,9 +60,11 @@ def test_jit_equals_no_jit():
 
 
 def test_vmap_equals_loop():
-    sets = [("controller.gains=[1.0, 20.0, 3.0]", "reference.amplitude=1.0", "robot.mass=14.0"),
-            ("controller.gains=[2.0, 40.0, 1.0]", "reference.amplitude=0.5", "robot.mass=9.0"),
-            ("controller.gains=[0.5, 10.0, 5.0]", "reference.amplitude=1.5", "robot.mass=20.0")]
+    sets = [
+        ("controller.gains=[1.0, 20.0, 3.0]", "reference.amplitude=1.0", "robot.mass=14.0"),
+        ("controller.gains=[2.0, 40.0, 1.0]", "reference.amplitude=0.5", "robot.mass=9.0"),
+        ("controller.gains=[0.5, 10.0, 5.0]", "reference.amplitude=1.5", "robot.mass=20.0"),
+    ]
     pbs = [problem("sinusoid", "sim.duration=10", *s) for s in sets]
     batched = jax.tree.map(lambda *x: jnp.stack(x), *pbs)
     out = eqx.filter_jit(eqx.filter_vmap(lambda p: run(p, "log")))(batched)

@@ -17,8 +17,9 @@ RNG = np.random.default_rng(42)
 
 
 def random_case(pb, rng=RNG):
-    s = jnp.asarray([*rng.normal(size=2), rng.uniform(-3, 3), rng.uniform(0, 0.6),
-                     rng.uniform(-1.5, 1.5)])
+    s = jnp.asarray(
+        [*rng.normal(size=2), rng.uniform(-3, 3), rng.uniform(0, 0.6), rng.uniform(-1.5, 1.5)]
+    )
     v_c = s[3:] + jnp.asarray(rng.normal(size=2) * [0.2, 0.5])
     e_prev = jnp.asarray(rng.normal(size=2) * 0.05)
     return s, e_prev, v_c
@@ -32,9 +33,17 @@ def test_exact_matches_central_differences():
         t0 = jnp.asarray(RNG.uniform(0, 10))
         J, (s1, _, _) = jacobians.exact(pb.platform, s, e_prev, v_c, t0, pb.Ts, pb.n, "rk4")
         h = 1e-6
-        fd = np.stack([(period(pb.platform, s, e_prev, v_c + h * d, t0, pb.Ts, pb.n)[0][:3]
-                        - period(pb.platform, s, e_prev, v_c - h * d, t0, pb.Ts, pb.n)[0][:3])
-                       / (2 * h) for d in jnp.eye(2)], axis=1)
+        fd = np.stack(
+            [
+                (
+                    period(pb.platform, s, e_prev, v_c + h * d, t0, pb.Ts, pb.n)[0][:3]
+                    - period(pb.platform, s, e_prev, v_c - h * d, t0, pb.Ts, pb.n)[0][:3]
+                )
+                / (2 * h)
+                for d in jnp.eye(2)
+            ],
+            axis=1,
+        )
         # rtol 1e-6 of the matrix: FD round-off (eps·|x|/h ≈ 1e-10) swamps the tiny entries
         np.testing.assert_allclose(J, fd, rtol=1e-6, atol=1e-6 * np.max(np.abs(J)))
         assert np.linalg.norm(J - fd) < 1e-6 * np.linalg.norm(J)
@@ -54,8 +63,9 @@ def test_nn_jacobian_matches_central_differences_of_the_network(inputs):
             return T_e(s[2]).T @ (pb.Ts * y) if inputs == "increment" else y
 
         h = 1e-6
-        fd = np.stack([(q_hat(v_c + h * d) - q_hat(v_c - h * d)) / (2 * h) for d in jnp.eye(2)],
-                      axis=1)
+        fd = np.stack(
+            [(q_hat(v_c + h * d) - q_hat(v_c - h * d)) / (2 * h) for d in jnp.eye(2)], axis=1
+        )
         np.testing.assert_allclose(J, fd, rtol=1e-7, atol=1e-12)
 
 
@@ -96,28 +106,33 @@ def test_eq37_equals_autodiff_of_F_through_the_period():
             return 0.5 * jnp.sum(gamma * e**2)
 
         e1 = tracking_error(q1, q_r1)
-        np.testing.assert_allclose(gain_gradient(e1, q1[2], Jn, e_p, v_r, gamma),
-                                   jax.grad(F_lin)(K), rtol=1e-9, atol=1e-14)
+        np.testing.assert_allclose(
+            gain_gradient(e1, q1[2], Jn, e_p, v_r, gamma), jax.grad(F_lin)(K), rtol=1e-9, atol=1e-14
+        )
 
 
 def ratio_theory(Ts, tau):
-    """Eq. 52 over one period against a first-order velocity loop: (T_s²/τ)/(T_s − τ(1−e^{−T_s/τ}))."""
+    """Eq. 52 over one period against a first-order velocity loop:
+    (T_s²/τ) / (T_s − τ(1 − e^{−T_s/τ}))."""
     return (Ts**2 / tau) / (Ts - tau * (1 - np.exp(-Ts / tau)))
+
+
+@eqx.filter_jit
+def _one_case(pb, s, v_c, e_p, e_p1):
+    e_prev = v_c - s[3:]  # no derivative kick (K_D = 0 here anyway)
+    Je, (s1, _, _) = jacobians.exact(pb.platform, s, e_prev, v_c, 0.0, pb.Ts, pb.n, "rk4")
+    Ja = jacobians.analytic(pb.platform, s[2], pb.Ts)
+    args = (e_p, jnp.asarray(0.3, s.dtype), pb.adapt.gamma)
+    return (Je, Ja, gain_gradient(e_p1, s1[2], Je, *args), gain_gradient(e_p1, s1[2], Ja, *args))
 
 
 def gradients(pb, n_cases=50):
     rng = np.random.default_rng(7)
     out = []
     for _ in range(n_cases):
-        s, e_prev, v_c = random_case(pb, rng)
-        e_prev = v_c - s[3:]  # no derivative kick (K_D = 0 here anyway)
-        Je, (s1, _, _) = jacobians.exact(pb.platform, s, e_prev, v_c, 0.0, pb.Ts, pb.n, "rk4")
-        Ja = jacobians.analytic(pb.platform, s[2], pb.Ts)
+        s, _, v_c = random_case(pb, rng)
         e_p, e_p1 = jnp.asarray(rng.normal(size=3) * 0.1), jnp.asarray(rng.normal(size=3) * 0.1)
-        args = (e_p1, s1[2], e_p, jnp.asarray(0.3), pb.adapt.gamma)
-        ge = gain_gradient(args[0], args[1], Je, *args[2:])
-        ga = gain_gradient(args[0], args[1], Ja, *args[2:])
-        out.append((Je, Ja, ge, ga))
+        out.append(_one_case(pb, s, v_c, e_p, e_p1))
     return out
 
 
@@ -140,8 +155,13 @@ def test_analytic_against_exact_where_eq52_holds_and_where_it_breaks():
     - T_s/τ = 5: J is 6× too big (theory 6.1) and K_y's and K_θ's updates take the exact sign
       in only 62 % of the cases.
     """
-    slow = ["robot.com_offset=0.0", "velocity_loop.kd=[0.0, 0.0]", "sim.control_period=0.01",
-            "sim.duration=1.0", "velocity_loop.kp=[14.0, 0.4]"]  # τ = m/k_p = I_c/k_pω = 1 s
+    slow = [
+        "robot.com_offset=0.0",
+        "velocity_loop.kd=[0.0, 0.0]",
+        "sim.control_period=0.01",
+        "sim.duration=1.0",
+        "velocity_loop.kp=[14.0, 0.4]",
+    ]  # τ = m/k_p = I_c/k_pω = 1 s
     cos, _, ratio, same, J_ratio = stats(gradients(problem("table1", *slow)))
     assert cos > 0.999 and np.all(same[1:] == 1.0) and same[0] >= 0.85
     np.testing.assert_allclose(ratio, 2.0, rtol=0.02)
@@ -166,9 +186,11 @@ def held_out_errors(pb):
     y = jax.vmap(lambda s, s1: direct_model.target("increment", s, s1, pb.Ts))(d["s"], d["s_next"])
     yh = jax.vmap(lambda v, s: model(direct_model.features("increment", v, s)))(d["v_c"], d["s"])
     Jn = jax.vmap(lambda v, s: direct_model.jacobian(model, "increment", v, s, pb.Ts))(
-        d["v_c"], d["s"])
-    Jx = jax.vmap(lambda v, s: jacobians.exact(pb.platform, s, jnp.zeros(2), v, 0.0, pb.Ts, pb.n,
-                                               "rk4")[0])(d["v_c"], d["s"])
+        d["v_c"], d["s"]
+    )
+    Jx = jax.vmap(
+        lambda v, s: jacobians.exact(pb.platform, s, jnp.zeros(2), v, 0.0, pb.Ts, pb.n, "rk4")[0]
+    )(d["v_c"], d["s"])
     pred = np.linalg.norm(yh - y, axis=1) / np.linalg.norm(y, axis=1)
     jac = np.linalg.norm(Jn - Jx, axis=(1, 2)) / np.linalg.norm(Jx, axis=(1, 2))
     return np.median(pred), np.median(jac)

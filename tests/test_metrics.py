@@ -24,8 +24,9 @@ def test_summary_and_PI_by_hand():
     q_r = np.zeros((4, 3))
     q_r[:, 0] = [0.0, 1.0, 2.0, 3.0]
     q_r[:, 1] = [0.3, 0.0, -0.4, 0.0]
-    log = dict(s=s, q_r=q_r, v_c=np.array([[1.0, -2.0], [-1.0, 0.5], [0, 0], [2, 1]]),
-               K=np.ones((4, 3)))
+    log = dict(
+        s=s, q_r=q_r, v_c=np.array([[1.0, -2.0], [-1.0, 0.5], [0, 0], [2, 1]]), K=np.ones((4, 3))
+    )
     m = metrics.summary(log)
     np.testing.assert_allclose(m["mse"], (0.09 + 0.16) / 4)
     np.testing.assert_allclose(m["max_error"], 0.4)

@@ -11,8 +11,14 @@ from wmrjax import robot
 from wmrjax.integrators import euler, rk4
 from wmrjax.references import KINDS
 
-P = robot.Robot(m=jnp.array(14.0), I_c=jnp.array(0.4), a=jnp.array(0.08), R=jnp.array(0.075),
-                L=jnp.array(0.19), tau_max=jnp.array(jnp.inf))
+P = robot.Robot(
+    m=jnp.array(14.0),
+    I_c=jnp.array(0.4),
+    a=jnp.array(0.08),
+    R=jnp.array(0.075),
+    L=jnp.array(0.19),
+    tau_max=jnp.array(jnp.inf),
+)
 S0 = np.array([0.2, -0.1, 0.3, 0.1, 0.0])
 
 
@@ -38,8 +44,14 @@ def integrate(method, dt, T=10.0):
 
 @pytest.fixture(scope="module")
 def reference_solution():
-    sol = solve_ivp(lambda t, s: np.asarray(f(jnp.asarray(s), t)), (0.0, 10.0), S0,
-                    method="DOP853", rtol=1e-12, atol=1e-12)
+    sol = solve_ivp(
+        lambda t, s: np.asarray(f(jnp.asarray(s), t)),
+        (0.0, 10.0),
+        S0,
+        method="DOP853",
+        rtol=1e-12,
+        atol=1e-12,
+    )
     assert sol.success
     return sol.y[:, -1]
 
@@ -76,8 +88,12 @@ def test_constraint_residual_on_closed_loop_runs(kind):
     pb = problem(name, "sim.duration=10", "robot.com_offset=0.08")
     log = run_log(pb)["log"]
     s = log["s"]
-    res = jax.vmap(lambda z: robot.A(robot.q_dot(z, pb.platform.robot)[0], pb.platform.robot)
-                   @ robot.q_dot(z, pb.platform.robot)[1])(s)
+    res = jax.vmap(
+        lambda z: (
+            robot.A(robot.q_dot(z, pb.platform.robot)[0], pb.platform.robot)
+            @ robot.q_dot(z, pb.platform.robot)[1]
+        )
+    )(s)
     assert np.max(np.abs(np.asarray(res))) < 1e-9
     # the run actually moved and turned, so the check is not on a resting robot
     assert np.ptp(np.asarray(s[:, 2])) > 0.1 and np.max(np.abs(np.asarray(s[:, 3]))) > 0.1

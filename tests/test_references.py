@@ -16,8 +16,9 @@ def test_reference_is_a_unicycle_motion(kind):
     for t in np.linspace(0.3, 37.7, 23):
         q_r, v_r, w_r = evaluate(jnp.asarray(t), ref)
         p_dot = (path(jnp.asarray(t + h), ref) - path(jnp.asarray(t - h), ref)) / (2 * h)
-        np.testing.assert_allclose(p_dot, v_r * np.array([np.cos(q_r[2]), np.sin(q_r[2])]),
-                                   atol=1e-8)
+        np.testing.assert_allclose(
+            p_dot, v_r * np.array([np.cos(q_r[2]), np.sin(q_r[2])]), atol=1e-8
+        )
         th = [evaluate(jnp.asarray(t + d), ref)[0][2] for d in (-h, h)]
         dth = np.angle(np.exp(1j * (th[1] - th[0]))) / (2 * h)
         if kind != "square":  # curvature jumps at the square's corners
@@ -35,8 +36,9 @@ def test_formulas_of_each_kind():
     np.testing.assert_allclose(q_r[2], 0.3 * 7.3 / 1.5, atol=1e-12)
     f8 = problem("figure8").ref
     w = 2 * np.pi * 7.3 / 40
-    np.testing.assert_allclose(path(t, f8), 2.0 * np.array([np.sin(w), np.sin(w) * np.cos(w)]),
-                               atol=1e-14)
+    np.testing.assert_allclose(
+        path(t, f8), 2.0 * np.array([np.sin(w), np.sin(w) * np.cos(w)]), atol=1e-14
+    )
 
 
 def test_square_is_closed_with_constant_speed_and_quarter_arcs():

@@ -10,8 +10,11 @@ from wmrjax.config import to_problem
 from wmrjax.experiment import simulate
 from wmrjax.study import Study, window_error
 
-DYN = ["controller.type=dynamic_nn", "adaptation.enabled=false",
-       "controller.gains=[4.0, 120.0, 6.0]"]
+DYN = [
+    "controller.type=dynamic_nn",
+    "adaptation.enabled=false",
+    "controller.gains=[4.0, 120.0, 6.0]",
+]
 SHORT = ["sim.duration=26.0", "network.warmup=1000"]
 
 
@@ -19,14 +22,14 @@ def test_e_modification_keeps_the_weights_bounded():
     """300 s under a persistent disturbance and a 30 % model error: with κ = 0.1 the weight norm
     stays bounded and does not grow (measured: max 30.2 in the first half, 15.4 in the second);
     without the e-modification (κ = 0) the same run diverges."""
-    sets = [*DYN, "sim.duration=300", "disturbance.end=inf", "robot.mass=18.0",
-            "robot.inertia=0.6"]
+    sets = [*DYN, "sim.duration=300", "disturbance.end=inf", "robot.mass=18.0", "robot.inertia=0.6"]
     W = np.asarray(run_log(to_problem(cfg("disturbance", *sets)))["log"]["W_norm"])
     half = len(W) // 2
     assert np.all(np.isfinite(W)) and W.max() < 100
     assert W[half:].max() <= W[:half].max()
-    W0 = np.asarray(run_log(to_problem(cfg("disturbance", *sets, "dynamic_nn.kappa=0.0")))
-                    ["log"]["W_norm"])
+    W0 = np.asarray(
+        run_log(to_problem(cfg("disturbance", *sets, "dynamic_nn.kappa=0.0")))["log"]["W_norm"]
+    )
     assert not np.all(np.isfinite(W0))
 
 
@@ -38,15 +41,27 @@ def test_network_off_is_computed_torque_backstepping():
     K4 = np.array(c.dynamic_nn.k4)
     vc_dot = np.diff(np.vstack([v_c[:1], v_c]), axis=0) / 0.05
     w = s[:, 4]
-    f0 = np.stack([m0 * vc_dot[:, 0] - m0 * a0 * w * v_c[:, 1],
-                   I0 * vc_dot[:, 1] + m0 * a0 * w * v_c[:, 0]], 1)
+    f0 = np.stack(
+        [m0 * vc_dot[:, 0] - m0 * a0 * w * v_c[:, 1], I0 * vc_dot[:, 1] + m0 * a0 * w * v_c[:, 0]],
+        1,
+    )
     tau_bar = K4 * (v_c - s[:, 3:]) + f0
     p = to_problem(c).platform.robot
     expected = tau_bar @ np.asarray(robot.B_bar_inv(p)).T
     np.testing.assert_allclose(tau[:, 0, :], expected, rtol=1e-10, atol=1e-12)
     # the same run with the network on but not learning (F = G = 0, Ŵ = 0) is identical
-    still = run_log(to_problem(cfg("table1", *DYN, "sim.duration=5", "robot.mass=16.0",
-                                   "dynamic_nn.tuning_w=0.0", "dynamic_nn.tuning_v=0.0")))["log"]
+    still = run_log(
+        to_problem(
+            cfg(
+                "table1",
+                *DYN,
+                "sim.duration=5",
+                "robot.mass=16.0",
+                "dynamic_nn.tuning_w=0.0",
+                "dynamic_nn.tuning_v=0.0",
+            )
+        )
+    )["log"]
     np.testing.assert_array_equal(np.asarray(still["s"]), s)
 
 
@@ -68,17 +83,25 @@ def test_claims_report_what_the_runs_measure(study):
     # recompute the disturbance window error from fresh runs of the same configs
     dcfg = cfg("disturbance", *SHORT)
     ind = simulate(dcfg)
-    dyn = simulate(cfg("disturbance", *SHORT, *DYN[:2],
-                       "controller.gains=[{}, {}, {}]".format(*study.dynamic_gains)))
+    dyn = simulate(
+        cfg(
+            "disturbance",
+            *SHORT,
+            *DYN[:2],
+            "controller.gains=[{}, {}, {}]".format(*study.dynamic_gains),
+        )
+    )
     t = ind["log"]["t"]
     w = (t >= 20.0) & (t < 24.0)
     for name, r in (("indirect", ind), ("dynamic", dyn)):
         e = np.hypot(*(r["log"]["s"][:, :2] - r["log"]["q_r"][:, :2]).T)[w]
-        assert res["fig07"]["values"][name]["rms"] == pytest.approx(np.sqrt(np.mean(e**2)),
-                                                                    rel=1e-12)
+        assert res["fig07"]["values"][name]["rms"] == pytest.approx(
+            np.sqrt(np.mean(e**2)), rel=1e-12
+        )
         assert res["fig07"]["values"][name]["samples"] == 80
-    assert res["fig07"]["holds"] == (res["fig07"]["values"]["dynamic"]["rms"]
-                                     < res["fig07"]["values"]["indirect"]["rms"])
+    assert res["fig07"]["holds"] == (
+        res["fig07"]["values"]["dynamic"]["rms"] < res["fig07"]["values"]["indirect"]["rms"]
+    )
     assert window_error(ind, dcfg)["max"] > 0.05  # the pulse does disturb the robot
     t1 = study.table1
     pi = metrics.PI(t1["fixed"]["metrics"]["mse"], t1["adaptive"]["metrics"]["mse"])
@@ -92,8 +115,9 @@ def _lines(fig):
 
 
 def _has(fig, y):
-    return any(len(line) == len(y) and np.allclose(line, y, rtol=0, atol=1e-12)
-               for line in _lines(fig))
+    return any(
+        len(line) == len(y) and np.allclose(line, y, rtol=0, atol=1e-12) for line in _lines(fig)
+    )
 
 
 def expected_arrays(name, st):
@@ -102,8 +126,11 @@ def expected_arrays(name, st):
     e = metrics.e_tr
     return {
         "fig07": [e(st.disturbance[k]["log"]) for k in ("indirect", "dynamic")],
-        "fig08": [r[k]["log"]["s"][:, 1] for r in st.trajectories.values()
-                  for k in ("indirect", "dynamic")],
+        "fig08": [
+            r[k]["log"]["s"][:, 1]
+            for r in st.trajectories.values()
+            for k in ("indirect", "dynamic")
+        ],
         "fig11": [log["s"][:, 1] for log in lin],
         "fig12": [log["v_c"][:, i] for log in lin for i in (0, 1)],
         "fig13": [st.linear_gamma[20.0]["log"]["e_p"][:, i] for i in range(3)],

@@ -1,4 +1,4 @@
-"""Sweeps: equal to single runs, across 4 devices, resumable, divergence, compile once, bad input."""
+"""Sweeps: equal to single runs, on 4 devices, resumable, divergence, one compilation, bad input."""
 
 import json
 import os
@@ -18,8 +18,9 @@ BASE_SETS = {"sim": {"duration": 4.0}, "network": {"warmup": 300}}
 
 def write_base(tmp_path):
     text = (CONFIGS / "table1.toml").read_text()
-    text = text.replace("duration = 60.0", "duration = 4.0").replace("warmup = 10000",
-                                                                      "warmup = 300")
+    text = text.replace("duration = 60.0", "duration = 4.0").replace(
+        "warmup = 10000", "warmup = 300"
+    )
     (tmp_path / "base.toml").write_text(text)
     (tmp_path / "circle.toml").write_text((CONFIGS / "circle.toml").read_text())
     return tmp_path / "base.toml"
@@ -54,15 +55,20 @@ def test_grid_equals_members_run_one_by_one(tmp_path):
     table = sweep.run_sweep(sw, tmp_path / "out", quiet=True)
     assert len(table["member"]) == 12 and np.all(table["status"] == "ok")
     for i in [0, 5, 11]:
-        eta, g1, mass = (table[k][i] for k in ("adaptation.eta", "adaptation.gamma[1]",
-                                               "robot.mass"))
-        pb = problem("table1", "sim.duration=4.0", "network.warmup=300",
-                     f"adaptation.eta=[{eta}, {eta}, {eta}]",
-                     f"adaptation.gamma=[1.0, {g1}, 1.0]", f"robot.mass={mass}")
+        eta, g1, mass = (
+            table[k][i] for k in ("adaptation.eta", "adaptation.gamma[1]", "robot.mass")
+        )
+        pb = problem(
+            "table1",
+            "sim.duration=4.0",
+            "network.warmup=300",
+            f"adaptation.eta=[{eta}, {eta}, {eta}]",
+            f"adaptation.gamma=[1.0, {g1}, 1.0]",
+            f"robot.mass={mass}",
+        )
         m = run_metrics(pb)
         np.testing.assert_allclose(table["mse"][i], float(m["metrics"]["mse"]), rtol=1e-10)
-        np.testing.assert_allclose(table["final_K_theta"][i], float(m["final"]["K"][2]),
-                                   rtol=1e-10)
+        np.testing.assert_allclose(table["final_K_theta"][i], float(m["final"]["K"][2]), rtol=1e-10)
     assert len(set(np.round(table["mse"], 12))) == 12
     assert set(table["robot.mass"]) == {0.8 * 14.0, 1.2 * 14.0}  # relative axes show the value
     csv = (tmp_path / "out" / "results.csv").read_text().splitlines()
@@ -93,10 +99,16 @@ def test_a_diverging_member_is_flagged_and_spares_the_others(tmp_path):
     key = "adaptation.eta"
     values = [0.9, 0.9, 9.0, 90.0]
     """
-    bad = sweep.run_sweep(sweep.load_sweep(write_sweep(tmp_path, body.format(bad=1e-4), "a.toml",
-                                                       header)), tmp_path / "a", quiet=True)
-    good = sweep.run_sweep(sweep.load_sweep(write_sweep(tmp_path, body.format(bad=12.0), "b.toml",
-                                                        header)), tmp_path / "b", quiet=True)
+    bad = sweep.run_sweep(
+        sweep.load_sweep(write_sweep(tmp_path, body.format(bad=1e-4), "a.toml", header)),
+        tmp_path / "a",
+        quiet=True,
+    )
+    good = sweep.run_sweep(
+        sweep.load_sweep(write_sweep(tmp_path, body.format(bad=12.0), "b.toml", header)),
+        tmp_path / "b",
+        quiet=True,
+    )
     assert bad["status"][1].startswith("diverged") and np.isnan(bad["mse"][1])
     assert list(bad["status"][[0, 2, 3]]) == ["ok"] * 3
     for k in ("mse", "smc_w", "final_K_y"):
@@ -106,8 +118,9 @@ def test_a_diverging_member_is_flagged_and_spares_the_others(tmp_path):
 def test_error_bound_flags_a_member(tmp_path):
     header = '[sweep]\nbase = "base.toml"\nmode = "grid"\nchunk = 2\nerror_bound = 0.4\n'
     body = '[[axis]]\nkey = "sim.initial_pose"\nvalues = [[0.0, -0.3, 0.0], [0.0, -0.5, 0.0]]\n'
-    t = sweep.run_sweep(sweep.load_sweep(write_sweep(tmp_path, body, header=header)),
-                        tmp_path / "o", quiet=True)
+    t = sweep.run_sweep(
+        sweep.load_sweep(write_sweep(tmp_path, body, header=header)), tmp_path / "o", quiet=True
+    )
     assert list(t["status"]) == ["ok", "diverged: error above bound"]
 
 
@@ -115,9 +128,11 @@ def test_changing_values_does_not_recompile(tmp_path):
     a = sweep.load_sweep(write_sweep(tmp_path, GRID, "a.toml"))
     sweep.run_sweep(a, tmp_path / "a", quiet=True)
     before = sweep.TRACES["count"]
-    b = sweep.load_sweep(write_sweep(tmp_path, GRID.replace("900.0", "5.0").replace("5.0, 20.0",
-                                                                                   "2.0, 40.0"),
-                                     "b.toml"))
+    b = sweep.load_sweep(
+        write_sweep(
+            tmp_path, GRID.replace("900.0", "5.0").replace("5.0, 20.0", "2.0, 40.0"), "b.toml"
+        )
+    )
     tb = sweep.run_sweep(b, tmp_path / "b", quiet=True)
     assert sweep.TRACES["count"] == before
     assert 5.0 in set(tb["adaptation.eta"])
@@ -126,37 +141,57 @@ def test_changing_values_does_not_recompile(tmp_path):
 def test_reference_axis_runs_other_paths(tmp_path):
     body = '[[axis]]\nkey = "reference"\nvalues = ["base.toml", "circle.toml"]\n'
     t = sweep.run_sweep(sweep.load_sweep(write_sweep(tmp_path, body)), tmp_path / "o", quiet=True)
-    pb = problem("table1", "sim.duration=4.0", "network.warmup=300", "reference.kind=circle",
-                 "reference.speed=0.3", "reference.radius=1.5")
+    pb = problem(
+        "table1",
+        "sim.duration=4.0",
+        "network.warmup=300",
+        "reference.kind=circle",
+        "reference.speed=0.3",
+        "reference.radius=1.5",
+    )
     np.testing.assert_allclose(t["mse"][1], float(run_metrics(pb)["metrics"]["mse"]), rtol=1e-10)
 
 
 def test_sharded_over_four_cpu_devices_equals_one_device(tmp_path):
     path = write_sweep(tmp_path, GRID)
     one = sweep.run_sweep(sweep.load_sweep(path), tmp_path / "one", quiet=True)
-    code = ("import jax, wmrjax, sys; from wmrjax import sweep; assert jax.device_count() == 4; "
-            f"sweep.run_sweep(sweep.load_sweep({str(path)!r}), {str(tmp_path / 'four')!r}, "
-            "quiet=True)")
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=4",
-               JAX_PLATFORMS="cpu")
-    p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
-                       cwd=ROOT)
+    code = (
+        "import jax, wmrjax, sys; from wmrjax import sweep; assert jax.device_count() == 4; "
+        f"sweep.run_sweep(sweep.load_sweep({str(path)!r}), {str(tmp_path / 'four')!r}, "
+        "quiet=True)"
+    )
+    env = dict(
+        os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=4", JAX_PLATFORMS="cpu"
+    )
+    p = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, cwd=ROOT
+    )
     assert p.returncode == 0, p.stderr[-2000:]
     four = dict(np.load(tmp_path / "four" / "results.npz"))
     for k in ("mse", "smc_u", "final_K_x", "status"):
-        np.testing.assert_allclose(four[k], one[k], rtol=1e-12) if k != "status" else \
-            np.testing.assert_array_equal(four[k], one[k])
+        np.testing.assert_allclose(
+            four[k], one[k], rtol=1e-12
+        ) if k != "status" else np.testing.assert_array_equal(four[k], one[k])
     assert json.loads((tmp_path / "four" / "summary.json").read_text())["devices"] == 4
 
 
-@pytest.mark.parametrize("body,message", [
-    ('[[axis]]\nkey = "adaptation.etta"\nvalues = [1.0]\n', "unknown sweep axis 'adaptation.etta'"),
-    ('[[axis]]\nkey = "sim.duration"\nvalues = [1.0, 2.0]\n', "changes array shapes"),
-    ('[[axis]]\nkey = "network.hidden"\nvalues = [8, 16]\n', "changes array shapes"),
-    ('[[axis]]\nkey = "adaptation.eta"\nvalues = []\n', "expected a non-empty list"),
-    ('[[axis]]\nkey = "robot.mass"\nvalues = [1.0, -2.0]\n', "(robot.mass): expected a positive"),
-    ('[[axis]]\nkey = "adaptation.gamma[3]"\nvalues = [1.0]\n', "has no element 3"),
-])
+@pytest.mark.parametrize(
+    "body,message",
+    [
+        (
+            '[[axis]]\nkey = "adaptation.etta"\nvalues = [1.0]\n',
+            "unknown sweep axis 'adaptation.etta'",
+        ),
+        ('[[axis]]\nkey = "sim.duration"\nvalues = [1.0, 2.0]\n', "changes array shapes"),
+        ('[[axis]]\nkey = "network.hidden"\nvalues = [8, 16]\n', "changes array shapes"),
+        ('[[axis]]\nkey = "adaptation.eta"\nvalues = []\n', "expected a non-empty list"),
+        (
+            '[[axis]]\nkey = "robot.mass"\nvalues = [1.0, -2.0]\n',
+            "(robot.mass): expected a positive",
+        ),
+        ('[[axis]]\nkey = "adaptation.gamma[3]"\nvalues = [1.0]\n', "has no element 3"),
+    ],
+)
 def test_bad_sweep_configs(tmp_path, capsys, body, message):
     path = write_sweep(tmp_path, body)
     with pytest.raises(ConfigError) as e:
@@ -169,8 +204,10 @@ def test_bad_sweep_configs(tmp_path, capsys, body, message):
 
 def test_mismatched_zip_lengths(tmp_path):
     header = '[sweep]\nbase = "base.toml"\nmode = "zip"\n'
-    body = ('[[axis]]\nkey = "robot.mass"\nvalues = [1.0, 2.0]\n\n'
-            '[[axis]]\nkey = "robot.inertia"\nvalues = [1.0]\n')
+    body = (
+        '[[axis]]\nkey = "robot.mass"\nvalues = [1.0, 2.0]\n\n'
+        '[[axis]]\nkey = "robot.inertia"\nvalues = [1.0]\n'
+    )
     with pytest.raises(ConfigError, match="zip mode needs axes of equal length"):
         sweep.load_sweep(write_sweep(tmp_path, body, header=header))
 
@@ -186,17 +223,25 @@ def test_a_different_sweep_in_a_used_folder_is_refused(tmp_path):
 
 
 def test_random_latin_hypercube(tmp_path):
-    header = ('[sweep]\nbase = "base.toml"\nmode = "random"\nsamples = 8\nmethod = "lhs"\n'
-              'seed = 3\nchunk = 8\n')
-    body = ('[[axis]]\nkey = "robot.mass"\nrange = [0.7, 1.3]\nrelative = true\n\n'
-            '[[axis]]\nkey = "adaptation.eta[1]"\nrange = [0.0, 9.0]\n')
+    header = (
+        '[sweep]\nbase = "base.toml"\nmode = "random"\nsamples = 8\nmethod = "lhs"\n'
+        "seed = 3\nchunk = 8\n"
+    )
+    body = (
+        '[[axis]]\nkey = "robot.mass"\nrange = [0.7, 1.3]\nrelative = true\n\n'
+        '[[axis]]\nkey = "adaptation.eta[1]"\nrange = [0.0, 9.0]\n'
+    )
     sw = sweep.load_sweep(write_sweep(tmp_path, body, header=header))
     v = sweep.members(sw)
     # one member in each eighth of every range
     assert sorted(np.floor((v["robot.mass"] - 0.7) / 0.6 * 8).astype(int)) == list(range(8))
     assert sorted(np.floor(v["adaptation.eta[1]"] / 9.0 * 8).astype(int)) == list(range(8))
     t = sweep.run_sweep(sw, tmp_path / "o", quiet=True)
-    pb = problem("table1", "sim.duration=4.0", "network.warmup=300",
-                 f"robot.mass={v['robot.mass'][2] * 14.0}",
-                 f"adaptation.eta=[0.9, {v['adaptation.eta[1]'][2]}, 0.9]")
+    pb = problem(
+        "table1",
+        "sim.duration=4.0",
+        "network.warmup=300",
+        f"robot.mass={v['robot.mass'][2] * 14.0}",
+        f"adaptation.eta=[0.9, {v['adaptation.eta[1]'][2]}, 0.9]",
+    )
     np.testing.assert_allclose(t["mse"][2], float(run_metrics(pb)["metrics"]["mse"]), rtol=1e-10)

@@ -12,8 +12,13 @@ from wmrjax.config import to_problem
 from wmrjax.platform import period
 
 
-@pytest.mark.parametrize("sets", [["adaptation.enabled=false"],
-                                  ["adaptation.jacobian=exact", "adaptation.eta=[90.0, 90.0, 90.0]"]])
+@pytest.mark.parametrize(
+    "sets",
+    [
+        ["adaptation.enabled=false"],
+        ["adaptation.jacobian=exact", "adaptation.eta=[90.0, 90.0, 90.0]"],
+    ],
+)
 def test_rollout_gradient_matches_central_differences(sets):
     c = cfg("table1", "sim.duration=2.0", "network.warmup=0", *sets)
     pb = to_problem(c)
@@ -26,8 +31,13 @@ def test_rollout_gradient_matches_central_differences(sets):
     g = jax.jit(jax.grad(L))(theta["controller.gains"])
     Lj = jax.jit(L)
     h = 1e-5
-    fd = np.array([(Lj(theta["controller.gains"] + h * e) - Lj(theta["controller.gains"] - h * e))
-                   / (2 * h) for e in jnp.eye(3)])
+    fd = np.array(
+        [
+            (Lj(theta["controller.gains"] + h * e) - Lj(theta["controller.gains"] - h * e))
+            / (2 * h)
+            for e in jnp.eye(3)
+        ]
+    )
     np.testing.assert_allclose(g, fd, rtol=1e-5, atol=1e-12)
     assert np.all(np.abs(fd) > 1e-8)  # every gain matters, so the check is not of zeros
 
@@ -81,8 +91,11 @@ def test_one_period_delay_applies_the_previous_command():
     made1 = backstepping(tracking_error(s[1, :3], q_r), v_r, w_r, pb.K0)
     np.testing.assert_allclose(sent[2], made1, rtol=1e-13)
     np.testing.assert_allclose(np.stack([s1, s2, s3]), s[1:4], rtol=1e-12, atol=1e-14)
-    plain = np.asarray(run_log(to_problem(cfg("table1", "sim.duration=1.0",
-                                              "adaptation.enabled=false")))["log"]["s"])
+    plain = np.asarray(
+        run_log(to_problem(cfg("table1", "sim.duration=1.0", "adaptation.enabled=false")))["log"][
+            "s"
+        ]
+    )
     assert np.any(plain[2] != s[2])
 
 
@@ -101,10 +114,11 @@ def test_robustness_study_has_one_row_per_controller(tmp_path):
     for f in ("linear.toml",):
         (tmp_path / f).write_text((CONFIGS / f).read_text())
     text = (CONFIGS / "robustness.toml").read_text()
-    text = text.replace('set = ["sim.duration=30.0", "network.warmup=5000"]',
-                        'set = ["sim.duration=3.0", "network.warmup=100"]')
-    text = text.replace("samples = 600", "samples = 8").replace("tune_steps = 40",
-                                                                "tune_steps = 2")
+    text = text.replace(
+        'set = ["sim.duration=30.0", "network.warmup=5000"]',
+        'set = ["sim.duration=3.0", "network.warmup=100"]',
+    )
+    text = text.replace("samples = 600", "samples = 8").replace("tune_steps = 40", "tune_steps = 2")
     p = tmp_path / "robustness.toml"
     p.write_text(text)
     st = robustness.load(p)

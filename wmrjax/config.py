@@ -25,8 +25,14 @@ class ConfigError(Exception):
 
 def key(kind: str, default=REQUIRED, doc: str = "", check=None, length=None, choices=None):
     """A config key: kind is float | int | bool | str | vec; `check(value) -> error or None`."""
-    meta = dict(kind=kind, doc=doc, check=check, length=length, choices=choices,
-                required=default is REQUIRED)
+    meta = dict(
+        kind=kind,
+        doc=doc,
+        check=check,
+        length=length,
+        choices=choices,
+        required=default is REQUIRED,
+    )
     return field(default=None if default is REQUIRED else default, metadata=meta)
 
 
@@ -64,8 +70,9 @@ class RobotConfig:
     com_offset: float = key("float", 0.05, "a, centre of mass ahead of the axle midpoint [m]")
     wheel_radius: float = key("float", 0.075, "R [m]", positive)
     half_axle: float = key("float", 0.19, "L, half the distance between the wheels [m]", positive)
-    torque_limit: float = key("float", math.inf, "per-wheel torque limit [N m] (inf: none)",
-                              positive)
+    torque_limit: float = key(
+        "float", math.inf, "per-wheel torque limit [N m] (inf: none)", positive
+    )
 
 
 @dataclass(frozen=True)
@@ -84,10 +91,19 @@ class SimConfig:
     initial_pose: tuple = key("vec", (0.0, 0.0, 0.0), "(x, y, θ) of A at t = 0", finite_vec, 3)
     initial_velocity: tuple = key("vec", (0.0, 0.0), "(u, ω) at t = 0", finite_vec, 2)
     integrator: str = key("str", "rk4", "plant integrator", choices=("rk4", "euler"))
-    velocity_noise: tuple = key("vec", (0.0, 0.0), "std of the (u, ω) measurement noise seen by "
-                                "the velocity loop and the network", nonneg, 2)
-    control_delay: int = key("int", 0, "periods the command waits before it is applied (0 or 1)",
-                             lambda v: None if v in (0, 1) else "0 or 1")
+    velocity_noise: tuple = key(
+        "vec",
+        (0.0, 0.0),
+        "std of the (u, ω) measurement noise seen by the velocity loop and the network",
+        nonneg,
+        2,
+    )
+    control_delay: int = key(
+        "int",
+        0,
+        "periods the command waits before it is applied (0 or 1)",
+        lambda v: None if v in (0, 1) else "0 or 1",
+    )
     dtype: str = key("str", "float64", "array dtype", choices=("float64", "float32"))
 
 
@@ -95,8 +111,9 @@ class SimConfig:
 class ReferenceConfig:
     """A reference path; each kind takes the keys in REFERENCE_KEYS."""
 
-    kind: str = key("str", doc="path kind",
-                    choices=("linear", "sinusoid", "circle", "square", "figure8"))
+    kind: str = key(
+        "str", doc="path kind", choices=("linear", "sinusoid", "circle", "square", "figure8")
+    )
     origin: tuple = key("vec", (0.0, 0.0), "p0, start point or offset [m]", finite_vec, 2)
     speed: float = key("float", None, "v [m/s]", positive)
     heading: float = key("float", 0.0, "φ [rad] (linear)")
@@ -118,12 +135,17 @@ REFERENCE_KEYS = {
 
 @dataclass(frozen=True)
 class ControllerConfig:
-    type: str = key("str", "backstepping", "backstepping: Eq. 27 through the platform's PD loop "
-                    "(gains adaptive or fixed); dynamic_nn: Eq. 27 with fixed gains and the "
-                    "dynamic-level NN torque controller of Fig. 5", choices=("backstepping",
-                                                                             "dynamic_nn"))
-    gains: tuple = key("vec", (1.0, 120.0, 3.0), "(K_x, K_y, K_θ) of Eq. 27 (initial if adaptive)",
-                       all_positive, 3)
+    type: str = key(
+        "str",
+        "backstepping",
+        "backstepping: Eq. 27 through the platform's PD loop "
+        "(gains adaptive or fixed); dynamic_nn: Eq. 27 with fixed gains and the "
+        "dynamic-level NN torque controller of Fig. 5",
+        choices=("backstepping", "dynamic_nn"),
+    )
+    gains: tuple = key(
+        "vec", (1.0, 120.0, 3.0), "(K_x, K_y, K_θ) of Eq. 27 (initial if adaptive)", all_positive, 3
+    )
 
 
 @dataclass(frozen=True)
@@ -136,8 +158,9 @@ class DynamicNNConfig:
     tuning_w: float = key("float", 10.0, "F, tuning rate of the output weights", nonneg)
     tuning_v: float = key("float", 1.0, "G, tuning rate of the input weights", nonneg)
     kappa: float = key("float", 0.1, "e-modification gain", nonneg)
-    nominal_mass: float = key("float", None, "the controller's model of m (default: [robot])",
-                              positive)
+    nominal_mass: float = key(
+        "float", None, "the controller's model of m (default: [robot])", positive
+    )
     nominal_inertia: float = key("float", None, "its model of I_c (default: [robot])", positive)
     nominal_com_offset: float = key("float", None, "its model of a (default: [robot])")
 
@@ -159,12 +182,20 @@ class AdaptationConfig:
 class NetworkConfig:
     """The direct-model network (Sec. 3.2)."""
 
-    inputs: str = key("str", "increment", "increment: (u_c, ω_c, u, ω) → pose change in the "
-                      "robot frame; command: the paper's (u_c, ω_c) → pose",
-                      choices=("increment", "command"))
+    inputs: str = key(
+        "str",
+        "increment",
+        "increment: (u_c, ω_c, u, ω) → pose change in the "
+        "robot frame; command: the paper's (u_c, ω_c) → pose",
+        choices=("increment", "command"),
+    )
     hidden: int = key("int", 16, "N tanh units in the hidden layer", positive)
-    optimizer: str = key("str", "adam", "online training rule: adam, or sgd (plain gradient "
-                         "descent, the paper's back-propagation)", choices=("adam", "sgd"))
+    optimizer: str = key(
+        "str",
+        "adam",
+        "online training rule: adam, or sgd (plain gradient descent, the paper's back-propagation)",
+        choices=("adam", "sgd"),
+    )
     learning_rate: float = key("float", 0.001, "learning rate of the online training", nonneg)
     seed: int = key("int", 0, "seed of the initial weights and the excitation", nonneg)
     warmup: int = key("int", 10000, "excitation periods before tracking (robot then reset)", nonneg)
@@ -182,8 +213,14 @@ class DisturbanceConfig:
     torque: tuple = key("vec", (0.0, 0.0), "(d_u, d_ω)", finite_vec, 2)
 
 
-TUNABLE = ("controller.gains", "adaptation.eta", "adaptation.gamma", "adaptation.beta",
-           "velocity_loop.kp", "velocity_loop.kd")
+TUNABLE = (
+    "controller.gains",
+    "adaptation.eta",
+    "adaptation.gamma",
+    "adaptation.beta",
+    "velocity_loop.kp",
+    "velocity_loop.kd",
+)
 
 
 def _tunable(v):
@@ -204,11 +241,15 @@ class TuneConfig:
     weight_smc_w: float = key("float", 0.0, "loss weight of SMC_ω / N", nonneg)
     weight_smoothness: float = key("float", 0.0, "loss weight of Σ|Δv_c|² / N", nonneg)
     checkpoint: bool = key("bool", True, "jax.checkpoint on the period step (bounded memory)")
-    train_references: tuple = key("strs", (), "config files whose [reference] to tune on, "
-                                  "relative to this file (default: this config's)")
+    train_references: tuple = key(
+        "strs",
+        (),
+        "config files whose [reference] to tune on, relative to this file (default: this config's)",
+    )
     held_out_references: tuple = key("strs", (), "config files whose [reference] to test on")
-    initial_poses: tuple = key("vecs", (), "initial poses to tune on (default: [sim] "
-                               "initial_pose)", length=3)
+    initial_poses: tuple = key(
+        "vecs", (), "initial poses to tune on (default: [sim] initial_pose)", length=3
+    )
 
 
 @dataclass(frozen=True)
@@ -236,10 +277,16 @@ class Config:
 
 
 _SECTION_CLASSES = {
-    "robot": RobotConfig, "velocity_loop": VelocityLoopConfig, "sim": SimConfig,
-    "reference": ReferenceConfig, "controller": ControllerConfig,
-    "adaptation": AdaptationConfig, "network": NetworkConfig, "disturbance": DisturbanceConfig,
-    "dynamic_nn": DynamicNNConfig, "tune": TuneConfig,
+    "robot": RobotConfig,
+    "velocity_loop": VelocityLoopConfig,
+    "sim": SimConfig,
+    "reference": ReferenceConfig,
+    "controller": ControllerConfig,
+    "adaptation": AdaptationConfig,
+    "network": NetworkConfig,
+    "disturbance": DisturbanceConfig,
+    "dynamic_nn": DynamicNNConfig,
+    "tune": TuneConfig,
 }
 
 
@@ -272,9 +319,12 @@ def _value(src: str, where: str, meta: dict, v: Any):
         v = tuple(v)
     elif kind == "vecs":
         n = meta["length"]
-        if (not isinstance(v, list) or not all(
-                isinstance(r, list) and len(r) == n and all(
-                    not isinstance(x, bool) and isinstance(x, (int, float)) for x in r) for r in v)):
+        if not isinstance(v, list) or not all(
+            isinstance(r, list)
+            and len(r) == n
+            and all(not isinstance(x, bool) and isinstance(x, (int, float)) for x in r)
+            for r in v
+        ):
             raise bad(f"a list of lists of {n} numbers")
         v = tuple(tuple(float(x) for x in r) for r in v)
     elif kind == "vec":
@@ -298,8 +348,9 @@ def _section(src: str, name: str, table: Any):
     fields = {f.name: f for f in dataclasses.fields(cls)}
     unknown = sorted(set(table) - set(fields))
     if unknown:
-        raise ConfigError(f"{src}: [{name}] {unknown[0]}: unknown key (expected one of: "
-                          f"{', '.join(fields)})")
+        raise ConfigError(
+            f"{src}: [{name}] {unknown[0]}: unknown key (expected one of: {', '.join(fields)})"
+        )
     values = {}
     for k, f in fields.items():
         if k in table:
@@ -314,22 +365,27 @@ def _check_reference(src: str, ref: ReferenceConfig, table: dict):
     allowed = set(needed) | {"kind", "origin"}
     for k in table:
         if k not in allowed:
-            raise ConfigError(f"{src}: [reference] {k}: not a key of kind '{ref.kind}' "
-                              f"(expected: {', '.join(sorted(allowed))})")
+            raise ConfigError(
+                f"{src}: [reference] {k}: not a key of kind '{ref.kind}' "
+                f"(expected: {', '.join(sorted(allowed))})"
+            )
     for k in needed:
         if getattr(ref, k) is None:
             doc = dataclasses.fields(ReferenceConfig)
             doc = next(f.metadata["doc"] for f in doc if f.name == k)
-            raise ConfigError(f"{src}: [reference] {k}: missing for kind '{ref.kind}' "
-                              f"(expected {doc})")
+            raise ConfigError(
+                f"{src}: [reference] {k}: missing for kind '{ref.kind}' (expected {doc})"
+            )
 
 
 def from_dict(raw: dict, source: str = "<dict>") -> Config:
     """Validate a raw TOML dict into a Config (raises ConfigError)."""
     unknown = sorted(set(raw) - set(_SECTION_CLASSES))
     if unknown:
-        raise ConfigError(f"{source}: [{unknown[0]}]: unknown section (expected one of: "
-                          f"{', '.join(_SECTION_CLASSES)})")
+        raise ConfigError(
+            f"{source}: [{unknown[0]}]: unknown section (expected one of: "
+            f"{', '.join(_SECTION_CLASSES)})"
+        )
     if "reference" not in raw:
         raise ConfigError(f"{source}: [reference]: missing section (expected a reference path)")
     sections = {name: _section(source, name, raw[name]) for name in raw}
@@ -338,19 +394,28 @@ def from_dict(raw: dict, source: str = "<dict>") -> Config:
     sim = cfg.sim
     N = sim.duration / sim.control_period
     if abs(N - round(N)) > 1e-9 * max(1.0, N) or round(N) < 1:
-        raise ConfigError(f"{source}: [sim] duration: expected a whole number (≥ 1) of control "
-                          f"periods of {sim.control_period} s, got {sim.duration}")
+        raise ConfigError(
+            f"{source}: [sim] duration: expected a whole number (≥ 1) of control "
+            f"periods of {sim.control_period} s, got {sim.duration}"
+        )
     ad = cfg.adaptation
     if cfg.controller.type == "dynamic_nn" and ad.enabled:
-        raise ConfigError(f"{source}: [adaptation] enabled: expected false with [controller] "
-                          "type = 'dynamic_nn' (its kinematic gains are held fixed)")
+        raise ConfigError(
+            f"{source}: [adaptation] enabled: expected false with [controller] "
+            "type = 'dynamic_nn' (its kinematic gains are held fixed)"
+        )
     if any(lo > hi for lo, hi in zip(ad.gain_min, ad.gain_max)):
-        raise ConfigError(f"{source}: [adaptation] gain_max: expected values ≥ gain_min "
-                          f"{list(ad.gain_min)}, got {list(ad.gain_max)}")
-    if ad.enabled and not all(lo <= k <= hi for lo, k, hi in
-                              zip(ad.gain_min, cfg.controller.gains, ad.gain_max)):
-        raise ConfigError(f"{source}: [controller] gains: expected values within [gain_min, "
-                          f"gain_max] of [adaptation], got {list(cfg.controller.gains)}")
+        raise ConfigError(
+            f"{source}: [adaptation] gain_max: expected values ≥ gain_min "
+            f"{list(ad.gain_min)}, got {list(ad.gain_max)}"
+        )
+    if ad.enabled and not all(
+        lo <= k <= hi for lo, k, hi in zip(ad.gain_min, cfg.controller.gains, ad.gain_max)
+    ):
+        raise ConfigError(
+            f"{source}: [controller] gains: expected values within [gain_min, "
+            f"gain_max] of [adaptation], got {list(cfg.controller.gains)}"
+        )
     return cfg
 
 
@@ -394,8 +459,9 @@ def read_toml(path: str | Path) -> dict:
     except FileNotFoundError:
         raise ConfigError(f"{path}: no such file (expected a TOML config)") from None
     except (IsADirectoryError, PermissionError, UnicodeDecodeError) as e:
-        raise ConfigError(f"{path}: cannot read it ({e.__class__.__name__}; expected a "
-                          f"UTF-8 TOML file)") from None
+        raise ConfigError(
+            f"{path}: cannot read it ({e.__class__.__name__}; expected a UTF-8 TOML file)"
+        ) from None
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
@@ -419,10 +485,15 @@ def to_problem(cfg: Config, record_dtype: str | None = None):
     def a(x):
         return jnp.asarray(x, dt)
 
-    r, ref, ad, net, dist = (cfg.robot, cfg.reference, cfg.adaptation, cfg.network,
-                             cfg.disturbance)
-    robot = Robot(m=a(r.mass), I_c=a(r.inertia), a=a(r.com_offset), R=a(r.wheel_radius),
-                  L=a(r.half_axle), tau_max=a(r.torque_limit))
+    r, ref, ad, net, dist = (cfg.robot, cfg.reference, cfg.adaptation, cfg.network, cfg.disturbance)
+    robot = Robot(
+        m=a(r.mass),
+        I_c=a(r.inertia),
+        a=a(r.com_offset),
+        R=a(r.wheel_radius),
+        L=a(r.half_axle),
+        tau_max=a(r.torque_limit),
+    )
     loop = VelocityLoop(kp=a(cfg.velocity_loop.kp), kd=a(cfg.velocity_loop.kd))
     platform = Platform(robot, loop, Disturbance(a(dist.start), a(dist.end), a(dist.torque)))
 
@@ -430,29 +501,66 @@ def to_problem(cfg: Config, record_dtype: str | None = None):
         return a(default if v is None else v)
 
     reference = Reference(
-        kind=jnp.asarray(KINDS.index(ref.kind), jnp.int32), p0=a(ref.origin), speed=opt(ref.speed),
-        heading=a(ref.heading), amplitude=opt(ref.amplitude), period=opt(ref.period),
-        radius=opt(ref.radius), side=opt(ref.side), corner_radius=opt(ref.corner_radius))
-    adapt = Adaptation(gamma=a(ad.gamma), eta=a(ad.eta), beta=a(ad.beta), K_min=a(ad.gain_min),
-                       K_max=a(ad.gain_max))
-    excitation = Excitation(u_lo=a(net.excitation_speed[0]), u_hi=a(net.excitation_speed[1]),
-                            w_max=a(net.excitation_turn_rate))
+        kind=jnp.asarray(KINDS.index(ref.kind), jnp.int32),
+        p0=a(ref.origin),
+        speed=opt(ref.speed),
+        heading=a(ref.heading),
+        amplitude=opt(ref.amplitude),
+        period=opt(ref.period),
+        radius=opt(ref.radius),
+        side=opt(ref.side),
+        corner_radius=opt(ref.corner_radius),
+    )
+    adapt = Adaptation(
+        gamma=a(ad.gamma),
+        eta=a(ad.eta),
+        beta=a(ad.beta),
+        K_min=a(ad.gain_min),
+        K_max=a(ad.gain_max),
+    )
+    excitation = Excitation(
+        u_lo=a(net.excitation_speed[0]),
+        u_hi=a(net.excitation_speed[1]),
+        w_max=a(net.excitation_turn_rate),
+    )
     dn = cfg.dynamic_nn
 
     def nom(v, robot_value):
         return a(robot_value if v is None else v)
 
-    dyn = DynamicNN(K4=a(dn.k4), F=a(dn.tuning_w), G=a(dn.tuning_v), kappa=a(dn.kappa),
-                    m0=nom(dn.nominal_mass, r.mass), I0=nom(dn.nominal_inertia, r.inertia),
-                    a0=nom(dn.nominal_com_offset, r.com_offset), network=dn.network,
-                    hidden=dn.hidden)
+    dyn = DynamicNN(
+        K4=a(dn.k4),
+        F=a(dn.tuning_w),
+        G=a(dn.tuning_v),
+        kappa=a(dn.kappa),
+        m0=nom(dn.nominal_mass, r.mass),
+        I0=nom(dn.nominal_inertia, r.inertia),
+        a0=nom(dn.nominal_com_offset, r.com_offset),
+        network=dn.network,
+        hidden=dn.hidden,
+    )
     return Problem(
-        platform=platform, dyn=dyn, controller=cfg.controller.type,
-        delay=a(float(cfg.sim.control_delay)), noise_v=a(cfg.sim.velocity_noise),
-        noisy=any(v > 0 for v in cfg.sim.velocity_noise), ref=reference, K0=a(cfg.controller.gains), adapt=adapt,
-        net_lr=a(net.learning_rate), net_seed=jnp.asarray(net.seed, jnp.uint32),
-        excitation=excitation, s0=a(cfg.sim.initial_pose + cfg.sim.initial_velocity),
-        Ts=a(cfg.sim.control_period), n=cfg.sim.substeps, N=cfg.N,
-        integrator=cfg.sim.integrator, jacobian=ad.jacobian if ad.enabled else "none",
-        net_inputs=net.inputs, net_optimizer=net.optimizer, hidden=net.hidden, warmup=net.warmup,
-        hold=net.excitation_hold)
+        platform=platform,
+        dyn=dyn,
+        controller=cfg.controller.type,
+        delay=a(float(cfg.sim.control_delay)),
+        noise_v=a(cfg.sim.velocity_noise),
+        noisy=any(v > 0 for v in cfg.sim.velocity_noise),
+        ref=reference,
+        K0=a(cfg.controller.gains),
+        adapt=adapt,
+        net_lr=a(net.learning_rate),
+        net_seed=jnp.asarray(net.seed, jnp.uint32),
+        excitation=excitation,
+        s0=a(cfg.sim.initial_pose + cfg.sim.initial_velocity),
+        Ts=a(cfg.sim.control_period),
+        n=cfg.sim.substeps,
+        N=cfg.N,
+        integrator=cfg.sim.integrator,
+        jacobian=ad.jacobian if ad.enabled else "none",
+        net_inputs=net.inputs,
+        net_optimizer=net.optimizer,
+        hidden=net.hidden,
+        warmup=net.warmup,
+        hold=net.excitation_hold,
+    )

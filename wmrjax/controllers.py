@@ -15,7 +15,7 @@ import equinox as eqx
 import jax.numpy as jnp
 from jax import Array
 
-from .robot import Robot, B_bar_inv
+from .robot import B_bar_inv, Robot
 
 
 class VelocityLoop(eqx.Module):
@@ -59,9 +59,7 @@ def dvc_dK(e_p: Array, v_r: Array) -> Array:
     )
 
 
-def pd_torque(
-    e_c: Array, e_c_prev: Array, dt: Array, loop: VelocityLoop, robot: Robot
-) -> Array:
+def pd_torque(e_c: Array, e_c_prev: Array, dt: Array, loop: VelocityLoop, robot: Robot) -> Array:
     """Wheel torques τ = clip(B̄⁻¹ (K_P e_c + K_D (e_c − e_c_prev)/dt)) (Eq. 28–29)."""
     tau_bar = loop.kp * e_c + loop.kd * (e_c - e_c_prev) / dt
     tau = B_bar_inv(robot) @ tau_bar

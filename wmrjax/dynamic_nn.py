@@ -48,8 +48,9 @@ def nominal(c: DynamicNN, v: Array, v_c: Array, vc_dot: Array) -> Array:
     """f_0(x) = M̄_0 v̇_c + V̄_m,0(v) v_c from the nominal parameters (Eq. 25)."""
     I0 = c.I0 + c.m0 * c.a0**2
     w = v[1]
-    return jnp.stack([c.m0 * vc_dot[0] - c.m0 * c.a0 * w * v_c[1],
-                      I0 * vc_dot[1] + c.m0 * c.a0 * w * v_c[0]])
+    return jnp.stack(
+        [c.m0 * vc_dot[0] - c.m0 * c.a0 * w * v_c[1], I0 * vc_dot[1] + c.m0 * c.a0 * w * v_c[0]]
+    )
 
 
 def torque(c: DynamicNN, W: Array, V: Array, v: Array, v_c: Array, vc_dot: Array, robot: Robot):

@@ -10,6 +10,7 @@ from . import io, metrics, plots
 from .config import Config, to_problem
 from .rollout import run
 
+
 @eqx.filter_jit
 def _run_log(pb, record_jacobians: bool):
     return run(pb, "log", record_jacobians)
@@ -22,15 +23,18 @@ def simulate(cfg: Config, record_jacobians: bool = False) -> dict:
     return dict(log=log, metrics=metrics.summary(log), finite=bool(out["metrics"]["finite"]))
 
 
-def run_and_write(cfg: Config, out: Path, figure: bool = True,
-                  record_jacobians: bool = False) -> dict:
+def run_and_write(
+    cfg: Config, out: Path, figure: bool = True, record_jacobians: bool = False
+) -> dict:
     result = simulate(cfg, record_jacobians)
     log = result["log"]
     out = Path(out)
     io.write_npz(out / "log.npz", log)
     io.write_json(out / "metrics.json", dict(result["metrics"], finite=result["finite"]))
-    io.write_json(out / "config.json", dict(config=cfg.to_dict(), source=cfg.source,
-                                            provenance=io.provenance()))
+    io.write_json(
+        out / "config.json",
+        dict(config=cfg.to_dict(), source=cfg.source, provenance=io.provenance()),
+    )
     if figure:
         io.write_figure(out / "run.png", plots.run_figure(log, title=Path(cfg.source).name))
     return result
@@ -38,15 +42,19 @@ def run_and_write(cfg: Config, out: Path, figure: bool = True,
 
 def metrics_table(m: dict, cfg: Config) -> str:
     rows = [
-        ("MSE [m²]", m["mse"]), ("RMSE [m]", m["rmse"]), ("max error [m]", m["max_error"]),
+        ("MSE [m²]", m["mse"]),
+        ("RMSE [m]", m["rmse"]),
+        ("max error [m]", m["max_error"]),
         ("final error [m]", m["final_error"]),
-        ("SMC_u (commanded)", m["smc_u"]), ("SMC_ω (commanded)", m["smc_w"]),
-        ("SMC_u (measured)", m["smc_u_measured"]), ("SMC_ω (measured)", m["smc_w_measured"]),
+        ("SMC_u (commanded)", m["smc_u"]),
+        ("SMC_ω (commanded)", m["smc_w"]),
+        ("SMC_u (measured)", m["smc_u_measured"]),
+        ("SMC_ω (measured)", m["smc_w_measured"]),
     ]
     K = ", ".join(f"{k:.4g}" for k in m["final_gains"])
-    lines = [f"{cfg.source}: {cfg.reference.kind}, {cfg.N} periods of {cfg.sim.control_period} s",
-             *(f"  {name:<20} {val:12.6g}" for name, val in rows),
-             f"  {'final gains':<20} ({K})"]
+    lines = [
+        f"{cfg.source}: {cfg.reference.kind}, {cfg.N} periods of {cfg.sim.control_period} s",
+        *(f"  {name:<20} {val:12.6g}" for name, val in rows),
+        f"  {'final gains':<20} ({K})",
+    ]
     return "\n".join(lines)
-
-

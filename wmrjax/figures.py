@@ -25,63 +25,95 @@ def _linear(st: Study) -> dict:
 def _fig07(st: Study):
     d = st.disturbance
     cfg = d["config"]
-    return plots.fig07_disturbance({"indirect NN-adaptive": d["indirect"]["log"],
-                                    "dynamic-level NN": d["dynamic"]["log"]},
-                                   cfg.disturbance.start, cfg.disturbance.end)
+    return plots.fig07_disturbance(
+        {"indirect NN-adaptive": d["indirect"]["log"], "dynamic-level NN": d["dynamic"]["log"]},
+        cfg.disturbance.start,
+        cfg.disturbance.end,
+    )
 
 
 def _fig08(st: Study):
-    return plots.fig08_trajectories({
-        p: {"indirect NN-adaptive": r["indirect"]["log"], "dynamic-level NN": r["dynamic"]["log"]}
-        for p, r in st.trajectories.items()})
+    return plots.fig08_trajectories(
+        {
+            p: {
+                "indirect NN-adaptive": r["indirect"]["log"],
+                "dynamic-level NN": r["dynamic"]["log"],
+            }
+            for p, r in st.trajectories.items()
+        }
+    )
 
 
 FIGURES = {
     "fig07": dict(
-        make=_fig07, configs="configs/disturbance.toml",
+        make=_fig07,
+        configs="configs/disturbance.toml",
         shows="the trajectory error and path of the indirect NN-adaptive controller and of the "
         "dynamic-level NN controller (kinematic gains tuned on a linear reference) under a "
         "disturbance pulse (grey band)",
-        claim="the dynamic-level NN structure rejects the disturbance much better (Sec. 4)"),
+        claim="the dynamic-level NN structure rejects the disturbance much better (Sec. 4)",
+    ),
     "fig08": dict(
-        make=_fig08, configs="configs/table1.toml with the sinusoid, a 3 m square and a 1.5 m "
-        "circle", shows="x–y paths of both controllers on the three references",
+        make=_fig08,
+        configs="configs/table1.toml with the sinusoid, a 3 m square and a 1.5 m circle",
+        shows="x–y paths of both controllers on the three references",
         claim="the indirect adaptive controller tracks every shape more precisely than the "
-        "dynamic-level NN with gains tuned for a line (Sec. 4)"),
+        "dynamic-level NN with gains tuned for a line (Sec. 4)",
+    ),
     "fig11": dict(
         make=lambda st: plots.fig11_linear_tuning(_linear(st)),
-        configs="configs/table1.toml on a linear reference (heading 0, 0.3 m/s), "
-        f"γ_y ∈ {GAMMA_Y}", shows="the path of the adaptive controller for several γ_y",
-        claim="γ is chosen on a linear reference for fast, smooth response and small inputs"),
+        configs=f"configs/table1.toml on a linear reference (heading 0, 0.3 m/s), γ_y ∈ {GAMMA_Y}",
+        shows="the path of the adaptive controller for several γ_y",
+        claim="γ is chosen on a linear reference for fast, smooth response and small inputs",
+    ),
     "fig12": dict(
         make=lambda st: plots.fig12_linear_velocities(_linear(st)),
-        configs="as fig11", shows="the commanded u_c and ω_c of those runs",
-        claim="the velocities show the control effort each γ asks for"),
+        configs="as fig11",
+        shows="the commanded u_c and ω_c of those runs",
+        claim="the velocities show the control effort each γ asks for",
+    ),
     "fig13": dict(
         make=lambda st: plots.fig13_linear_errors({"γ = (1, 20, 1)": st.linear_gamma[20.0]["log"]}),
-        configs="as fig11, γ = (1, 20, 1)", shows="e_x, e_y, e_θ on the linear reference",
-        claim="very good tracking on the linear reference"),
+        configs="as fig11, γ = (1, 20, 1)",
+        shows="e_x, e_y, e_θ on the linear reference",
+        claim="very good tracking on the linear reference",
+    ),
     "fig14": dict(
-        make=lambda st: plots.fig14_sinusoid_paths(_t1(st)), configs="configs/table1.toml",
+        make=lambda st: plots.fig14_sinusoid_paths(_t1(st)),
+        configs="configs/table1.toml",
         shows="x–y paths of fixed gains (1, 120, 3) and NN-adaptive gains on the sinusoid",
-        claim="the NN-adaptive controller tracks the sinusoid better"),
+        claim="the NN-adaptive controller tracks the sinusoid better",
+    ),
     "fig15": dict(
-        make=lambda st: plots.fig15_sinusoid_errors(_t1(st)), configs="configs/table1.toml",
+        make=lambda st: plots.fig15_sinusoid_errors(_t1(st)),
+        configs="configs/table1.toml",
         shows="e_x, e_y, e_θ of both on the sinusoid",
-        claim="x and y improve; θ has a longer transient (on the robot: odometry)"),
+        claim="x and y improve; θ has a longer transient (on the robot: odometry)",
+    ),
     "fig16": dict(
-        make=lambda st: plots.fig16_sinusoid_velocities(_t1(st)), configs="configs/table1.toml",
-        shows="the commanded u_c and ω_c of both", claim="adaptive: less u, more ω (Table 1)"),
+        make=lambda st: plots.fig16_sinusoid_velocities(_t1(st)),
+        configs="configs/table1.toml",
+        shows="the commanded u_c and ω_c of both",
+        claim="adaptive: less u, more ω (Table 1)",
+    ),
     "fig17": dict(
-        make=lambda st: plots.fig17_gains(_t1(st)), configs="configs/table1.toml",
-        shows="K_x, K_y, K_θ over time", claim="the gains adapt online"),
+        make=lambda st: plots.fig17_gains(_t1(st)),
+        configs="configs/table1.toml",
+        shows="K_x, K_y, K_θ over time",
+        claim="the gains adapt online",
+    ),
     "fig18": dict(
-        make=lambda st: plots.fig18_trajectory_error(_t1(st)), configs="configs/table1.toml",
-        shows="e_tr (Eq. 63) of both", claim="a highly reduced trajectory error"),
+        make=lambda st: plots.fig18_trajectory_error(_t1(st)),
+        configs="configs/table1.toml",
+        shows="e_tr (Eq. 63) of both",
+        claim="a highly reduced trajectory error",
+    ),
     "fig19": dict(
         make=lambda st: plots.fig19_psd(_t1(st), 1.0 / st.table1["config"].sim.control_period),
-        configs="configs/table1.toml", shows="Welch PSD of e_tr of both",
-        claim="the fixed-gain error spectrum is flatter (more harmonics over a wide band)"),
+        configs="configs/table1.toml",
+        shows="Welch PSD of e_tr of both",
+        claim="the fixed-gain error spectrum is flatter (more harmonics over a wide band)",
+    ),
 }
 
 
@@ -93,9 +125,13 @@ def write(names, out: Path, study: Study) -> list[Path]:
         fig = f["make"](study)
         io.write_figure(out / f"{name}.png", fig)
         sets = "".join(f" --set {s}" for s in study.sets)
-        io.write_text(out / f"{name}.md", (
-            f"# {name}\n\nMade by `wmrjax figures --only {name}{sets}` from {f['configs']}.\n\n"
-            f"Shows {f['shows']}.\n\nThe paper's claim: {f['claim']}. `wmrjax claims` says "
-            "whether this simulation bears it out.\n"))
+        io.write_text(
+            out / f"{name}.md",
+            (
+                f"# {name}\n\nMade by `wmrjax figures --only {name}{sets}` from {f['configs']}.\n\n"
+                f"Shows {f['shows']}.\n\nThe paper's claim: {f['claim']}. `wmrjax claims` says "
+                "whether this simulation bears it out.\n"
+            ),
+        )
         written.append(out / f"{name}.png")
     return written

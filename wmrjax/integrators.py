@@ -7,7 +7,7 @@ within a step and RK4 keeps its fourth order.
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 from jax import Array
 

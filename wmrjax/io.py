@@ -69,12 +69,30 @@ def provenance() -> dict:
 
     here = Path(__file__).resolve().parent
     try:
-        commit = subprocess.run(["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True,
-                                text=True, timeout=5).stdout.strip() or None
-        dirty = bool(subprocess.run(["git", "-C", str(here), "status", "--porcelain"],
-                                    capture_output=True, text=True, timeout=5).stdout.strip())
+        commit = (
+            subprocess.run(
+                ["git", "-C", str(here), "rev-parse", "HEAD"],
+                capture_output=True,
+                text=True,
+                timeout=5,
+            ).stdout.strip()
+            or None
+        )
+        dirty = bool(
+            subprocess.run(
+                ["git", "-C", str(here), "status", "--porcelain"],
+                capture_output=True,
+                text=True,
+                timeout=5,
+            ).stdout.strip()
+        )
     except (OSError, subprocess.SubprocessError):
         commit, dirty = None, None
-    return dict(wmrjax=__version__, jax=jax.__version__, jaxlib=jax.lib.__version__
-                if hasattr(jax.lib, "__version__") else None, git_commit=commit, git_dirty=dirty,
-                backend=jax.default_backend())
+    return dict(
+        wmrjax=__version__,
+        jax=jax.__version__,
+        jaxlib=jax.lib.__version__ if hasattr(jax.lib, "__version__") else None,
+        git_commit=commit,
+        git_dirty=dirty,
+        backend=jax.default_backend(),
+    )

@@ -15,7 +15,7 @@ import jax.numpy as jnp
 from jax import Array
 
 from .platform import Platform, period
-from .robot import M_bar_diag, S_A
+from .robot import S_A, M_bar_diag
 
 SOURCES = ("exact", "analytic", "nn")
 
@@ -52,8 +52,7 @@ def compare(log: dict, gamma) -> dict:
     grad = jax.vmap(gain_gradient, in_axes=(0, 0, 0, 0, 0, None))
 
     def g(J):
-        return np.asarray(grad(e_p[1:], s[1:, 2], J[:-1], e_p[:-1], v_r[:-1],
-                               jnp.asarray(gamma)))
+        return np.asarray(grad(e_p[1:], s[1:, 2], J[:-1], e_p[:-1], v_r[:-1], jnp.asarray(gamma)))
 
     ge = g(Je)
     out = {}
@@ -65,12 +64,16 @@ def compare(log: dict, gamma) -> dict:
         live = np.linalg.norm(ge, axis=1) > 0
         same = np.sign(gs) == np.sign(ge)
         out[name] = dict(
-            rel_frobenius_median=float(np.median(rel)), rel_frobenius_mean=float(np.mean(rel)),
+            rel_frobenius_median=float(np.median(rel)),
+            rel_frobenius_mean=float(np.mean(rel)),
             rel_frobenius_p90=float(np.percentile(rel, 90)),
             gradient_cosine_median=float(np.median(cos[live])),
             gradient_cosine_mean=float(np.mean(cos[live])),
-            same_sign_share=dict(zip(("K_x", "K_y", "K_theta"),
-                                     np.mean(same[live], 0).round(6).tolist())),
-            gradient_norm_ratio_median=float(np.median(
-                np.linalg.norm(gs[live], axis=1) / np.linalg.norm(ge[live], axis=1))))
+            same_sign_share=dict(
+                zip(("K_x", "K_y", "K_theta"), np.mean(same[live], 0).round(6).tolist())
+            ),
+            gradient_norm_ratio_median=float(
+                np.median(np.linalg.norm(gs[live], axis=1) / np.linalg.norm(ge[live], axis=1))
+            ),
+        )
     return out

@@ -26,9 +26,12 @@ def summary(log: dict) -> dict:
     v_c, s = np.asarray(log["v_c"]), np.asarray(log["s"])
     mse = float(np.mean(e**2))
     return dict(
-        mse=mse, rmse=float(np.sqrt(mse)), max_error=float(np.max(e)),
+        mse=mse,
+        rmse=float(np.sqrt(mse)),
+        max_error=float(np.max(e)),
         final_error=float(e[-1]),
-        smc_u=float(np.sum(np.abs(v_c[:, 0]))), smc_w=float(np.sum(np.abs(v_c[:, 1]))),
+        smc_u=float(np.sum(np.abs(v_c[:, 0]))),
+        smc_w=float(np.sum(np.abs(v_c[:, 1]))),
         smc_u_measured=float(np.sum(np.abs(s[:, 3]))),
         smc_w_measured=float(np.sum(np.abs(s[:, 4]))),
         final_gains=np.asarray(log["K"])[-1].tolist(),
@@ -48,7 +51,7 @@ def welch(x: np.ndarray, fs: float, nperseg: int = 256) -> tuple[np.ndarray, np.
     step = nperseg // 2
     w = 0.5 - 0.5 * np.cos(2 * np.pi * np.arange(nperseg) / nperseg)  # periodic Hann
     starts = range(0, len(x) - nperseg + 1, step)
-    segs = np.stack([x[i:i + nperseg] for i in starts])
+    segs = np.stack([x[i : i + nperseg] for i in starts])
     segs = (segs - segs.mean(axis=1, keepdims=True)) * w
     P = np.abs(np.fft.rfft(segs, axis=1)) ** 2 / (fs * np.sum(w**2))
     P[:, 1:] *= 2.0

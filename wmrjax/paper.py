@@ -31,9 +31,11 @@ PAPER_TABLE1 = {
     "smc_w": (1872.5, 1990.1, -6.28),
 }
 INDEX_NAMES = {"mse": "MSE [m²]", "smc_u": "SMC_u", "smc_w": "SMC_ω"}
-CAVEAT = ("The paper's values come from the ERA-MOBI robot, whose parameters, sample time and "
-          "trajectory formula are not given: this simulation can reproduce the direction and size "
-          "of the results, not the digits.")
+CAVEAT = (
+    "The paper's values come from the ERA-MOBI robot, whose parameters, sample time and "
+    "trajectory formula are not given: this simulation can reproduce the direction and size "
+    "of the results, not the digits."
+)
 ETA_SCALES = (1.0, 10.0, 100.0, 1000.0, 10000.0)
 
 
@@ -42,8 +44,7 @@ def fixed_variant(cfg: Config) -> Config:
 
 
 def source_variant(cfg: Config, source: str) -> Config:
-    return dataclasses.replace(cfg, adaptation=dataclasses.replace(cfg.adaptation,
-                                                                   jacobian=source))
+    return dataclasses.replace(cfg, adaptation=dataclasses.replace(cfg.adaptation, jacobian=source))
 
 
 @eqx.filter_jit
@@ -61,10 +62,18 @@ def eta_study(cfg: Config, scales=ETA_SCALES) -> list[dict]:
         out = _eta_sweep(pb, jnp.asarray(scales, pb.Ts.dtype))
         for i, s in enumerate(scales):
             m = {k: float(v[i]) for k, v in out["metrics"].items()}
-            rows.append(dict(source=source, eta_scale=s, eta=(np.asarray(cfg.adaptation.eta) * s)
-                             .tolist(), mse=m["mse"], smc_u=m["smc_u"], smc_w=m["smc_w"],
-                             finite=bool(m["finite"]) and np.isfinite(m["mse"]),
-                             final_gains=np.asarray(out["final"]["K"][i]).tolist()))
+            rows.append(
+                dict(
+                    source=source,
+                    eta_scale=s,
+                    eta=(np.asarray(cfg.adaptation.eta) * s).tolist(),
+                    mse=m["mse"],
+                    smc_u=m["smc_u"],
+                    smc_w=m["smc_w"],
+                    finite=bool(m["finite"]) and np.isfinite(m["mse"]),
+                    final_gains=np.asarray(out["final"]["K"][i]).tolist(),
+                )
+            )
     return rows
 
 
@@ -74,13 +83,19 @@ def table1(cfg: Config, study: bool = True) -> dict:
     rows = {}
     for k, (pf, pa, ppi) in PAPER_TABLE1.items():
         f, a = fixed["metrics"][k], adaptive["metrics"][k]
-        rows[k] = dict(paper_fixed=pf, paper_adaptive=pa, paper_PI=ppi, fixed=f, adaptive=a,
-                       PI=PI(f, a))
-    result = dict(config=cfg.source, rows=rows, caveat=CAVEAT,
-                  fixed_gains=list(cfg.controller.gains),
-                  adaptive_final_gains=adaptive["metrics"]["final_gains"],
-                  jacobian=cfg.adaptation.jacobian, eta=list(cfg.adaptation.eta),
-                  logs=dict(fixed=fixed["log"], adaptive=adaptive["log"]))
+        rows[k] = dict(
+            paper_fixed=pf, paper_adaptive=pa, paper_PI=ppi, fixed=f, adaptive=a, PI=PI(f, a)
+        )
+    result = dict(
+        config=cfg.source,
+        rows=rows,
+        caveat=CAVEAT,
+        fixed_gains=list(cfg.controller.gains),
+        adaptive_final_gains=adaptive["metrics"]["final_gains"],
+        jacobian=cfg.adaptation.jacobian,
+        eta=list(cfg.adaptation.eta),
+        logs=dict(fixed=fixed["log"], adaptive=adaptive["log"]),
+    )
     if study:
         result["eta_study"] = eta_study(cfg)
         for r in result["eta_study"]:
@@ -90,29 +105,45 @@ def table1(cfg: Config, study: bool = True) -> dict:
 
 def markdown(res: dict) -> str:
     src = res["jacobian"]
-    lines = [f"Table 1 reproduction ({res['config']}; adaptive: {src} Jacobian, "
-             f"η = {res['eta']})", "",
-             "| index | paper fixed | paper NN-adaptive | paper PI | sim fixed | sim adaptive "
-             "| sim PI |", "|---|---|---|---|---|---|---|"]
+    lines = [
+        f"Table 1 reproduction ({res['config']}; adaptive: {src} Jacobian, η = {res['eta']})",
+        "",
+        "| index | paper fixed | paper NN-adaptive | paper PI | sim fixed | sim adaptive "
+        "| sim PI |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for k, r in res["rows"].items():
-        lines.append(f"| {INDEX_NAMES[k]} | {r['paper_fixed']:g} | {r['paper_adaptive']:g} | "
-                     f"{r['paper_PI']:.2f} % | {r['fixed']:.6g} | {r['adaptive']:.6g} | "
-                     f"{r['PI']:.2f} % |")
+        lines.append(
+            f"| {INDEX_NAMES[k]} | {r['paper_fixed']:g} | {r['paper_adaptive']:g} | "
+            f"{r['paper_PI']:.2f} % | {r['fixed']:.6g} | {r['adaptive']:.6g} | "
+            f"{r['PI']:.2f} % |"
+        )
     g = ", ".join(f"{x:.4g}" for x in res["adaptive_final_gains"])
-    lines += ["", f"Fixed gains {tuple(res['fixed_gains'])}; adaptive gains at the end: ({g}).",
-              "", f"_{CAVEAT}_"]
+    lines += [
+        "",
+        f"Fixed gains {tuple(res['fixed_gains'])}; adaptive gains at the end: ({g}).",
+        "",
+        f"_{CAVEAT}_",
+    ]
     if "eta_study" in res:
-        lines += ["", "Learning-rate study: the adaptive run with η × scale "
-                  "(PI against the fixed-gain run above)", "",
-                  "| source | η scale | MSE | SMC_u | SMC_ω | PI MSE | PI SMC_u | PI SMC_ω "
-                  "| final gains |", "|---|---|---|---|---|---|---|---|---|"]
+        lines += [
+            "",
+            "Learning-rate study: the adaptive run with η × scale "
+            "(PI against the fixed-gain run above)",
+            "",
+            "| source | η scale | MSE | SMC_u | SMC_ω | PI MSE | PI SMC_u | PI SMC_ω "
+            "| final gains |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
         for r in res["eta_study"]:
             if not r["finite"]:
                 lines.append(f"| {r['source']} | {r['eta_scale']:g} | diverged | | | | | | |")
                 continue
             p = r["PI"]
             g = ", ".join(f"{x:.3g}" for x in r["final_gains"])
-            lines.append(f"| {r['source']} | {r['eta_scale']:g} | {r['mse']:.4g} | "
-                         f"{r['smc_u']:.4g} | {r['smc_w']:.4g} | {p['mse']:.1f} % | "
-                         f"{p['smc_u']:.1f} % | {p['smc_w']:.1f} % | ({g}) |")
+            lines.append(
+                f"| {r['source']} | {r['eta_scale']:g} | {r['mse']:.4g} | "
+                f"{r['smc_u']:.4g} | {r['smc_w']:.4g} | {p['mse']:.1f} % | "
+                f"{p['smc_u']:.1f} % | {p['smc_w']:.1f} % | ({g}) |"
+            )
     return "\n".join(lines) + "\n"

@@ -88,9 +88,14 @@ def sweep_profile_data(table: dict, a: str):
     """Median and 10–90 % band of MSE against one axis, across all the others."""
     ia, ua = _bins(np.asarray(table[a], float))
     mse = np.asarray(table["mse"], float)
-    q = np.array([np.nanpercentile(mse[ia == j], [10, 50, 90])
-                  if np.any(np.isfinite(mse[ia == j])) else [np.nan] * 3
-                  for j in range(len(ua))])
+    q = np.array(
+        [
+            np.nanpercentile(mse[ia == j], [10, 50, 90])
+            if np.any(np.isfinite(mse[ia == j]))
+            else [np.nan] * 3
+            for j in range(len(ua))
+        ]
+    )
     return ua, q
 
 
@@ -123,6 +128,7 @@ def sweep_figure(table: dict, heatmap=None, profile=None, title: str = ""):
 
 
 # ---- the paper's figures (Figs. 7, 8, 11–19); each takes host logs and plots their arrays ----
+
 
 def _e_tr(log):
     return metrics.e_tr(log)
@@ -265,8 +271,11 @@ def fig19_psd(runs: dict, fs: float):
     for (name, log), c in zip(runs.items(), ("C0", "C3")):
         f, P = metrics.welch(_e_tr(log), fs)
         ax.semilogy(f, P, color=c, lw=1.2, label=name)
-    ax.set(xlabel="frequency [Hz]", ylabel="PSD of $e_{tr}$ [m²/Hz]",
-           title="power spectral density of the trajectory error")
+    ax.set(
+        xlabel="frequency [Hz]",
+        ylabel="PSD of $e_{tr}$ [m²/Hz]",
+        title="power spectral density of the trajectory error",
+    )
     ax.legend()
     fig.tight_layout()
     return fig
@@ -301,7 +310,10 @@ def robustness_figure(mse: dict, delay: dict):
     for body, c in zip(parts["bodies"], colors):
         body.set_facecolor(c)
     ax.set_xticks([3 * i + 0.5 for i in range(len(names))], names, rotation=10)
-    ax.set(ylabel="log10 MSE [m²]", title="MSE under uncertainty (blue: no delay, red: one-period "
-           "delay; diverged members left out)")
+    ax.set(
+        ylabel="log10 MSE [m²]",
+        title="MSE under uncertainty (blue: no delay, red: one-period "
+        "delay; diverged members left out)",
+    )
     fig.tight_layout()
     return fig

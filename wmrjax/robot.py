@@ -107,8 +107,9 @@ def v_dot(v: Array, tau: Array, d: Array, p: Robot) -> Array:
 def dynamics(s: Array, tau: Array, d: Array, p: Robot) -> Array:
     """ṡ for s = (x, y, θ, u, ω): unicycle kinematics of A and the dynamics of Eq. 25."""
     theta, u, w = s[2], s[3], s[4]
-    return jnp.concatenate([jnp.stack([u * jnp.cos(theta), u * jnp.sin(theta), w]),
-                            v_dot(s[3:], tau, d, p)])
+    return jnp.concatenate(
+        [jnp.stack([u * jnp.cos(theta), u * jnp.sin(theta), w]), v_dot(s[3:], tau, d, p)]
+    )
 
 
 def dynamics_cs(z: Array, tau: Array, d: Array, p: Robot) -> Array:
@@ -117,8 +118,9 @@ def dynamics_cs(z: Array, tau: Array, d: Array, p: Robot) -> Array:
     4 n RK4 stages of a control period need none (`platform.period` resets c, s from θ once per
     period)."""
     u, w, c, s = z[3], z[4], z[5], z[6]
-    return jnp.concatenate([jnp.stack([u * c, u * s, w]), v_dot(z[3:5], tau, d, p),
-                            jnp.stack([-s * w, c * w])])
+    return jnp.concatenate(
+        [jnp.stack([u * c, u * s, w]), v_dot(z[3:5], tau, d, p), jnp.stack([-s * w, c * w])]
+    )
 
 
 def q_dot(s: Array, p: Robot) -> tuple[Array, Array]:

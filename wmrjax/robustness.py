@@ -26,12 +26,20 @@ from . import io, sweep
 from .config import ConfigError
 
 FACTORS = {  # uncertainty key -> (config key, relative)
-    "mass": ("robot.mass", True), "inertia": ("robot.inertia", True),
-    "com_offset": ("robot.com_offset", True), "wheel_radius": ("robot.wheel_radius", True),
-    "velocity_noise": ("sim.velocity_noise", False), "torque_limit": ("robot.torque_limit", False),
+    "mass": ("robot.mass", True),
+    "inertia": ("robot.inertia", True),
+    "com_offset": ("robot.com_offset", True),
+    "wheel_radius": ("robot.wheel_radius", True),
+    "velocity_noise": ("sim.velocity_noise", False),
+    "torque_limit": ("robot.torque_limit", False),
 }
-CONTROLLERS = ("paper fixed gains", "tuned fixed gains", "adaptive (exact J)", "adaptive (NN J)",
-               "dynamic-level NN")
+CONTROLLERS = (
+    "paper fixed gains",
+    "tuned fixed gains",
+    "adaptive (exact J)",
+    "adaptive (NN J)",
+    "dynamic-level NN",
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -56,18 +64,23 @@ def load(path, samples: int | None = None) -> Robustness:
     src = str(path)
     for sec in raw:
         if sec not in ("robustness", "uncertainty"):
-            raise ConfigError(f"{src}: [{sec}]: unknown section (expected [robustness], "
-                              "[uncertainty])")
+            raise ConfigError(
+                f"{src}: [{sec}]: unknown section (expected [robustness], [uncertainty])"
+            )
     r, u = raw.get("robustness", {}), raw.get("uncertainty", {})
     known = {"base", "set", "samples", "seed", "chunk", "error_bound", "eta_scale", "tune_steps"}
     for k in r:
         if k not in known:
-            raise ConfigError(f"{src}: [robustness] {k}: unknown key (expected one of: "
-                              f"{', '.join(sorted(known))})")
+            raise ConfigError(
+                f"{src}: [robustness] {k}: unknown key (expected one of: "
+                f"{', '.join(sorted(known))})"
+            )
     for k in u:
         if k not in (*FACTORS, "delay_share"):
-            raise ConfigError(f"{src}: [uncertainty] {k}: unknown key (expected one of: "
-                              f"{', '.join([*FACTORS, 'delay_share'])})")
+            raise ConfigError(
+                f"{src}: [uncertainty] {k}: unknown key (expected one of: "
+                f"{', '.join([*FACTORS, 'delay_share'])})"
+            )
 
     def num(table, sec, k, default, check, what):
         v = table.get(k, default)
@@ -84,28 +97,49 @@ def load(path, samples: int | None = None) -> Robustness:
     for k in FACTORS:
         if k in u:
             v = u[k]
-            if (not isinstance(v, list) or len(v) != 2 or not all(
-                    isinstance(x, (int, float)) and not isinstance(x, bool) and x >= 0 for x in v)
-                    or v[0] > v[1]):
-                raise ConfigError(f"{src}: [uncertainty] {k}: expected [low, high] with "
-                                  f"0 <= low <= high, got {v!r}")
+            if (
+                not isinstance(v, list)
+                or len(v) != 2
+                or not all(
+                    isinstance(x, (int, float)) and not isinstance(x, bool) and x >= 0 for x in v
+                )
+                or v[0] > v[1]
+            ):
+                raise ConfigError(
+                    f"{src}: [uncertainty] {k}: expected [low, high] with "
+                    f"0 <= low <= high, got {v!r}"
+                )
             ranges[k] = (float(v[0]), float(v[1]))
     if "torque_limit" in ranges and ranges["torque_limit"][0] <= 0:
         raise ConfigError(f"{src}: [uncertainty] torque_limit: expected a positive low end")
     study = Robustness(
-        source=src, base=path.parent / r["base"], sets=tuple(sets),
-        samples=samples or num(r, "robustness", "samples", 600, lambda v: int(v) == v and v >= 1,
-                               "a positive integer"),
+        source=src,
+        base=path.parent / r["base"],
+        sets=tuple(sets),
+        samples=samples
+        or num(
+            r, "robustness", "samples", 600, lambda v: int(v) == v and v >= 1, "a positive integer"
+        ),
         seed=num(r, "robustness", "seed", 0, lambda v: int(v) == v and v >= 0, "an integer ≥ 0"),
-        chunk=num(r, "robustness", "chunk", 256, lambda v: int(v) == v and v >= 1,
-                  "a positive integer"),
+        chunk=num(
+            r, "robustness", "chunk", 256, lambda v: int(v) == v and v >= 1, "a positive integer"
+        ),
         error_bound=num(r, "robustness", "error_bound", 5.0, lambda v: v > 0, "a positive number"),
         eta_scale=num(r, "robustness", "eta_scale", 1.0, lambda v: v >= 0, "a number ≥ 0"),
-        tune_steps=num(r, "robustness", "tune_steps", 40, lambda v: int(v) == v and v >= 1,
-                       "a positive integer"),
-        ranges=ranges, delay_share=num(u, "uncertainty", "delay_share", 0.0,
-                                       lambda v: 0 <= v <= 1, "a share in [0, 1]"),
-        raw=raw)
+        tune_steps=num(
+            r,
+            "robustness",
+            "tune_steps",
+            40,
+            lambda v: int(v) == v and v >= 1,
+            "a positive integer",
+        ),
+        ranges=ranges,
+        delay_share=num(
+            u, "uncertainty", "delay_share", 0.0, lambda v: 0 <= v <= 1, "a share in [0, 1]"
+        ),
+        raw=raw,
+    )
     for name in CONTROLLERS:  # validate every controller's config before anything runs
         _controller_cfg(study, name, gains=(1.0, 1.0, 1.0))
     return study
@@ -130,17 +164,21 @@ def draws(st: Robustness) -> dict:
     rng = np.random.default_rng(st.seed)
     n, names = st.samples, list(st.ranges)
     u = (np.stack([rng.permutation(n) for _ in names], 1) + rng.random((n, len(names)))) / n
-    out = {FACTORS[k][0]: lo + (hi - lo) * u[:, j] for j, (k, (lo, hi)) in
-           enumerate(st.ranges.items())}
+    out = {
+        FACTORS[k][0]: lo + (hi - lo) * u[:, j] for j, (k, (lo, hi)) in enumerate(st.ranges.items())
+    }
     out["sim.control_delay"] = (rng.random(n) < st.delay_share).astype(float)
     return out
 
 
 def _axes(st: Robustness) -> tuple:
-    axes = [sweep.Axis(key=FACTORS[k][0], index=None, values=(), range=r, relative=FACTORS[k][1])
-            for k, r in st.ranges.items()]
-    axes.append(sweep.Axis(key="sim.control_delay", index=None, values=(), range=(0.0, 1.0),
-                           relative=False))
+    axes = [
+        sweep.Axis(key=FACTORS[k][0], index=None, values=(), range=r, relative=FACTORS[k][1])
+        for k, r in st.ranges.items()
+    ]
+    axes.append(
+        sweep.Axis(key="sim.control_delay", index=None, values=(), range=(0.0, 1.0), relative=False)
+    )
     return tuple(axes)
 
 
@@ -149,11 +187,21 @@ def gains(st: Robustness, quiet: bool = True) -> dict:
     from .study import Study
     from .tune import tune
 
-    nominal = C.load(st.base, [*st.sets, "adaptation.enabled=false",
-                               "controller.gains=[1.0, 120.0, 3.0]"])
-    nominal = dataclasses.replace(nominal, tune=dataclasses.replace(
-        nominal.tune, params=("controller.gains",), steps=st.tune_steps, learning_rate=0.05,
-        train_references=(), held_out_references=(), initial_poses=()))
+    nominal = C.load(
+        st.base, [*st.sets, "adaptation.enabled=false", "controller.gains=[1.0, 120.0, 3.0]"]
+    )
+    nominal = dataclasses.replace(
+        nominal,
+        tune=dataclasses.replace(
+            nominal.tune,
+            params=("controller.gains",),
+            steps=st.tune_steps,
+            learning_rate=0.05,
+            train_references=(),
+            held_out_references=(),
+            initial_poses=(),
+        ),
+    )
     tuned = tuple(tune(nominal)["tuned"]["controller.gains"])
     dyn = Study(st.sets, configs=st.base.parent).dynamic_gains
     return {"tuned fixed gains": tuned, "dynamic-level NN": dyn}
@@ -166,30 +214,51 @@ def run_study(st: Robustness, out: Path, quiet: bool = False, figure: Path | Non
     tables = {}
     for name in CONTROLLERS:
         cfg = _controller_cfg(st, name, g.get(name))
-        sw = sweep.Sweep(source=f"{st.source} [{name}]", base=cfg, axes=_axes(st), mode="random",
-                         chunk=st.chunk, error_bound=st.error_bound, samples=st.samples,
-                         method="lhs", seed=st.seed, heatmap=None, profile=None,
-                         raw=dict(st.raw, controller=name, gains=g))
+        sw = sweep.Sweep(
+            source=f"{st.source} [{name}]",
+            base=cfg,
+            axes=_axes(st),
+            mode="random",
+            chunk=st.chunk,
+            error_bound=st.error_bound,
+            samples=st.samples,
+            method="lhs",
+            seed=st.seed,
+            heatmap=None,
+            profile=None,
+            raw=dict(st.raw, controller=name, gains=g),
+        )
         sub = out / name.replace(" ", "_").replace("(", "").replace(")", "")
         tables[name] = sweep.run_sweep(sw, sub, quiet=quiet, values=values)
     summary = summarize(tables)
     md = markdown(st, g, summary)
-    rows = ["controller,member," + ",".join(FACTORS[k][0] for k in st.ranges)
-            + ",sim.control_delay,mse,status"]
+    rows = [
+        "controller,member,"
+        + ",".join(FACTORS[k][0] for k in st.ranges)
+        + ",sim.control_delay,mse,status"
+    ]
     for name, t in tables.items():
         for i in range(len(t["member"])):
             vals = ",".join(repr(float(t[FACTORS[k][0]][i])) for k in st.ranges)
-            rows.append(f'"{name}",{i},{vals},{int(t["sim.control_delay"][i])},'
-                        f'{float(t["mse"][i])!r},{t["status"][i]}')
+            rows.append(
+                f'"{name}",{i},{vals},{int(t["sim.control_delay"][i])},'
+                f"{float(t['mse'][i])!r},{t['status'][i]}"
+            )
     io.write_text(out / "robustness.csv", "\n".join(rows) + "\n")
-    io.write_json(out / "robustness.json", dict(source=st.source, gains=g, summary=summary,
-                                                provenance=io.provenance()))
+    io.write_json(
+        out / "robustness.json",
+        dict(source=st.source, gains=g, summary=summary, provenance=io.provenance()),
+    )
     from . import plots
 
     for path in [out / "robustness.png"] + ([figure] if figure else []):
-        io.write_figure(path, plots.robustness_figure(
-            {k: t["mse"] for k, t in tables.items()},
-            {k: t["sim.control_delay"] for k, t in tables.items()}))
+        io.write_figure(
+            path,
+            plots.robustness_figure(
+                {k: t["mse"] for k, t in tables.items()},
+                {k: t["sim.control_delay"] for k, t in tables.items()},
+            ),
+        )
     return dict(tables=tables, summary=summary, gains=g, markdown=md)
 
 
@@ -211,26 +280,36 @@ def summarize(tables: dict) -> dict:
                 x = np.asarray(t[k], float)[ok]
                 rx, ry = np.argsort(np.argsort(x)), np.argsort(np.argsort(np.log(mse[ok])))
                 corr[k] = float(np.corrcoef(rx, ry)[0, 1]) if np.ptp(x) > 0 else 0.0
-        out[name] = dict(members=len(mse), diverged=int((~ok).sum()),
-                         survive_no_delay=float(ok[~d].mean()) if (~d).any() else None,
-                         survive_delay=float(ok[d].mean()) if d.any() else None,
-                         p10=float(q[0]), median=float(q[1]), p90=float(q[2]),
-                         median_common=float(np.median(mse[common])) if common.any() else None,
-                         common_draws=int(common.sum()), rank_correlation=corr)
+        out[name] = dict(
+            members=len(mse),
+            diverged=int((~ok).sum()),
+            survive_no_delay=float(ok[~d].mean()) if (~d).any() else None,
+            survive_delay=float(ok[d].mean()) if d.any() else None,
+            p10=float(q[0]),
+            median=float(q[1]),
+            p90=float(q[2]),
+            median_common=float(np.median(mse[common])) if common.any() else None,
+            common_draws=int(common.sum()),
+            rank_correlation=corr,
+        )
     return out
 
 
 def markdown(st: Robustness, g: dict, summary: dict) -> str:
-    ranges = ", ".join(f"{k} {lo:g}–{hi:g}{' ×' if FACTORS[k][1] else ''}"
-                       for k, (lo, hi) in st.ranges.items())
-    lines = [f"Robustness study ({st.source}): {st.samples} draws of {ranges}; "
-             f"one-period delay in {st.delay_share:.0%} of them.",
-             f"Tuned fixed gains {tuple(round(x, 3) for x in g['tuned fixed gains'])}; "
-             f"dynamic-level NN gains {g['dynamic-level NN']}; adaptive η × {st.eta_scale:g}. "
-             f"Diverged (non-finite or e_tr > {st.error_bound:g} m) counts as infinite MSE.", "",
-             "| controller | survives, no delay | survives, delay | median MSE [m²] | 90 % | "
-             "median on the draws all survive | strongest factor (rank corr.) |",
-             "|---|---|---|---|---|---|---|"]
+    ranges = ", ".join(
+        f"{k} {lo:g}–{hi:g}{' ×' if FACTORS[k][1] else ''}" for k, (lo, hi) in st.ranges.items()
+    )
+    lines = [
+        f"Robustness study ({st.source}): {st.samples} draws of {ranges}; "
+        f"one-period delay in {st.delay_share:.0%} of them.",
+        f"Tuned fixed gains {tuple(round(x, 3) for x in g['tuned fixed gains'])}; "
+        f"dynamic-level NN gains {g['dynamic-level NN']}; adaptive η × {st.eta_scale:g}. "
+        f"Diverged (non-finite or e_tr > {st.error_bound:g} m) counts as infinite MSE.",
+        "",
+        "| controller | survives, no delay | survives, delay | median MSE [m²] | 90 % | "
+        "median on the draws all survive | strongest factor (rank corr.) |",
+        "|---|---|---|---|---|---|---|",
+    ]
 
     def fmt(x):
         return "∞" if x is None or not np.isfinite(x) else f"{x:.4g}"
@@ -240,9 +319,9 @@ def markdown(st: Robustness, g: dict, summary: dict) -> str:
 
     for name, s in summary.items():
         f = max(s["rank_correlation"].items(), key=lambda kv: abs(kv[1]), default=("", 0.0))
-        lines.append(f"| {name} | {pct(s['survive_no_delay'])} | {pct(s['survive_delay'])} | "
-                     f"{fmt(s['median'])} | {fmt(s['p90'])} | {fmt(s['median_common'])} "
-                     f"({s['common_draws']} draws) | {f[0]} ({f[1]:+.2f}) |")
+        lines.append(
+            f"| {name} | {pct(s['survive_no_delay'])} | {pct(s['survive_delay'])} | "
+            f"{fmt(s['median'])} | {fmt(s['p90'])} | {fmt(s['median_common'])} "
+            f"({s['common_draws']} draws) | {f[0]} ({f[1]:+.2f}) |"
+        )
     return "\n".join(lines) + "\n"
-
-

@@ -43,7 +43,8 @@ class Excitation(eqx.Module):
 
 
 class Problem(eqx.Module):
-    """Everything one closed-loop run needs.  Array leaves can be swept; static fields set shapes."""
+    """Everything one closed-loop run needs: array leaves can be swept, static fields set the
+    shapes and the program."""
 
     platform: Platform
     ref: Reference
@@ -141,7 +142,8 @@ def _accumulate(acc, e_tr, v_c, s, v_made):
     """Running sums of sample k; v_c: the command sent to the platform in period k, v_made: the
     one the controller made at sample k (they differ under a control delay)."""
     return dict(
-        v_prev=v_made, smooth=acc["smooth"] + jnp.sum((v_made - acc["v_prev"]) ** 2),
+        v_prev=v_made,
+        smooth=acc["smooth"] + jnp.sum((v_made - acc["v_prev"]) ** 2),
         e2=acc["e2"] + e_tr**2,
         e_max=jnp.maximum(acc["e_max"], e_tr),
         smc_u=acc["smc_u"] + jnp.abs(v_c[0]),
@@ -162,8 +164,7 @@ def init(pb: Problem, record_jacobians: bool = False) -> tuple[Carry, object]:
     dyn = None
     if pb.controller == "dynamic_nn":
         e_c_prev = v_c0  # v̇_c(0) = 0
-        dyn = init_weights(jax.random.fold_in(jax.random.key(pb.net_seed), 2), pb.dyn.hidden,
-                           dtype)
+        dyn = init_weights(jax.random.fold_in(jax.random.key(pb.net_seed), 2), pb.dyn.hidden, dtype)
     net = net_opt = static = None
     if _uses_network(pb, record_jacobians):
         net, static, opt = _network(pb, dtype)
@@ -171,8 +172,17 @@ def init(pb: Problem, record_jacobians: bool = False) -> tuple[Carry, object]:
         if pb.warmup > 0:
             net, net_opt = _warmup(pb, net, net_opt, static, opt)
     z = jnp.zeros((), dtype)
-    acc = dict(e2=z, e_max=z, smc_u=z, smc_w=z, smc_u_meas=z, smc_w_meas=z, smooth=z,
-               v_prev=v_c0, finite=jnp.array(True))
+    acc = dict(
+        e2=z,
+        e_max=z,
+        smc_u=z,
+        smc_w=z,
+        smc_u_meas=z,
+        smc_w_meas=z,
+        smooth=z,
+        v_prev=v_c0,
+        finite=jnp.array(True),
+    )
     return Carry(pb.s0, e_c_prev, K, optimizer(pb.adapt).init(K), net, net_opt, dyn, acc), static
 
 
@@ -194,8 +204,9 @@ def step(pb: Problem, static, carry: Carry, k: Array, record_jacobians: bool = F
     dyn = carry.dyn
     if pb.controller == "dynamic_nn":  # 3, with the torque controller of Fig. 5
         vc_dot = (v_c - e_prev) / pb.Ts
-        s1, dyn, tau = period_dynamic(pb.platform, pb.dyn, s, dyn, v_c, vc_dot, t, pb.Ts, pb.n,
-                                      pb.integrator, noise)
+        s1, dyn, tau = period_dynamic(
+            pb.platform, pb.dyn, s, dyn, v_c, vc_dot, t, pb.Ts, pb.n, pb.integrator, noise
+        )
         e1 = v_c
     elif pb.jacobian == "exact" or record_jacobians:  # 3
         Js["exact"], (s1, e1, tau) = jacobians.exact(*args)
@@ -227,8 +238,9 @@ def step(pb: Problem, static, carry: Carry, k: Array, record_jacobians: bool = F
     return Carry(s1, e1, K1, opt_state, net, net_opt, dyn, acc), log
 
 
-def run(pb: Problem, mode: str = "log", record_jacobians: bool = False,
-        checkpoint: bool = False) -> dict:
+def run(
+    pb: Problem, mode: str = "log", record_jacobians: bool = False, checkpoint: bool = False
+) -> dict:
     """Roll out N periods.  mode="log": the stacked log of every sample plus `final`;
     mode="metrics": only the running metrics and the final carry's state and gains.
     checkpoint=True wraps the period in `jax.checkpoint`, so reverse-mode differentiation
@@ -254,7 +266,14 @@ def run(pb: Problem, mode: str = "log", record_jacobians: bool = False,
 def metrics_from_acc(acc: dict, N: int) -> dict:
     """MSE, RMSE, max error and SMC (Eq. 64–66) from the running sums."""
     mse = acc["e2"] / N
-    return dict(mse=mse, rmse=jnp.sqrt(mse), max_error=acc["e_max"], smc_u=acc["smc_u"],
-                smc_w=acc["smc_w"], smc_u_measured=acc["smc_u_meas"],
-                smc_w_measured=acc["smc_w_meas"], smoothness=acc["smooth"],
-                finite=acc["finite"])
+    return dict(
+        mse=mse,
+        rmse=jnp.sqrt(mse),
+        max_error=acc["e_max"],
+        smc_u=acc["smc_u"],
+        smc_w=acc["smc_w"],
+        smc_u_measured=acc["smc_u_meas"],
+        smc_w_measured=acc["smc_w_meas"],
+        smoothness=acc["smooth"],
+        finite=acc["finite"],
+    )

@@ -31,8 +31,12 @@ CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 LINEAR = ("reference.kind=linear", "reference.speed=0.3", "reference.heading=0.0")
 PATHS = {
     "sinusoid": (),
-    "square": ("reference.kind=square", "reference.speed=0.3", "reference.side=3.0",
-               "reference.corner_radius=0.5"),
+    "square": (
+        "reference.kind=square",
+        "reference.speed=0.3",
+        "reference.side=3.0",
+        "reference.corner_radius=0.5",
+    ),
     "circle": ("reference.kind=circle", "reference.speed=0.3", "reference.radius=1.5"),
 }
 GAMMA_Y = (1.0, 5.0, 20.0, 80.0)
@@ -40,14 +44,18 @@ GAIN_GRID = dict(K_x=(0.5, 1.0, 2.0, 4.0), K_y=(10.0, 30.0, 60.0, 120.0), K_thet
 
 
 def _dynamic(gains) -> tuple:
-    return ("controller.type=dynamic_nn", "adaptation.enabled=false",
-            f"controller.gains=[{gains[0]}, {gains[1]}, {gains[2]}]")
+    return (
+        "controller.type=dynamic_nn",
+        "adaptation.enabled=false",
+        f"controller.gains=[{gains[0]}, {gains[1]}, {gains[2]}]",
+    )
 
 
 @eqx.filter_jit
 def _grid_mse(pb, K):
-    return jax.vmap(lambda k: run(eqx.tree_at(lambda p: p.K0, pb, k), "metrics")["metrics"]
-                    ["mse"])(K)
+    return jax.vmap(lambda k: run(eqx.tree_at(lambda p: p.K0, pb, k), "metrics")["metrics"]["mse"])(
+        K
+    )
 
 
 class Study:
@@ -66,14 +74,19 @@ class Study:
     def table1(self) -> dict:
         """Fixed gains and NN-adaptive on the sinusoid (Figs. 14–19, Table 1)."""
         cfg = self.cfg("table1")
-        return dict(fixed=simulate(self.cfg("table1", "adaptation.enabled=false")),
-                    adaptive=simulate(cfg), config=cfg)
+        return dict(
+            fixed=simulate(self.cfg("table1", "adaptation.enabled=false")),
+            adaptive=simulate(cfg),
+            config=cfg,
+        )
 
     @cached_property
     def linear_gamma(self) -> dict:
         """The adaptive run on a linear reference for several γ_y (Figs. 11–13)."""
-        return {g: simulate(self.cfg("table1", *LINEAR, f"adaptation.gamma=[1.0, {g}, 1.0]"))
-                for g in GAMMA_Y}
+        return {
+            g: simulate(self.cfg("table1", *LINEAR, f"adaptation.gamma=[1.0, {g}, 1.0]"))
+            for g in GAMMA_Y
+        }
 
     @cached_property
     def dynamic_gains(self) -> tuple:
@@ -88,18 +101,21 @@ class Study:
     @cached_property
     def disturbance(self) -> dict:
         """Fig. 7: both controllers under the disturbance pulse of configs/disturbance.toml."""
-        return dict(indirect=simulate(self.cfg("disturbance")),
-                    dynamic=simulate(self.cfg("disturbance", *_dynamic(self.dynamic_gains))),
-                    config=self.cfg("disturbance"))
+        return dict(
+            indirect=simulate(self.cfg("disturbance")),
+            dynamic=simulate(self.cfg("disturbance", *_dynamic(self.dynamic_gains))),
+            config=self.cfg("disturbance"),
+        )
 
     @cached_property
     def trajectories(self) -> dict:
         """Fig. 8: both controllers on the sinusoid, the square and the circle."""
         out = {}
         for name, sets in PATHS.items():
-            out[name] = dict(indirect=simulate(self.cfg("table1", *sets)),
-                             dynamic=simulate(self.cfg("table1", *sets,
-                                                       *_dynamic(self.dynamic_gains))))
+            out[name] = dict(
+                indirect=simulate(self.cfg("table1", *sets)),
+                dynamic=simulate(self.cfg("table1", *sets, *_dynamic(self.dynamic_gains))),
+            )
         return out
 
 
@@ -109,5 +125,6 @@ def window_error(result: dict, cfg: C.Config, after: float = 2.0) -> dict:
     t = log["t"]
     e = np.hypot(log["s"][:, 0] - log["q_r"][:, 0], log["s"][:, 1] - log["q_r"][:, 1])
     w = (t >= cfg.disturbance.start) & (t < cfg.disturbance.end + after)
-    return dict(rms=float(np.sqrt(np.mean(e[w] ** 2))), max=float(np.max(e[w])),
-                samples=int(w.sum()))
+    return dict(
+        rms=float(np.sqrt(np.mean(e[w] ** 2))), max=float(np.max(e[w])), samples=int(w.sum())
+    )

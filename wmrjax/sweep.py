@@ -38,7 +38,6 @@ import hashlib
 import json
 import math
 import time
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -79,14 +78,34 @@ LEAVES = {
     "network.learning_rate": (lambda p: p.net_lr, None),
     "network.seed": (lambda p: p.net_seed, None),
     "network.excitation_turn_rate": (lambda p: p.excitation.w_max, None),
-    **{f"reference.{k}": ((lambda p, leaf=leaf: getattr(p.ref, leaf)), None) for k, leaf in [
-        ("origin", "p0"), ("speed", "speed"), ("heading", "heading"), ("amplitude", "amplitude"),
-        ("period", "period"), ("radius", "radius"), ("side", "side"),
-        ("corner_radius", "corner_radius")]},
+    **{
+        f"reference.{k}": ((lambda p, leaf=leaf: getattr(p.ref, leaf)), None)
+        for k, leaf in [
+            ("origin", "p0"),
+            ("speed", "speed"),
+            ("heading", "heading"),
+            ("amplitude", "amplitude"),
+            ("period", "period"),
+            ("radius", "radius"),
+            ("side", "side"),
+            ("corner_radius", "corner_radius"),
+        ]
+    },
 }
-STATIC = {"sim.duration", "sim.control_period", "sim.substeps", "sim.integrator", "sim.dtype",
-          "network.hidden", "network.warmup", "network.inputs", "network.excitation_hold",
-          "adaptation.enabled", "adaptation.jacobian", "network.excitation_speed"}
+STATIC = {
+    "sim.duration",
+    "sim.control_period",
+    "sim.substeps",
+    "sim.integrator",
+    "sim.dtype",
+    "network.hidden",
+    "network.warmup",
+    "network.inputs",
+    "network.excitation_hold",
+    "adaptation.enabled",
+    "adaptation.jacobian",
+    "network.excitation_speed",
+}
 METRICS = ("mse", "rmse", "max_error", "smc_u", "smc_w", "smc_u_measured", "smc_w_measured")
 
 
@@ -147,8 +166,17 @@ def load_sweep(path: str | Path) -> Sweep:
     sw = raw.get("sweep")
     if not isinstance(sw, dict):
         raise _err(src, "[sweep]", "missing section (expected base, mode, chunk, ...)")
-    allowed = {"base", "mode", "chunk", "error_bound", "samples", "method", "seed", "heatmap",
-               "profile"}
+    allowed = {
+        "base",
+        "mode",
+        "chunk",
+        "error_bound",
+        "samples",
+        "method",
+        "seed",
+        "heatmap",
+        "profile",
+    }
     for k in sw:
         if k not in allowed:
             raise _err(src, f"[sweep] {k}", f"unknown key (expected one of: {', '.join(allowed)})")
@@ -190,15 +218,29 @@ def load_sweep(path: str | Path) -> Sweep:
         lens = ", ".join(f"{a.name}: {len(a.values)}" for a in axes)
         raise _err(src, "[[axis]] values", f"zip mode needs axes of equal length, got {lens}")
     heatmap = sw.get("heatmap")
-    if heatmap is not None and (not isinstance(heatmap, list) or len(heatmap) != 2
-                                or any(h not in names for h in heatmap)):
-        raise _err(src, "[sweep] heatmap", f"expected two axis names out of {names}, "
-                   f"got {heatmap!r}")
+    if heatmap is not None and (
+        not isinstance(heatmap, list) or len(heatmap) != 2 or any(h not in names for h in heatmap)
+    ):
+        raise _err(
+            src, "[sweep] heatmap", f"expected two axis names out of {names}, got {heatmap!r}"
+        )
     profile = sw.get("profile")
     if profile is not None and profile not in names:
         raise _err(src, "[sweep] profile", f"expected an axis name out of {names}, got {profile!r}")
-    return Sweep(src, base, axes, mode, chunk, float(bound), samples, method, seed,
-                 tuple(heatmap) if heatmap else None, profile, raw)
+    return Sweep(
+        src,
+        base,
+        axes,
+        mode,
+        chunk,
+        float(bound),
+        samples,
+        method,
+        seed,
+        tuple(heatmap) if heatmap else None,
+        profile,
+        raw,
+    )
 
 
 def _axis(src, i, t, mode, base: C.Config, folder: Path) -> Axis:
@@ -216,25 +258,43 @@ def _axis(src, i, t, mode, base: C.Config, folder: Path) -> Axis:
     if key.endswith("]") and "[" in key:
         name, idx = key[:-1].split("[", 1)
         if not idx.isdigit():
-            raise _err(src, f"{where} key", f"expected key[index] with an integer index, got {key!r}")
+            raise _err(
+                src, f"{where} key", f"expected key[index] with an integer index, got {key!r}"
+            )
         index = int(idx)
     if name == "reference":
         return _reference_axis(src, where, t, mode, folder)
     if name in STATIC:
-        raise _err(src, f"{where} key", f"'{name}' changes array shapes or the compiled program, "
-                   "so it is not a sweep axis (run separate sweeps instead)")
+        raise _err(
+            src,
+            f"{where} key",
+            f"'{name}' changes array shapes or the compiled program, "
+            "so it is not a sweep axis (run separate sweeps instead)",
+        )
     if name == "reference.kind":
-        raise _err(src, f"{where} key", "sweep whole references with key = 'reference' and "
-                   "values = config files, so that each kind brings its own keys")
+        raise _err(
+            src,
+            f"{where} key",
+            "sweep whole references with key = 'reference' and "
+            "values = config files, so that each kind brings its own keys",
+        )
     if name not in LEAVES:
-        raise _err(src, f"{where} key", f"unknown sweep axis {name!r} (expected one of: "
-                   f"{', '.join(sorted(LEAVES))}, reference)")
+        raise _err(
+            src,
+            f"{where} key",
+            f"unknown sweep axis {name!r} (expected one of: "
+            f"{', '.join(sorted(LEAVES))}, reference)",
+        )
     meta = _spec(name)
     section, field = name.split(".", 1)
     base_value = getattr(getattr(base, section), field)
     if name == "sim.velocity_noise" and not any(base_value):
-        raise _err(src, f"{where} key", "the base config draws no velocity noise: give it a "
-                   "nonzero [sim] velocity_noise, which switches the noise on for the sweep")
+        raise _err(
+            src,
+            f"{where} key",
+            "the base config draws no velocity noise: give it a "
+            "nonzero [sim] velocity_noise, which switches the noise on for the sweep",
+        )
     length = meta["length"]
     if index is not None and (length is None or index >= length):
         raise _err(src, f"{where} key", f"{name} has no element {index}")
@@ -243,9 +303,12 @@ def _axis(src, i, t, mode, base: C.Config, folder: Path) -> Axis:
         raise _err(src, f"{where} relative", "expected true or false")
     if mode == "random":
         r = t.get("range")
-        if (not isinstance(r, list) or len(r) != 2
-                or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in r)
-                or not r[0] <= r[1]):
+        if (
+            not isinstance(r, list)
+            or len(r) != 2
+            or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in r)
+            or not r[0] <= r[1]
+        ):
             raise _err(src, f"{where} range", f"expected [low, high] with low <= high, got {r!r}")
         if meta["kind"] == "int":
             raise _err(src, f"{where} key", f"{name} is an integer: sweep it in grid or zip mode")
@@ -291,8 +354,9 @@ def _reference_axis(src, where, t, mode, folder: Path) -> Axis:
     if not isinstance(v, list) or not v or not all(isinstance(x, str) for x in v):
         raise _err(src, f"{where} values", "expected a non-empty list of config files")
     refs = tuple(C.to_problem(C.load(folder / f)).ref for f in v)
-    return Axis(key="reference", index=None, values=tuple(v), range=None, relative=False,
-                references=refs)
+    return Axis(
+        key="reference", index=None, values=tuple(v), range=None, relative=False, references=refs
+    )
 
 
 def members(sw: Sweep) -> dict:
@@ -305,8 +369,9 @@ def members(sw: Sweep) -> dict:
             u = (np.stack([rng.permutation(n) for _ in range(d)], 1) + rng.random((n, d))) / n
         else:
             u = rng.random((n, d))
-        return {a.name: a.range[0] + (a.range[1] - a.range[0]) * u[:, j]
-                for j, a in enumerate(axes)}
+        return {
+            a.name: a.range[0] + (a.range[1] - a.range[0]) * u[:, j] for j, a in enumerate(axes)
+        }
     if sw.mode == "zip":
         idx = [np.arange(len(axes[0].values))] * len(axes)
     else:
@@ -337,10 +402,12 @@ def _set(batch, axis: Axis, vals: np.ndarray, base):
     part, base_part = (leaf[:, sl], base_leaf[sl]) if sl is not None else (leaf, base_leaf)
     if axis.index is not None:
         new = part.at[:, axis.index].set(
-            (v * base_part[axis.index] if axis.relative else v).astype(part.dtype))
+            (v * base_part[axis.index] if axis.relative else v).astype(part.dtype)
+        )
     elif part.ndim == 2 and v.ndim == 1:  # a scalar for every element of a vector key
-        new = (v[:, None] * base_part if axis.relative else
-               jnp.broadcast_to(v[:, None], part.shape)).astype(part.dtype)
+        new = (
+            v[:, None] * base_part if axis.relative else jnp.broadcast_to(v[:, None], part.shape)
+        ).astype(part.dtype)
     else:
         new = (v * base_part if axis.relative else v).astype(part.dtype).reshape(part.shape)
     if sl is not None:
@@ -357,8 +424,11 @@ def chunk_problem(base, sw: Sweep, values: dict, idx: np.ndarray):
     for a in sw.axes:
         get = _getter(a)
         if not any(jax.tree.leaves(get(varies))):
-            batch = eqx.tree_at(get, batch, jax.tree.map(
-                lambda x: jnp.broadcast_to(x, (n, *jnp.shape(x))), get(batch)))
+            batch = eqx.tree_at(
+                get,
+                batch,
+                jax.tree.map(lambda x: jnp.broadcast_to(x, (n, *jnp.shape(x))), get(batch)),
+            )
             varies = eqx.tree_at(get, varies, jax.tree.map(lambda _: True, get(varies)))
         batch = _set(batch, a, values[a.name][idx], base)
     return batch, varies
@@ -413,8 +483,13 @@ def _gather(x):
 STATUS = {0: "ok", 1: "diverged: non-finite state", 2: "diverged: error above bound"}
 
 
-def run_sweep(sw: Sweep, out: Path, quiet: bool = False, stop_after: int | None = None,
-              values: dict | None = None) -> dict:
+def run_sweep(
+    sw: Sweep,
+    out: Path,
+    quiet: bool = False,
+    stop_after: int | None = None,
+    values: dict | None = None,
+) -> dict:
     """Run (or resume) a sweep into `out`; returns the final table (None if stopped early).
     `values` ({axis name: array}) replaces the members drawn from `sw` (its `raw` must then
     describe them, for the manifest)."""
@@ -444,8 +519,11 @@ def run_sweep(sw: Sweep, out: Path, quiet: bool = False, stop_after: int | None 
             padded = np.concatenate([idx, np.full(chunk - len(idx), idx[0])])
             batch, varies = chunk_problem(base, sw, values, padded)
             varying, fixed = eqx.partition(batch, varies)
-            res = _run_chunk(_shard(varying, m, PartitionSpec("members")),
-                             _shard(fixed, m, PartitionSpec()), sw.error_bound)
+            res = _run_chunk(
+                _shard(varying, m, PartitionSpec("members")),
+                _shard(fixed, m, PartitionSpec()),
+                sw.error_bound,
+            )
             res = {k: _gather(v)[: len(idx)] for k, v in res.items()}
             if jax.process_index() == 0:
                 io.write_npz(path, dict(res, members=idx))
@@ -467,12 +545,16 @@ def _claim(out: Path, manifest: dict, sw: Sweep):
         old = json.loads(mf.read_text())
         if old.get("digest") == manifest["digest"] and old.get("chunk") == manifest["chunk"]:
             return
-        raise ConfigError(f"{sw.source}: --out {out}: holds the results of a different sweep "
-                          f"({old.get('source')}, digest {old.get('digest')}); refusing to "
-                          "overwrite them (choose another --out)")
+        raise ConfigError(
+            f"{sw.source}: --out {out}: holds the results of a different sweep "
+            f"({old.get('source')}, digest {old.get('digest')}); refusing to "
+            "overwrite them (choose another --out)"
+        )
     if out.exists() and any(out.iterdir()):
-        raise ConfigError(f"{sw.source}: --out {out}: is not empty and holds no sweep manifest; "
-                          "refusing to write into it (choose another --out)")
+        raise ConfigError(
+            f"{sw.source}: --out {out}: is not empty and holds no sweep manifest; "
+            "refusing to write into it (choose another --out)"
+        )
     if jax.process_index() == 0:
         io.write_json(mf, manifest)
 
@@ -515,10 +597,19 @@ def _write_results(out: Path, sw: Sweep, table: dict):
     ok = cols["status"] == "ok"
     order = np.argsort(np.where(ok, cols["mse"], np.inf))[: min(10, int(ok.sum()))]
     best = [{k: _py(cols[k][i]) for k in names} for i in order]
-    io.write_json(out / "summary.json", dict(
-        source=sw.source, members=len(cols["member"]), ok=int(ok.sum()),
-        diverged=int((~ok).sum()), seconds=table["seconds"], devices=jax.device_count(),
-        best=best, provenance=io.provenance()))
+    io.write_json(
+        out / "summary.json",
+        dict(
+            source=sw.source,
+            members=len(cols["member"]),
+            ok=int(ok.sum()),
+            diverged=int((~ok).sum()),
+            seconds=table["seconds"],
+            devices=jax.device_count(),
+            best=best,
+            provenance=io.provenance(),
+        ),
+    )
 
 
 def _py(x):

@@ -42,8 +42,10 @@ def members(cfg: C.Config, refs: tuple, poses: tuple):
     rs = [C.to_problem(C.load(folder / f)).ref for f in refs] if refs else [base.ref]
     ps = [jnp.asarray(p + cfg.sim.initial_velocity, base.s0.dtype) for p in poses] or [base.s0]
     pairs = list(itertools.product(rs, ps))
-    return (jax.tree.map(lambda *x: jnp.stack(x), *[r for r, _ in pairs]),
-            jnp.stack([p for _, p in pairs]))
+    return (
+        jax.tree.map(lambda *x: jnp.stack(x), *[r for r, _ in pairs]),
+        jnp.stack([p for _, p in pairs]),
+    )
 
 
 def initial_theta(cfg: C.Config, params) -> dict:
@@ -52,9 +54,11 @@ def initial_theta(cfg: C.Config, params) -> dict:
     for name in params:
         v = LEAVES[name][0](base)
         if not bool(jnp.all(v > 0)) or (name == "adaptation.beta" and not bool(jnp.all(v < 1))):
-            raise C.ConfigError(f"{cfg.source}: [tune] params: {name} must start "
-                                f"{'in (0, 1)' if name == 'adaptation.beta' else 'positive'} "
-                                f"to be tuned in log space, got {np.asarray(v).tolist()}")
+            raise C.ConfigError(
+                f"{cfg.source}: [tune] params: {name} must start "
+                f"{'in (0, 1)' if name == 'adaptation.beta' else 'positive'} "
+                f"to be tuned in log space, got {np.asarray(v).tolist()}"
+            )
         out[name] = _to_theta(name, v)
     return out
 
@@ -70,10 +74,19 @@ def loss_fn(theta: dict, pb, refs, s0s, tc: C.TuneConfig, checkpoint: bool):
     q = with_values(pb, values)
 
     def one(ref, s0):
-        m = run(eqx.tree_at(lambda p: (p.ref, p.s0), q, (ref, s0)), "metrics",
-                checkpoint=checkpoint)["metrics"]
-        return (m["mse"] + (tc.weight_smc_u * m["smc_u"] + tc.weight_smc_w * m["smc_w"]
-                            + tc.weight_smoothness * m["smoothness"]) / pb.N, m["mse"])
+        m = run(
+            eqx.tree_at(lambda p: (p.ref, p.s0), q, (ref, s0)), "metrics", checkpoint=checkpoint
+        )["metrics"]
+        return (
+            m["mse"]
+            + (
+                tc.weight_smc_u * m["smc_u"]
+                + tc.weight_smc_w * m["smc_w"]
+                + tc.weight_smoothness * m["smoothness"]
+            )
+            / pb.N,
+            m["mse"],
+        )
 
     loss, mse = jax.vmap(one)(refs, s0s)
     return jnp.mean(loss), jnp.mean(mse)
@@ -110,16 +123,23 @@ def tune(cfg: C.Config, log_every: int = 0) -> dict:
     history.append(dict(step=len(history), loss=float(final), mse=float(final_mse)))
     initial = {k: np.asarray(LEAVES[k][0](pb)).tolist() for k in tc.params}
     tuned = {k: np.asarray(_from_theta(k, th)).tolist() for k, th in theta.items()}
-    out = dict(params=list(tc.params), initial=initial, tuned=tuned, history=history,
-               train_members=int(s0s.shape[0]))
+    out = dict(
+        params=list(tc.params),
+        initial=initial,
+        tuned=tuned,
+        history=history,
+        train_members=int(s0s.shape[0]),
+    )
     if tc.held_out_references:
         h_refs, h_s0s = members(cfg, tc.held_out_references, tc.initial_poses)
         th0 = initial_theta(cfg, tc.params)
         l0, m0 = _loss(th0, pb, h_refs, h_s0s, tc)
         l1, m1 = _loss(theta, pb, h_refs, h_s0s, tc)
-        out["held_out"] = dict(references=list(tc.held_out_references),
-                               initial=dict(loss=float(l0), mse=float(m0)),
-                               tuned=dict(loss=float(l1), mse=float(m1)))
+        out["held_out"] = dict(
+            references=list(tc.held_out_references),
+            initial=dict(loss=float(l0), mse=float(m0)),
+            tuned=dict(loss=float(l1), mse=float(m1)),
+        )
     return out
 
 
