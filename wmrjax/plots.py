@@ -139,6 +139,16 @@ def _pair(ax, runs: dict, y, label_suffix=""):
         ax.plot(log["t"], y(log), color=c, lw=1.2, label=f"{name}{label_suffix}")
 
 
+def _paths(ax, runs: dict, title: str):
+    """The reference (of the first run) and each run's path of A in the x–y plane."""
+    ref = next(iter(runs.values()))["q_r"]
+    ax.plot(ref[:, 0], ref[:, 1], "k--", lw=1, label="reference")
+    for name, log in runs.items():
+        ax.plot(log["s"][:, 0], log["s"][:, 1], lw=1.2, label=name)
+    ax.set(xlabel="x [m]", ylabel="y [m]", title=title)
+    ax.legend()
+
+
 def fig07_disturbance(runs: dict, start: float, end: float):
     """e_tr and the path under a disturbance pulse, for each controller in `runs`."""
     fig, ax = plt.subplots(1, 2, figsize=(13, 4.3))
@@ -146,12 +156,7 @@ def fig07_disturbance(runs: dict, start: float, end: float):
     ax[0].axvspan(start, end, color="0.85", label="disturbance")
     ax[0].set(xlabel="t [s]", ylabel="$e_{tr}$ [m]", title="trajectory error")
     ax[0].legend()
-    ref = next(iter(runs.values()))["q_r"]
-    ax[1].plot(ref[:, 0], ref[:, 1], "k--", lw=1, label="reference")
-    for (name, log), c in zip(runs.items(), ("C0", "C3")):
-        ax[1].plot(log["s"][:, 0], log["s"][:, 1], color=c, lw=1.2, label=name)
-    ax[1].set(xlabel="x [m]", ylabel="y [m]", title="path")
-    ax[1].legend()
+    _paths(ax[1], runs, "path")
     fig.tight_layout()
     return fig
 
@@ -160,13 +165,8 @@ def fig08_trajectories(study_runs: dict):
     """x–y paths of each controller on each reference: {path: {controller: log}}."""
     fig, ax = plt.subplots(1, len(study_runs), figsize=(5 * len(study_runs), 4.5))
     for a, (path, runs) in zip(np.atleast_1d(ax), study_runs.items()):
-        ref = next(iter(runs.values()))["q_r"]
-        a.plot(ref[:, 0], ref[:, 1], "k--", lw=1, label="reference")
-        for (name, log), c in zip(runs.items(), ("C0", "C3")):
-            a.plot(log["s"][:, 0], log["s"][:, 1], color=c, lw=1.2, label=name)
-        a.set(xlabel="x [m]", ylabel="y [m]", title=path)
+        _paths(a, runs, path)
         a.axis("equal")
-        a.legend()
     fig.tight_layout()
     return fig
 
@@ -174,12 +174,7 @@ def fig08_trajectories(study_runs: dict):
 def fig11_linear_tuning(runs: dict):
     """The robot's y(x) on the linear reference for each γ_y: {label: log}."""
     fig, ax = plt.subplots(figsize=(7, 4.3))
-    ref = next(iter(runs.values()))["q_r"]
-    ax.plot(ref[:, 0], ref[:, 1], "k--", lw=1, label="reference")
-    for name, log in runs.items():
-        ax.plot(log["s"][:, 0], log["s"][:, 1], lw=1.2, label=name)
-    ax.set(xlabel="x [m]", ylabel="y [m]", title="gain tuning on a linear reference")
-    ax.legend()
+    _paths(ax, runs, "gain tuning on a linear reference")
     fig.tight_layout()
     return fig
 
@@ -223,12 +218,7 @@ def fig13_linear_errors(runs: dict):
 def fig14_sinusoid_paths(runs: dict):
     """x–y paths of fixed against adaptive gains on the sinusoid."""
     fig, ax = plt.subplots(figsize=(9, 4.3))
-    ref = next(iter(runs.values()))["q_r"]
-    ax.plot(ref[:, 0], ref[:, 1], "k--", lw=1, label="reference")
-    for (name, log), c in zip(runs.items(), ("C0", "C3")):
-        ax.plot(log["s"][:, 0], log["s"][:, 1], color=c, lw=1.2, label=name)
-    ax.set(xlabel="x [m]", ylabel="y [m]", title="sinusoidal reference")
-    ax.legend()
+    _paths(ax, runs, "sinusoidal reference")
     fig.tight_layout()
     return fig
 
