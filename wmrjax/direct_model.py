@@ -11,7 +11,8 @@ would bound the prediction; the targets here are scaled instead).  Two input/out
   input Jacobian is used as J directly (Eq. 56).
 
 The Jacobian is by autodiff (`jax.jacfwd`), which is Eq. 59–62 for this network.  Training is one
-optax step (Adam) per control period on the squared error of the latest sample.
+optax step per control period (Adam, or SGD as an option) on the squared error of the
+latest sample.
 """
 
 from __future__ import annotations

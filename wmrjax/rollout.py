@@ -79,6 +79,7 @@ class Carry(NamedTuple):
     net: object  # array part of the direct-model network (None without one)
     net_opt: optax.OptState
     dyn: object  # (Ŵ, V̂) of the dynamic-level controller (None without it)
+    ref: tuple  # (q_r, v_r, ω_r) at this sample, evaluated once in the period before
     acc: dict
 
 
@@ -183,14 +184,17 @@ def init(pb: Problem, record_jacobians: bool = False) -> tuple[Carry, object]:
         v_prev=v_c0,
         finite=jnp.array(True),
     )
-    return Carry(pb.s0, e_c_prev, K, optimizer(pb.adapt).init(K), net, net_opt, dyn, acc), static
+    ref = (q_r, v_r, w_r)
+    carry = Carry(pb.s0, e_c_prev, K, optimizer(pb.adapt).init(K), net, net_opt, dyn, ref, acc)
+    return carry, static
 
 
 def step(pb: Problem, static, carry: Carry, k: Array, record_jacobians: bool = False):
     """One control period: (carry, k) -> (carry, log of sample k)."""
     s, e_prev, K = carry.s, carry.e_c_prev, carry.K
     t = k * pb.Ts
-    q_r, v_r, w_r = evaluate(t, pb.ref)  # 1
+    q_r, v_r, w_r = carry.ref  # 1
+    ref1 = evaluate(t + pb.Ts, pb.ref)  # the next sample's, for step 5 and the next period
     e_p = tracking_error(s[:3], q_r)
     v_c = backstepping(e_p, v_r, w_r, K)  # 2
     v_c_made = v_c
@@ -223,8 +227,7 @@ def step(pb: Problem, static, carry: Carry, k: Array, record_jacobians: bool = F
     opt_state, K1 = carry.opt_state, K
     log = dict(t=t, s=s, q_r=q_r, v_r=v_r, w_r=w_r, e_p=e_p, v_c=v_c, tau=tau, K=K)
     if pb.jacobian != "none":  # 5
-        q_r1, _, _ = evaluate(t + pb.Ts, pb.ref)
-        e_p1 = tracking_error(s1[:3], q_r1)
+        e_p1 = tracking_error(s1[:3], ref1[0])
         g = gain_gradient(e_p1, s1[2], Js[pb.jacobian], e_p, v_r, pb.adapt.gamma)
         K1, opt_state = update(K, g, opt_state, pb.adapt)
         log.update(J=Js[pb.jacobian], grad=g)
@@ -235,7 +238,7 @@ def step(pb: Problem, static, carry: Carry, k: Array, record_jacobians: bool = F
     acc = _accumulate(carry.acc, e_tr, v_c, s, v_c_made)
     if dyn is not None:
         log["W_norm"] = jnp.sqrt(jnp.sum(dyn[0] ** 2) + jnp.sum(dyn[1] ** 2))
-    return Carry(s1, e1, K1, opt_state, net, net_opt, dyn, acc), log
+    return Carry(s1, e1, K1, opt_state, net, net_opt, dyn, ref1, acc), log
 
 
 def run(
