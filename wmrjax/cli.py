@@ -37,6 +37,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     r.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help=SET_HELP)
     r.add_argument("--no-figure", action="store_true", help="skip DIR/run.png")
+    r.add_argument("--figure", type=Path, default=None, help="also write the figure to this PNG")
     r.add_argument(
         "--jacobians",
         action="store_true",
@@ -227,6 +228,10 @@ def cmd_run(args) -> int:
     result = experiment.run_and_write(
         cfg, out, figure=not args.no_figure, record_jacobians=args.jacobians
     )
+    if args.figure:
+        from . import io, plots
+
+        io.write_figure(args.figure, plots.run_figure(result["log"], Path(cfg.source).name))
     print(experiment.metrics_table(result["metrics"], cfg))
     print(f"wrote {out}/")
     return 0
