@@ -4,7 +4,10 @@ figure and every claim check takes its data from here.
 - Table 1 protocol (`configs/table1.toml`): fixed gains against NN-adaptive, on the sinusoid.
 - Gain tuning on a linear reference (Figs. 11–13): the adaptive run for several γ_y.
 - Dynamic-level NN controller (Fig. 5): its kinematic gains tuned once, by a grid search on the
-  linear reference, then held fixed for every other path, as the paper does.
+  linear reference, then held fixed for every other path, as the paper does.  The grid spans
+  the paper's gains (K up to (4, 120, 6)); the MSE alone rewards ever faster gains on a line
+  (the best point lies on the grid's upper edge, and a grid twice as wide again picks its edge,
+  (8, 240, 12)), so the grid's extent is the choice that keeps the gains of the paper's size.
 - Disturbance (Fig. 7, `configs/disturbance.toml`) and trajectories (Fig. 8: sinusoid, square,
   circle): the dynamic-level NN controller against the indirect adaptive one.
 
