@@ -273,7 +273,7 @@ def summarize(tables: dict) -> dict:
         mse = np.asarray(t["mse"], float)
         ok = np.isfinite(mse)
         d = np.asarray(t["sim.control_delay"]) > 0.5
-        q = np.percentile(np.where(ok, mse, np.inf), [10, 50, 90])
+        q = np.percentile(np.where(ok, mse, np.inf), [10, 50, 90], method="nearest")
         corr = {}
         for k in t:
             if k.startswith(("robot.", "sim.velocity")) and ok.sum() > 2:
