@@ -1,0 +1,113 @@
+"""Where the NN-adaptive loop spends its time: each part on its own, vmapped over 1024 members and
+scanned over 200 periods, in ns per member-period (float32, one device).  Run by hand:
+
+    python benchmarks/profile_parts.py
+
+Parts: one control period of the plant with cos θ, sin θ as states (`platform.period`, as used)
+and with θ alone (`robot.dynamics`, 8 transcendental calls per substep); the reference; one
+online training step of the direct-model network with Adam and with SGD; its input Jacobian.
+"""
+
+from __future__ import annotations
+
+import time
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import optax
+
+import wmrjax
+from wmrjax import direct_model, references
+from wmrjax.controllers import pd_torque
+from wmrjax.integrators import rk4
+from wmrjax.platform import period
+from wmrjax.robot import dynamics
+
+B, N = 1024, 200
+
+
+def bench(name, body, carry):
+    f = jax.jit(lambda c: jax.lax.scan(lambda c, k: (body(c, k), None), c, jnp.arange(N))[0])
+    jax.block_until_ready(f(carry))
+    ts = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        jax.block_until_ready(f(carry))
+        ts.append(time.perf_counter() - t0)
+    print(f"{name:28s} {min(ts) / N / B * 1e9:8.1f} ns per member-period")
+
+
+def period_theta(pl, s, e_prev, v_c, Ts, n):
+    """The same period integrated in θ form (robot.dynamics): the pre-optimisation plant."""
+    dt = Ts / n
+
+    def sub(c, j):
+        s, e_prev = c
+        e_c = v_c - s[3:]
+        tau = pd_torque(e_c, e_prev, dt, pl.loop, pl.robot)
+        d = jnp.zeros(2, s.dtype)
+        return (rk4(lambda z, t: dynamics(z, tau, d, pl.robot))(s, j * dt, dt), e_c), None
+
+    return jax.lax.scan(sub, (s, e_prev), jnp.arange(n, dtype=s.dtype))[0][0]
+
+
+def main():
+    cfg = wmrjax.load(
+        wmrjax.config.Path(__file__).resolve().parents[1] / "configs/table1.toml",
+        ["sim.dtype='float32'", "network.warmup=0"],
+    )
+    pb = wmrjax.to_problem(cfg)
+    f32 = jnp.float32
+    s0 = jnp.broadcast_to(pb.s0, (B, 5)) + jnp.linspace(0, 1, B, dtype=f32)[:, None] * 0.01
+    vc = jnp.array([0.3, 0.1], f32)
+    e0 = jnp.zeros(2, f32)
+    bench(
+        "plant period (cos/sin states)",
+        lambda c, k: jax.vmap(lambda s: period(pb.platform, s, e0, vc, k * pb.Ts, pb.Ts, pb.n)[0])(
+            c
+        ),
+        s0,
+    )
+    bench(
+        "plant period (θ form)",
+        lambda c, k: jax.vmap(lambda s: period_theta(pb.platform, s, e0, vc, pb.Ts, pb.n))(c),
+        s0,
+    )
+    bench(
+        "reference",
+        lambda c, k: (
+            c + 0 * jax.vmap(lambda s: references.evaluate(k * pb.Ts + s[0], pb.ref)[0])(c)[:, :1]
+        ),
+        s0,
+    )
+    model = direct_model.init(jax.random.key(0), "increment", 16, f32)
+    params, static = eqx.partition(model, eqx.is_array)
+    P = jax.tree.map(lambda x: jnp.broadcast_to(x, (B, *x.shape)), params)
+    for name, opt in (("adam", optax.adam(1e-3)), ("sgd", optax.sgd(1e-3))):
+
+        def train(c, k, opt=opt):
+            P, O, s = c
+
+            def one(p, o, s):
+                x = direct_model.features("increment", vc, s)
+                m, o = direct_model.train_step(eqx.combine(p, static), o, x, s[:3], opt)
+                return eqx.filter(m, eqx.is_array), o
+
+            P, O = jax.vmap(one)(P, O, s)
+            return P, O, s
+
+        bench(f"network training ({name})", train, (P, jax.vmap(opt.init)(P), s0))
+
+    def jac(c, k):
+        P, s = c
+        J = jax.vmap(
+            lambda p, s: direct_model.jacobian(eqx.combine(p, static), "increment", vc, s, pb.Ts)
+        )(P, s)
+        return P, s + 1e-9 * J[:, :, 0].sum(1, keepdims=True)
+
+    bench("network input Jacobian", jac, (P, s0))
+
+
+if __name__ == "__main__":
+    main()
