@@ -11,6 +11,7 @@ online training step of the direct-model network with Adam and with SGD; its inp
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import equinox as eqx
 import jax
@@ -54,7 +55,7 @@ def period_theta(pl, s, e_prev, v_c, Ts, n):
 
 def main():
     cfg = wmrjax.load(
-        wmrjax.config.Path(__file__).resolve().parents[1] / "configs/table1.toml",
+        Path(__file__).resolve().parents[1] / "configs/table1.toml",
         ["sim.dtype='float32'", "network.warmup=0"],
     )
     pb = wmrjax.to_problem(cfg)
