@@ -41,7 +41,7 @@ def peak(periods: int, checkpoint: bool) -> float:
 
 
 def main():
-    horizons = (500, 2000, 8000)
+    horizons = (500, 8000, 32000)
     rows = [(h, peak(h, False), peak(h, True)) for h in horizons]
     lines = [
         "",

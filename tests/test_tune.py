@@ -10,6 +10,7 @@ from helpers import CONFIGS, cfg, run_log
 from wmrjax import robustness, tune
 from wmrjax.config import to_problem
 from wmrjax.platform import period
+from wmrjax.rollout import run
 
 
 @pytest.mark.parametrize(
@@ -54,6 +55,11 @@ def test_checkpoint_gives_the_same_gradient():
     a, b = grad(False), grad(True)
     for k in theta:
         np.testing.assert_allclose(a[k], b[k], rtol=1e-10, atol=1e-15)
+    # the blocked, checkpointed scan runs the same periods (N = 60 = 7·8 + 4: a remainder too)
+    plain = jax.jit(lambda p: run(p, "log"))(pb)
+    blocked = jax.jit(lambda p: run(p, "log", checkpoint=True))(pb)
+    for x, y in zip(jax.tree.leaves(plain), jax.tree.leaves(blocked)):
+        np.testing.assert_array_equal(x, y)
 
 
 def test_tuning_beats_poor_gains_on_held_out_references():

@@ -18,6 +18,7 @@ stacking a log, so memory does not grow with the horizon.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import equinox as eqx
@@ -246,8 +247,8 @@ def run(
 ) -> dict:
     """Roll out N periods.  mode="log": the stacked log of every sample plus `final`;
     mode="metrics": only the running metrics and the final carry's state and gains.
-    checkpoint=True wraps the period in `jax.checkpoint`, so reverse-mode differentiation
-    through the rollout stores the carry per period and recomputes the rest."""
+    checkpoint=True scans in checkpointed blocks (`_scan_checkpointed`), so reverse-mode
+    differentiation through the rollout keeps memory growing as √N, not N."""
     if mode not in ("log", "metrics"):
         raise ValueError(f"mode must be 'log' or 'metrics', got {mode!r}")
     carry, static = init(pb, record_jacobians)
@@ -257,13 +258,33 @@ def run(
         return c, (log if mode == "log" else None)
 
     if checkpoint:
-        body = jax.checkpoint(body)
-
-    carry, logs = lax.scan(body, carry, jnp.arange(pb.N))
+        carry, logs = _scan_checkpointed(body, carry, pb.N)
+    else:
+        carry, logs = lax.scan(body, carry, jnp.arange(pb.N))
     out = dict(metrics=metrics_from_acc(carry.acc, pb.N), final=dict(s=carry.s, K=carry.K))
     if mode == "log":
         out["log"] = logs
     return out
+
+
+def _scan_checkpointed(body, carry, N: int):
+    """lax.scan of `body` over k = 0 … N−1 in blocks of B ≈ √N periods, each block under
+    `jax.checkpoint`: reverse mode keeps one carry per block and recomputes a block's periods
+    (themselves checkpointed) when it gets there, so memory grows as √N instead of N."""
+    B = max(1, math.isqrt(N))
+    nb, rest = divmod(N, B)
+    step = jax.checkpoint(body)
+
+    @jax.checkpoint
+    def block(c, ks):
+        return lax.scan(step, c, ks)
+
+    carry, logs = lax.scan(block, carry, jnp.arange(nb * B).reshape(nb, B))
+    logs = jax.tree.map(lambda x: x.reshape(nb * B, *x.shape[2:]), logs)
+    if rest:
+        carry, tail = lax.scan(step, carry, jnp.arange(nb * B, N))
+        logs = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), logs, tail)
+    return carry, logs
 
 
 def metrics_from_acc(acc: dict, N: int) -> dict:
