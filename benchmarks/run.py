@@ -239,7 +239,11 @@ def main():
             "|---|---|",
         ]
         lines += [f"| {h} | {m:.0f} |" for h, m in mem]
-    args.out.write_text("\n".join(lines) + "\n")
+    # keep the section benchmarks/tune_memory.py appends to the same file
+    old = args.out.read_text() if args.out.exists() else ""
+    mark = "\n## Memory of a rollout gradient"
+    kept = old[old.index(mark) :] if mark in old else ""
+    args.out.write_text("\n".join(lines) + "\n" + kept)
     print("\n".join(lines))
 
 

@@ -107,7 +107,14 @@ def test_claims_report_what_the_runs_measure(study):
     pi = metrics.PI(t1["fixed"]["metrics"]["mse"], t1["adaptive"]["metrics"]["mse"])
     assert res["table1-mse"]["values"]["mse"] == pytest.approx(pi)
     assert res["table1-mse"]["holds"] == (pi > 0)
-    assert "HOLD" in claims.report(list(res.values()))
+    report = claims.report(list(res.values())).splitlines()
+    assert len(report) == 3 * len(res) + 1
+    for r, line in zip(res.values(), report[::3]):
+        assert line.startswith("[HOLDS]" if r["holds"] else "[DOES NOT HOLD]")
+    assert (
+        report[-1] == f"{sum(r['holds'] for r in res.values())} of {len(res)} claims hold "
+        "in this simulation."
+    )
 
 
 def _lines(fig):

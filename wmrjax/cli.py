@@ -17,6 +17,14 @@ SET_HELP = (
 )
 
 
+def _add_set(p, help=SET_HELP):
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help=help)
+
+
+def _add_figure(p, what="the figure"):
+    p.add_argument("--figure", type=Path, default=None, help=f"also write {what} to this PNG")
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="wmrjax",
@@ -35,9 +43,9 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument(
         "--out", type=Path, default=None, help="output folder (default: results/<config name>)"
     )
-    r.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help=SET_HELP)
+    _add_set(r)
     r.add_argument("--no-figure", action="store_true", help="skip DIR/run.png")
-    r.add_argument("--figure", type=Path, default=None, help="also write the figure to this PNG")
+    _add_figure(r)
     r.add_argument(
         "--jacobians",
         action="store_true",
@@ -58,7 +66,7 @@ def _parser() -> argparse.ArgumentParser:
         help="Table 1 protocol config (default: configs/table1.toml)",
     )
     t.add_argument("--out", type=Path, default=None, help="output folder (default: results/table1)")
-    t.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help=SET_HELP)
+    _add_set(t)
     t.add_argument("--no-study", action="store_true", help="skip the learning-rate study")
 
     j = sub.add_parser(
@@ -77,7 +85,7 @@ def _parser() -> argparse.ArgumentParser:
         default=None,
         help="output folder (default: results/<config name>-jacobians)",
     )
-    j.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help=SET_HELP)
+    _add_set(j)
 
     w = sub.add_parser(
         "sweep",
@@ -104,12 +112,7 @@ def _parser() -> argparse.ArgumentParser:
         "launched by SLURM, Open MPI or with JAX's coordinator variables): the members "
         "are then sharded over every host's devices; process 0 writes the results",
     )
-    w.add_argument(
-        "--figure",
-        type=Path,
-        default=None,
-        help="also write the heatmap/profile figure to this PNG path",
-    )
+    _add_figure(w, "the heatmap/profile figure")
 
     f = sub.add_parser(
         "figures",
@@ -125,13 +128,7 @@ def _parser() -> argparse.ArgumentParser:
         metavar="NAME",
         help="only this figure (repeatable): " + ", ".join(_figure_names()),
     )
-    f.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="SECTION.KEY=VALUE",
-        help="override a key in every config of the study, e.g. sim.duration=20",
-    )
+    _add_set(f, "override a key in every config of the study, e.g. sim.duration=20")
 
     u = sub.add_parser(
         "tune",
@@ -144,7 +141,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     u.add_argument("config", help="TOML config with a [tune] section (e.g. configs/tune.toml)")
     u.add_argument("--out", type=Path, default=None, help="output folder (results/<name>-tune)")
-    u.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help=SET_HELP)
+    _add_set(u)
 
     b = sub.add_parser(
         "robustness",
@@ -165,12 +162,7 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--out", type=Path, default=None, help="output folder (results/robustness)")
     b.add_argument("--samples", type=int, default=None, help="override the number of draws")
     b.add_argument("--quiet", action="store_true", help="no progress bars")
-    b.add_argument(
-        "--figure",
-        type=Path,
-        default=None,
-        help="also write the MSE-distribution figure to this PNG path",
-    )
+    _add_figure(b, "the MSE-distribution figure")
 
     c = sub.add_parser(
         "claims",
@@ -182,13 +174,7 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument(
         "--out", type=Path, default=Path("results/claims"), help="output folder (results/claims)"
     )
-    c.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="SECTION.KEY=VALUE",
-        help="override a key in every config of the study",
-    )
+    _add_set(c, "override a key in every config of the study")
     return p
 
 

@@ -104,7 +104,10 @@ STATIC = {
     "network.excitation_hold",
     "adaptation.enabled",
     "adaptation.jacobian",
-    "network.excitation_speed",
+    "network.optimizer",
+    "controller.type",
+    "dynamic_nn.network",
+    "dynamic_nn.hidden",
 }
 METRICS = ("mse", "rmse", "max_error", "smc_u", "smc_w", "smc_u_measured", "smc_w_measured")
 
