@@ -94,7 +94,8 @@ class SimConfig:
     velocity_noise: tuple = key(
         "vec",
         (0.0, 0.0),
-        "std of the (u, ω) measurement noise seen by the velocity loop and the network",
+        "std of the (u, ω) measurement noise seen by the velocity loop and the network "
+        "(drawn from network.seed)",
         nonneg,
         2,
     )
