@@ -1,0 +1,149 @@
+"""The golden record: the numbers every shipped config and every command's main output give.
+
+A refactor moves no number.  This script runs each command of the CLI into a temporary folder,
+reads the numbers back from the files the command wrote (so it depends only on the CLI and its
+output files, not on the library's internals), and either writes them to `golden.json` beside
+this file (`--write`) or compares them with it and prints every difference.
+
+    python tests/golden/record.py            # compare (exit 1 on any difference)
+    python tests/golden/record.py --write    # record anew (say why in the commit message)
+    python tests/golden/record.py --only runs,table1
+
+Parts: `runs` (every shipped run config), `table1` (with its η study), `jacobians`, `claims`,
+`sweep` (configs/sweep_eta_gamma.toml), `tune` (configs/tune.toml, 5 steps), `robustness`
+(16 draws).  The whole record takes about a minute on 2 cores.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import json
+import math
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+GOLDEN = Path(__file__).with_name("golden.json")
+RUN_CONFIGS = ("linear", "sinusoid", "circle", "square", "figure8", "table1", "disturbance")
+PARTS = ("runs", "table1", "jacobians", "claims", "sweep", "tune", "robustness")
+
+
+def _cli(*argv):
+    from wmrjax.cli import main
+
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf), contextlib.redirect_stderr(io.StringIO()):
+        rc = main([str(a) for a in argv])
+    if rc != 0:
+        raise RuntimeError(f"wmrjax {' '.join(map(str, argv))} exited {rc}")
+    return buf.getvalue()
+
+
+def _flat(prefix: str, obj, out: dict):
+    """Every number (and bool) of a JSON tree as {dotted.path: value}."""
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            if k in ("provenance", "seconds", "config", "source", "command", "sets"):
+                continue
+            _flat(f"{prefix}.{k}" if prefix else str(k), v, out)
+    elif isinstance(obj, (list, tuple)):
+        for i, v in enumerate(obj):
+            _flat(f"{prefix}[{i}]", v, out)
+    elif isinstance(obj, bool) or isinstance(obj, (int, float)) or obj is None:
+        out[prefix] = obj
+    elif isinstance(obj, str) and prefix.endswith(("status", "holds", "verdict")):
+        out[prefix] = obj
+
+
+def _json(path: Path):
+    return json.loads(path.read_text())
+
+
+def collect(parts=PARTS) -> dict:
+    out: dict = {}
+    cfg = ROOT / "configs"
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        if "runs" in parts:
+            for name in RUN_CONFIGS:
+                _cli("run", cfg / f"{name}.toml", "--out", tmp / name, "--no-figure")
+                _flat(f"runs.{name}", _json(tmp / name / "metrics.json"), out)
+        if "table1" in parts:
+            _cli("table1", cfg / "table1.toml", "--out", tmp / "t1")
+            _flat("table1", _json(tmp / "t1" / "table1.json"), out)
+        if "jacobians" in parts:
+            _cli("jacobians", cfg / "table1.toml", "--out", tmp / "jac")
+            _flat("jacobians", _json(tmp / "jac" / "jacobians.json")["stats"], out)
+        if "claims" in parts:
+            _cli("claims", "--out", tmp / "claims")
+            for c in _json(tmp / "claims" / "claims.json")["claims"]:
+                _flat(f"claims.{c['id']}", {k: c.get(k) for k in ("values", "holds")}, out)
+        if "sweep" in parts:
+            _cli("sweep", cfg / "sweep_eta_gamma.toml", "--out", tmp / "sw", "--quiet")
+            res = np.load(tmp / "sw" / "results.npz")
+            for k in res.files:
+                if res[k].dtype.kind in "fiu":
+                    _flat(f"sweep.{k}", res[k].tolist(), out)
+                else:
+                    _flat(f"sweep.{k}.status", [str(x) for x in res[k]], out)
+        if "tune" in parts:
+            _cli("tune", cfg / "tune.toml", "--out", tmp / "tune", "--set", "tune.steps=5")
+            t = _json(tmp / "tune" / "tune.json")
+            _flat("tune", {k: t[k] for k in ("initial", "tuned", "history", "held_out") if k in t}, out)
+        if "robustness" in parts:
+            _cli("robustness", cfg / "robustness.toml", "--out", tmp / "rob", "--samples", "16",
+                 "--quiet")
+            _flat("robustness", _json(tmp / "rob" / "robustness.json"), out)
+    return out
+
+
+def compare(new: dict, old: dict) -> list[str]:
+    diffs = []
+    for k in sorted(set(new) | set(old)):
+        if k not in old or k not in new:
+            diffs.append(f"{k}: {'new' if k not in old else 'missing'}")
+            continue
+        a, b = old[k], new[k]
+        same = a == b or (
+            isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b)
+        )
+        if not same:
+            rel = ""
+            if isinstance(a, (int, float)) and isinstance(b, (int, float)) and a:
+                rel = f" (rel {abs(b - a) / abs(a):.2e})"
+            diffs.append(f"{k}: {a!r} -> {b!r}{rel}")
+    return diffs
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--write", action="store_true", help="record golden.json anew")
+    p.add_argument("--only", default=",".join(PARTS), help="comma-separated parts")
+    a = p.parse_args(argv)
+    parts = tuple(a.only.split(","))
+    import wmrjax
+
+    if hasattr(wmrjax, "setup"):
+        wmrjax.setup()
+    new = collect(parts)
+    if a.write:
+        old = json.loads(GOLDEN.read_text()) if GOLDEN.exists() else {}
+        old = {k: v for k, v in old.items() if k.split(".")[0] not in parts}
+        GOLDEN.write_text(json.dumps(dict(sorted({**old, **new}.items())), indent=1) + "\n")
+        print(f"wrote {len(new)} numbers to {GOLDEN}")
+        return 0
+    old = {k: v for k, v in json.loads(GOLDEN.read_text()).items() if k.split(".")[0] in parts}
+    diffs = compare(new, old)
+    print(f"{len(new)} numbers compared with {GOLDEN.name}: {len(diffs)} differ")
+    for d in diffs[:200]:
+        print("  " + d)
+    return 1 if diffs else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
