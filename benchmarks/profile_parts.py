@@ -25,6 +25,8 @@ from wmrjax.integrators import rk4
 from wmrjax.platform import period
 from wmrjax.robot import dynamics
 
+wmrjax.setup()
+
 B, N = 1024, 200
 
 

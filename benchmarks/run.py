@@ -178,7 +178,9 @@ def main():
     ap.add_argument("--quick", action="store_true", help="fewer periods, no 8192 (a smoke run)")
     ap.add_argument("--out", type=Path, default=HERE / "RESULTS.md")
     args = ap.parse_args()
-    import wmrjax  # noqa: F401  (float64 on)
+    import wmrjax
+
+    wmrjax.setup()
 
     P = 50 if args.quick else 200
     sizes = (1, 64, 1024) if args.quick else (1, 64, 1024, 8192)

@@ -1,10 +1,11 @@
-import os
 import sys
 from pathlib import Path
 
 import pytest
 
-import wmrjax  # noqa: F401  (turns on float64)
+import wmrjax
+
+wmrjax.setup()  # float64 and one CPU device per core, as the CLI runs
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).parent))
@@ -13,6 +14,3 @@ sys.path.insert(0, str(Path(__file__).parent))
 @pytest.fixture
 def configs():
     return ROOT / "configs"
-
-
-os.environ.setdefault("MPLBACKEND", "Agg")

@@ -22,13 +22,13 @@ def problem(name: str, *sets: str):
 
 
 @eqx.filter_jit
-def run_log(pb, record_jacobians=False):
-    return run(pb, "log", record_jacobians)
+def run_log(pb, record=()):
+    return run(pb, record=record)
 
 
 @eqx.filter_jit
 def run_metrics(pb):
-    return run(pb, "metrics")
+    return run(pb, log=False)
 
 
 def tree_allclose(a, b, rtol=1e-12, atol=1e-12):

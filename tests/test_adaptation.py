@@ -1,12 +1,12 @@
 """Gain adaptation (Eq. 38–40): the optax update, bounds, η = 0, and what it buys."""
 
-import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 import pytest
 from helpers import problem, run_log, run_metrics
 
 from wmrjax.adaptation import Adaptation, optimizer, update
+from wmrjax.jacobians import Analytic, Exact
 
 
 def test_update_is_eq38_40_with_momentum():
@@ -38,7 +38,7 @@ def test_gains_never_leave_their_bounds():
         "adaptation.gain_max=[2.0, 130.0, 6.0]",
         "adaptation.jacobian='exact'",
     )
-    K = np.asarray(run_log(pb)["log"]["K"])
+    K = np.asarray(run_log(pb).log["K"])
     assert np.all(K >= [0.5, 100.0, 2.0]) and np.all(K <= [2.0, 130.0, 6.0])
     assert np.any(np.isclose(K, [0.5, 100, 2])) and np.any(np.isclose(K, [2.0, 130.0, 6.0]))
 
@@ -46,12 +46,12 @@ def test_gains_never_leave_their_bounds():
 @pytest.mark.parametrize("source", ["exact", "analytic", "nn"])
 def test_eta_zero_equals_fixed_gains_bit_for_bit(source):
     sets = ["sim.duration=10", "network.warmup=200"]
-    fixed = run_log(problem("table1", *sets, "adaptation.enabled=false"))["log"]
+    fixed = run_log(problem("table1", *sets, "adaptation.enabled=false")).log
     zero = run_log(
         problem(
             "table1", *sets, f"adaptation.jacobian='{source}'", "adaptation.eta=[0.0, 0.0, 0.0]"
         )
-    )["log"]
+    ).log
     for k in ["s", "v_c", "tau", "K", "e_p"]:
         np.testing.assert_array_equal(np.asarray(zero[k]), np.asarray(fixed[k]))
     assert np.any(np.asarray(zero["grad"]) != 0)  # the gradient was there; η = 0 dropped it
@@ -63,7 +63,7 @@ def test_adaptation_beats_poor_fixed_gains(name, source):
     """From weak gains K = (0.2, 5, 0.5): the paper's η = 0.9 already lowers the MSE, and η = 9
     lowers it by more than 20 %."""
     sets = ["controller.gains=[0.2, 5.0, 0.5]", "sim.duration=40"]
-    fixed = float(run_metrics(problem(name, *sets))["metrics"]["mse"])
+    fixed = float(run_metrics(problem(name, *sets)).metrics.mse)
     for eta, bound in [(0.9, 0.99), (9.0, 0.8)]:
         pb = problem(
             name,
@@ -73,13 +73,15 @@ def test_adaptation_beats_poor_fixed_gains(name, source):
             f"adaptation.eta=[{eta}, {eta}, {eta}]",
         )
         out = run_metrics(pb)
-        assert float(out["metrics"]["mse"]) < bound * fixed, (eta, fixed, out["metrics"]["mse"])
-        assert not np.allclose(out["final"]["K"], [0.2, 5.0, 0.5])
+        assert float(out.metrics.mse) < bound * fixed, (eta, fixed, out.metrics.mse)
+        assert not np.allclose(out.final.K, [0.2, 5.0, 0.5])
 
 
 def test_paper_inputs_network_runs_and_is_recorded():
     pb = problem("table1", "sim.duration=5", "network.inputs='command'", "network.warmup=500")
-    log = run_log(pb, True)["log"]
+    log = run_log(pb, (Exact(), Analytic())).log
     assert np.asarray(log["J_nn"]).shape == (100, 3, 2)
     assert np.all(np.isfinite(np.asarray(log["J_nn"])))
-    assert eqx.tree_equal(pb.net_inputs, "command")
+    assert np.asarray(log["J_exact"]).shape == np.asarray(log["J_analytic"]).shape == (100, 3, 2)
+    np.testing.assert_array_equal(log["J_nn"], log["J"])  # the gains' own source, not a copy
+    assert pb.gains.source.inputs == "command"

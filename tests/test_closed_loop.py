@@ -17,18 +17,18 @@ def on_reference(name, *sets):
     needs a steady error to balance the a ω² and m a ω u terms of Eq. 25 on a curve."""
     pb = problem(name, "robot.com_offset=0.0", *sets)
     q_r, v_r, w_r = evaluate(jnp.asarray(0.0), pb.ref)
-    return eqx.tree_at(lambda p: p.s0, pb, jnp.concatenate([q_r, jnp.stack([v_r, w_r])]))
+    return eqx.tree_at(lambda p: (p.q0, p.v0), pb, (q_r, jnp.stack([v_r, w_r])))
 
 
 @pytest.mark.parametrize("name", ["linear", "circle"])
 def test_zero_error_start_stays_on_reference(name):
-    m = run_metrics(on_reference(name))["metrics"]
-    assert float(m["max_error"]) < 1e-6
+    m = run_metrics(on_reference(name)).metrics
+    assert float(m.max_error) < 1e-6
 
 
 @pytest.mark.parametrize("name", ["linear", "circle"])
 def test_backstepping_converges_from_offset(name):
-    log = run_log(problem(name))["log"]
+    log = run_log(problem(name)).log
     e = metrics.e_tr(log)
     assert e[0] > 0.29
     assert e[-1] < 0.01 * e[0]
@@ -36,7 +36,7 @@ def test_backstepping_converges_from_offset(name):
 
 def test_circle_several_laps_across_heading_wrap():
     pb = problem("circle", "sim.duration=100")  # 100 s at 0.2 rad/s: 3.2 laps
-    log = metrics.unwrap_log(run_log(pb)["log"])
+    log = metrics.unwrap_log(run_log(pb).log)
     theta = log["s"][:, 2]
     assert theta[-1] > 3 * 2 * np.pi  # the robot's heading wound past ±π several times
     late = log["t"] > 20
@@ -55,7 +55,7 @@ def test_jit_equals_no_jit():
     )
     jitted = run_log(pb)
     with jax.disable_jit():
-        eager = run(pb, "log")
+        eager = run(pb)
     tree_allclose(jitted, eager, rtol=1e-10, atol=1e-12)
 
 
@@ -67,26 +67,26 @@ def test_vmap_equals_loop():
     ]
     pbs = [problem("sinusoid", "sim.duration=10", *s) for s in sets]
     batched = jax.tree.map(lambda *x: jnp.stack(x), *pbs)
-    out = eqx.filter_jit(eqx.filter_vmap(lambda p: run(p, "log")))(batched)
+    out = eqx.filter_jit(eqx.filter_vmap(lambda p: run(p)))(batched)
     for i, pb in enumerate(pbs):
         tree_allclose(jax.tree.map(lambda x: x[i], out), run_log(pb), rtol=1e-10, atol=1e-12)
     # the members differ, so the comparison is not of three copies
-    assert len({round(float(v), 8) for v in out["metrics"]["mse"]}) == 3
+    assert len({round(float(v), 8) for v in out.metrics.mse}) == 3
 
 
 def test_metrics_only_mode_equals_log_metrics():
     pb = problem("figure8", "sim.duration=20")
     full = run_log(pb)
     short = run_metrics(pb)
-    assert "log" not in short
-    m = metrics.summary(full["log"])
+    assert short.log == {}
+    m = metrics.summary(full.log)
     for k in ["mse", "rmse", "max_error", "smc_u", "smc_w", "smc_u_measured", "smc_w_measured"]:
-        np.testing.assert_allclose(float(short["metrics"][k]), m[k], rtol=1e-12)
-    np.testing.assert_allclose(short["final"]["K"], m["final_gains"])
+        np.testing.assert_allclose(float(getattr(short.metrics, k)), m[k], rtol=1e-12)
+    np.testing.assert_allclose(short.final.K, m["final_gains"])
 
 
 def test_torque_limit_is_respected():
     pb = problem("sinusoid", "sim.duration=5", "robot.torque_limit=0.3")
-    tau = np.asarray(run_log(pb)["log"]["tau"])
+    tau = np.asarray(run_log(pb).log["tau"])
     assert np.max(np.abs(tau)) <= 0.3 + 1e-15
     assert np.mean(np.isclose(np.abs(tau), 0.3)) > 0.05  # it binds

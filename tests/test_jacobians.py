@@ -72,7 +72,7 @@ def test_nn_jacobian_matches_central_differences_of_the_network(inputs):
 def test_eq37_equals_autodiff_of_F_through_the_period():
     """With J exact and T_e held (as Eq. 32 does), Eq. 37 is the exact gradient of F(k+1)."""
     pb = problem("table1")
-    gamma = pb.adapt.gamma
+    gamma = pb.gains.law.gamma
     for _ in range(5):
         s, e_prev, _ = random_case(pb)
         t = jnp.asarray(RNG.uniform(0, 20))
@@ -122,7 +122,7 @@ def _one_case(pb, s, v_c, e_p, e_p1):
     e_prev = v_c - s[3:]  # no derivative kick (K_D = 0 here anyway)
     Je, (s1, _, _) = jacobians.exact(pb.platform, s, e_prev, v_c, 0.0, pb.Ts, pb.n, "rk4")
     Ja = jacobians.analytic(pb.platform, s[2], pb.Ts)
-    args = (e_p, jnp.asarray(0.3, s.dtype), pb.adapt.gamma)
+    args = (e_p, jnp.asarray(0.3, s.dtype), pb.gains.law.gamma)
     return (Je, Ja, gain_gradient(e_p1, s1[2], Je, *args), gain_gradient(e_p1, s1[2], Ja, *args))
 
 
@@ -180,9 +180,11 @@ def test_analytic_against_exact_where_eq52_holds_and_where_it_breaks():
 
 
 def held_out_errors(pb):
-    carry, static = eqx.filter_jit(rollout.init)(pb)
-    model = eqx.combine(carry.net, static)
-    d = jax.tree.map(lambda x: x[100::2], rollout.excitation_samples(pb, jax.random.key(99), 500))
+    carry = eqx.filter_jit(rollout.init)(pb)
+    net = pb.gains.source
+    model = eqx.combine(carry.sources[0].params, net.static(pb.s0.dtype))
+    d = direct_model.excitation_samples(pb, net, jax.random.key(99), 500)
+    d = jax.tree.map(lambda x: x[100::2], d)
     y = jax.vmap(lambda s, s1: direct_model.target("increment", s, s1, pb.Ts))(d["s"], d["s_next"])
     yh = jax.vmap(lambda v, s: model(direct_model.features("increment", v, s)))(d["v_c"], d["s"])
     Jn = jax.vmap(lambda v, s: direct_model.jacobian(model, "increment", v, s, pb.Ts))(

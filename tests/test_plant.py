@@ -86,7 +86,7 @@ def test_S_T_A_T_is_zero_at_random_poses():
 def test_constraint_residual_on_closed_loop_runs(kind):
     name = kind
     pb = problem(name, "sim.duration=10", "robot.com_offset=0.08")
-    log = run_log(pb)["log"]
+    log = run_log(pb).log
     s = log["s"]
     res = jax.vmap(
         lambda z: (

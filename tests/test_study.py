@@ -1,6 +1,5 @@
 """The dynamic-level NN controller, the claim checks and the paper's figures."""
 
-import matplotlib
 import numpy as np
 import pytest
 from helpers import cfg, run_log
@@ -23,19 +22,19 @@ def test_e_modification_keeps_the_weights_bounded():
     stays bounded and does not grow (measured: max 30.2 in the first half, 15.4 in the second);
     without the e-modification (κ = 0) the same run diverges."""
     sets = [*DYN, "sim.duration=300", "disturbance.end=inf", "robot.mass=18.0", "robot.inertia=0.6"]
-    W = np.asarray(run_log(to_problem(cfg("disturbance", *sets)))["log"]["W_norm"])
+    W = np.asarray(run_log(to_problem(cfg("disturbance", *sets))).log["W_norm"])
     half = len(W) // 2
     assert np.all(np.isfinite(W)) and W.max() < 100
     assert W[half:].max() <= W[:half].max()
     W0 = np.asarray(
-        run_log(to_problem(cfg("disturbance", *sets, "dynamic_nn.kappa=0.0")))["log"]["W_norm"]
+        run_log(to_problem(cfg("disturbance", *sets, "dynamic_nn.kappa=0.0"))).log["W_norm"]
     )
     assert not np.all(np.isfinite(W0))
 
 
 def test_network_off_is_computed_torque_backstepping():
     c = cfg("table1", *DYN, "sim.duration=5", "dynamic_nn.network=false", "robot.mass=16.0")
-    log = run_log(to_problem(c))["log"]
+    log = run_log(to_problem(c)).log
     s, v_c, tau = (np.asarray(log[k]) for k in ("s", "v_c", "tau"))
     m0, I0, a0 = 16.0, 0.4 + 16.0 * 0.05**2, 0.05  # the nominal model: the config's [robot]
     K4 = np.array(c.dynamic_nn.k4)
@@ -61,15 +60,15 @@ def test_network_off_is_computed_torque_backstepping():
                 "dynamic_nn.tuning_v=0.0",
             )
         )
-    )["log"]
+    ).log
     np.testing.assert_array_equal(np.asarray(still["s"]), s)
 
 
 def test_network_helps_under_model_error():
     sets = [*DYN, "sim.duration=30", "robot.mass=20.0", "robot.inertia=0.7"]
-    on = run_log(to_problem(cfg("disturbance", *sets)))["metrics"]["mse"]
-    off = run_log(to_problem(cfg("disturbance", *sets, "dynamic_nn.network=false")))["metrics"]
-    assert float(on) < float(off["mse"])
+    on = run_log(to_problem(cfg("disturbance", *sets))).metrics.mse
+    off = run_log(to_problem(cfg("disturbance", *sets, "dynamic_nn.network=false"))).metrics
+    assert float(on) < float(off.mse)
 
 
 @pytest.fixture(scope="module")
@@ -155,7 +154,6 @@ def test_every_figure_plots_the_logged_arrays(study, name, tmp_path):
     fig = figures.FIGURES[name]["make"](study)
     for y in expected_arrays(name, study):
         assert _has(fig, y), name
-    matplotlib.pyplot.close(fig)
     (png,) = figures.write([name], tmp_path, study)
     assert png.stat().st_size > 10_000
     caption = (tmp_path / f"{name}.md").read_text()

@@ -67,8 +67,8 @@ def test_grid_equals_members_run_one_by_one(tmp_path):
             f"robot.mass={mass}",
         )
         m = run_metrics(pb)
-        np.testing.assert_allclose(table["mse"][i], float(m["metrics"]["mse"]), rtol=1e-10)
-        np.testing.assert_allclose(table["final_K_theta"][i], float(m["final"]["K"][2]), rtol=1e-10)
+        np.testing.assert_allclose(table["mse"][i], float(m.metrics.mse), rtol=1e-10)
+        np.testing.assert_allclose(table["final_K_theta"][i], float(m.final.K[2]), rtol=1e-10)
     assert len(set(np.round(table["mse"], 12))) == 12
     assert set(table["robot.mass"]) == {0.8 * 14.0, 1.2 * 14.0}  # relative axes show the value
     csv = (tmp_path / "out" / "results.csv").read_text().splitlines()
@@ -149,14 +149,15 @@ def test_reference_axis_runs_other_paths(tmp_path):
         "reference.speed=0.3",
         "reference.radius=1.5",
     )
-    np.testing.assert_allclose(t["mse"][1], float(run_metrics(pb)["metrics"]["mse"]), rtol=1e-10)
+    np.testing.assert_allclose(t["mse"][1], float(run_metrics(pb).metrics.mse), rtol=1e-10)
 
 
 def test_sharded_over_four_cpu_devices_equals_one_device(tmp_path):
     path = write_sweep(tmp_path, GRID)
     one = sweep.run_sweep(sweep.load_sweep(path), tmp_path / "one", quiet=True)
     code = (
-        "import jax, wmrjax, sys; from wmrjax import sweep; assert jax.device_count() == 4; "
+        "import jax, wmrjax, sys; wmrjax.setup(); from wmrjax import sweep; "
+        "assert jax.device_count() == 4; "
         f"sweep.run_sweep(sweep.load_sweep({str(path)!r}), {str(tmp_path / 'four')!r}, "
         "quiet=True)"
     )
@@ -244,4 +245,4 @@ def test_random_latin_hypercube(tmp_path):
         f"robot.mass={v['robot.mass'][2] * 14.0}",
         f"adaptation.eta=[0.9, {v['adaptation.eta[1]'][2]}, 0.9]",
     )
-    np.testing.assert_allclose(t["mse"][2], float(run_metrics(pb)["metrics"]["mse"]), rtol=1e-10)
+    np.testing.assert_allclose(t["mse"][2], float(run_metrics(pb).metrics.mse), rtol=1e-10)

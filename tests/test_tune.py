@@ -56,8 +56,8 @@ def test_checkpoint_gives_the_same_gradient():
     for k in theta:
         np.testing.assert_allclose(a[k], b[k], rtol=1e-10, atol=1e-15)
     # the blocked, checkpointed scan runs the same periods (N = 60 = 7·8 + 4: a remainder too)
-    plain = jax.jit(lambda p: run(p, "log"))(pb)
-    blocked = jax.jit(lambda p: run(p, "log", checkpoint=True))(pb)
+    plain = jax.jit(lambda p: run(p))(pb)
+    blocked = jax.jit(lambda p: run(p, checkpoint=True))(pb)
     for x, y in zip(jax.tree.leaves(plain), jax.tree.leaves(blocked)):
         np.testing.assert_array_equal(x, y)
 
@@ -82,7 +82,7 @@ def test_tune_refuses_values_that_cannot_be_tuned_in_log_space():
 def test_one_period_delay_applies_the_previous_command():
     c = cfg("table1", "sim.duration=1.0", "adaptation.enabled=false", "sim.control_delay=1")
     pb = to_problem(c)
-    log = run_log(pb)["log"]
+    log = run_log(pb).log
     s, sent = np.asarray(log["s"]), np.asarray(log["v_c"])  # the log holds the commands sent
     # period 0 sends the command made at 0 (nothing older exists), period 1 that one again
     np.testing.assert_array_equal(sent[1], sent[0])
@@ -94,24 +94,22 @@ def test_one_period_delay_applies_the_previous_command():
     from wmrjax.references import evaluate
 
     q_r, v_r, w_r = evaluate(jnp.asarray(pb.Ts), pb.ref)
-    made1 = backstepping(tracking_error(s[1, :3], q_r), v_r, w_r, pb.K0)
+    made1 = backstepping(tracking_error(s[1, :3], q_r), v_r, w_r, pb.gains.K0)
     np.testing.assert_allclose(sent[2], made1, rtol=1e-13)
     np.testing.assert_allclose(np.stack([s1, s2, s3]), s[1:4], rtol=1e-12, atol=1e-14)
     plain = np.asarray(
-        run_log(to_problem(cfg("table1", "sim.duration=1.0", "adaptation.enabled=false")))["log"][
-            "s"
-        ]
+        run_log(to_problem(cfg("table1", "sim.duration=1.0", "adaptation.enabled=false"))).log["s"]
     )
     assert np.any(plain[2] != s[2])
 
 
 def test_velocity_noise_enters_only_when_drawn():
     base = ["sim.duration=3.0", "adaptation.enabled=false"]
-    quiet = run_log(to_problem(cfg("table1", *base)))["log"]
+    quiet = run_log(to_problem(cfg("table1", *base))).log
     pb = to_problem(cfg("table1", *base, "sim.velocity_noise=[0.02, 0.02]"))
-    zero = run_log(eqx.tree_at(lambda p: p.noise_v, pb, pb.noise_v * 0))["log"]
+    zero = run_log(eqx.tree_at(lambda p: p.sensor.std, pb, pb.sensor.std * 0)).log
     np.testing.assert_array_equal(zero["s"], quiet["s"])  # σ = 0: no effect at all
-    noisy = run_log(pb)["log"]
+    noisy = run_log(pb).log
     assert np.any(noisy["s"] != quiet["s"])
 
 

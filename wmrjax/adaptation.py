@@ -11,9 +11,15 @@ the exact gradient of F(k+1) with respect to K(k) when J is exact and T_e is hel
 
 The update is an optax transformation: `optax.trace(β)` then `optax.scale(−η)` gives exactly
 ΔK(n) = −η g(n) + β ΔK(n−1) for per-gain η and β.  The momentum holds the unprojected step.
+
+Gains are fixed or adaptive (`AbstractGains`): `Fixed(K0)` holds them; `Adaptive(K0, law,
+source)` moves them by this law, with J from a `jacobians.AbstractJacobian` source.
 """
 
 from __future__ import annotations
+
+import abc
+from typing import NamedTuple
 
 import equinox as eqx
 import jax.numpy as jnp
@@ -21,6 +27,7 @@ import optax
 from jax import Array
 
 from .controllers import T_e, dvc_dK
+from .jacobians import AbstractJacobian
 
 
 class Adaptation(eqx.Module):
@@ -53,3 +60,53 @@ def update(K: Array, g: Array, opt_state, ad: Adaptation):
     dK, opt_state = optimizer(ad).update(g, opt_state)
     K = optax.projections.projection_box(K + dK, ad.K_min, ad.K_max)
     return K, opt_state
+
+
+class GainState(NamedTuple):
+    K: Array  # (K_x, K_y, K_θ) of this period
+    opt_state: optax.OptState  # the momentum of Eq. 38–40 (empty for fixed gains)
+
+
+class AbstractGains(eqx.Module):
+    K0: eqx.AbstractVar[Array]  # the initial gains
+
+    @property
+    def sources(self) -> tuple:
+        """The Jacobian sources these gains read (none for fixed gains)."""
+        return ()
+
+    @abc.abstractmethod
+    def init(self) -> GainState: ...
+
+    @abc.abstractmethod
+    def adapt(self, state: GainState, Js: tuple, e_p1, theta1, e_p, v_r):
+        """(next state, per-sample log) after the period: Js holds one J per source."""
+
+
+class Fixed(AbstractGains):
+    K0: Array
+
+    def init(self):
+        return GainState(self.K0, ())
+
+    def adapt(self, state, Js, e_p1, theta1, e_p, v_r):
+        return state, {}
+
+
+class Adaptive(AbstractGains):
+    K0: Array
+    law: Adaptation
+    source: AbstractJacobian
+
+    @property
+    def sources(self):
+        return (self.source,)
+
+    def init(self):
+        return GainState(self.K0, optimizer(self.law).init(self.K0))
+
+    def adapt(self, state, Js, e_p1, theta1, e_p, v_r):
+        J = Js[0]
+        g = gain_gradient(e_p1, theta1, J, e_p, v_r, self.law.gamma)
+        K, opt_state = update(state.K, g, state.opt_state, self.law)
+        return GainState(K, opt_state), dict(J=J, grad=g)

@@ -184,6 +184,9 @@ def _figure_names():
 
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
+    from ._setup import setup
+
+    setup()
     try:
         return {
             "run": cmd_run,

@@ -23,8 +23,25 @@ class ConfigError(Exception):
     """Bad input: one line naming the file, the key and what was expected."""
 
 
-def key(kind: str, default=REQUIRED, doc: str = "", check=None, length=None, choices=None):
-    """A config key: kind is float | int | bool | str | vec; `check(value) -> error or None`."""
+def key(
+    kind: str,
+    default=REQUIRED,
+    doc: str = "",
+    check=None,
+    length=None,
+    choices=None,
+    to: str | None = None,
+    fixed: str | None = None,
+    convert=None,
+):
+    """A config key, declared once.
+
+    kind: float | int | bool | str | vec | strs | vecs | any; `check(value) -> error or None`.
+    to: the path of the `rollout.Problem` field the value lands in (None: not part of a run,
+        or it selects a variant type, see `VARIANTS`); `convert(value, cfg)` makes that value.
+    fixed: why it is not a sweep axis although it lands in a traced leaf (a static field is
+        never one: it changes array shapes or the compiled program).
+    """
     meta = dict(
         kind=kind,
         doc=doc,
@@ -32,6 +49,9 @@ def key(kind: str, default=REQUIRED, doc: str = "", check=None, length=None, cho
         length=length,
         choices=choices,
         required=default is REQUIRED,
+        to=to,
+        fixed=fixed,
+        convert=convert,
     )
     return field(default=None if default is REQUIRED else default, metadata=meta)
 
@@ -61,17 +81,56 @@ def finite_vec(v):
     return None if all(math.isfinite(x) for x in v) else "finite values"
 
 
+def _or_one(v, cfg):  # a reference key its kind does not use: any positive placeholder
+    return 1.0 if v is None else v
+
+
+def _kind_index(v, cfg):
+    import jax.numpy as jnp
+
+    from .references import KINDS
+
+    return jnp.asarray(KINDS.index(v), jnp.int32)
+
+
+def _seed(v, cfg):
+    import jax.numpy as jnp
+
+    return jnp.asarray(v, jnp.uint32)
+
+
+def _nominal(robot_key):
+    def convert(v, cfg):  # the dynamic-level controller's model: by default the [robot] value
+        return getattr(cfg.robot, robot_key) if v is None else v
+
+    return convert
+
+
 @dataclass(frozen=True)
 class RobotConfig:
     """The simulated platform (Eq. 25)."""
 
-    mass: float = key("float", 14.0, "m [kg]", positive)
-    inertia: float = key("float", 0.4, "I_c about the centre of mass [kg m^2]", positive)
-    com_offset: float = key("float", 0.05, "a, centre of mass ahead of the axle midpoint [m]")
-    wheel_radius: float = key("float", 0.075, "R [m]", positive)
-    half_axle: float = key("float", 0.19, "L, half the distance between the wheels [m]", positive)
+    mass: float = key("float", 14.0, "m [kg]", positive, to="platform.robot.m")
+    inertia: float = key(
+        "float", 0.4, "I_c about the centre of mass [kg m^2]", positive, to="platform.robot.I_c"
+    )
+    com_offset: float = key(
+        "float", 0.05, "a, centre of mass ahead of the axle midpoint [m]", to="platform.robot.a"
+    )
+    wheel_radius: float = key("float", 0.075, "R [m]", positive, to="platform.robot.R")
+    half_axle: float = key(
+        "float",
+        0.19,
+        "L, half the distance between the wheels [m]",
+        positive,
+        to="platform.robot.L",
+    )
     torque_limit: float = key(
-        "float", math.inf, "per-wheel torque limit [N m] (inf: none)", positive
+        "float",
+        math.inf,
+        "per-wheel torque limit [N m] (inf: none)",
+        positive,
+        to="platform.robot.tau_max",
     )
 
 
@@ -79,18 +138,46 @@ class RobotConfig:
 class VelocityLoopConfig:
     """The platform's built-in PD velocity loop (Eq. 28–29) in (u, ω) coordinates."""
 
-    kp: tuple = key("vec", (140.0, 4.4), "K_P = (k_pu [N s/m], k_pω [N m s])", nonneg, 2)
-    kd: tuple = key("vec", (0.2, 0.006), "K_D = (k_du [N s²/m], k_dω [N m s²])", nonneg, 2)
+    kp: tuple = key(
+        "vec", (140.0, 4.4), "K_P = (k_pu [N s/m], k_pω [N m s])", nonneg, 2, to="platform.loop.kp"
+    )
+    kd: tuple = key(
+        "vec",
+        (0.2, 0.006),
+        "K_D = (k_du [N s²/m], k_dω [N m s²])",
+        nonneg,
+        2,
+        to="platform.loop.kd",
+    )
 
 
 @dataclass(frozen=True)
 class SimConfig:
-    control_period: float = key("float", 0.1, "T_s [s]", positive)
-    substeps: int = key("int", 10, "n plant/velocity-loop substeps per period", positive)
-    duration: float = key("float", 30.0, "T [s]; N = T / T_s periods", positive)
-    initial_pose: tuple = key("vec", (0.0, 0.0, 0.0), "(x, y, θ) of A at t = 0", finite_vec, 3)
-    initial_velocity: tuple = key("vec", (0.0, 0.0), "(u, ω) at t = 0", finite_vec, 2)
-    integrator: str = key("str", "rk4", "plant integrator", choices=("rk4", "euler"))
+    control_period: float = key(
+        "float",
+        0.1,
+        "T_s [s]",
+        positive,
+        to="Ts",
+        fixed="changes array shapes (N = T / T_s periods)",
+    )
+    substeps: int = key("int", 10, "n plant/velocity-loop substeps per period", positive, to="n")
+    duration: float = key(
+        "float",
+        30.0,
+        "T [s]; N = T / T_s periods",
+        positive,
+        to="N",
+        convert=lambda v, cfg: cfg.N,
+        fixed="changes array shapes (N = T / T_s periods)",
+    )
+    initial_pose: tuple = key(
+        "vec", (0.0, 0.0, 0.0), "(x, y, θ) of A at t = 0", finite_vec, 3, to="q0"
+    )
+    initial_velocity: tuple = key("vec", (0.0, 0.0), "(u, ω) at t = 0", finite_vec, 2, to="v0")
+    integrator: str = key(
+        "str", "rk4", "plant integrator", choices=("rk4", "euler"), to="integrator"
+    )
     velocity_noise: tuple = key(
         "vec",
         (0.0, 0.0),
@@ -98,12 +185,15 @@ class SimConfig:
         "(drawn from network.seed)",
         nonneg,
         2,
+        to="sensor.std",
     )
     control_delay: int = key(
         "int",
         0,
         "periods the command waits before it is applied (0 or 1)",
         lambda v: None if v in (0, 1) else "0 or 1",
+        to="delay",
+        convert=lambda v, cfg: float(v),
     )
     dtype: str = key("str", "float64", "array dtype", choices=("float64", "float32"))
 
@@ -113,16 +203,37 @@ class ReferenceConfig:
     """A reference path; each kind takes the keys in REFERENCE_KEYS."""
 
     kind: str = key(
-        "str", doc="path kind", choices=("linear", "sinusoid", "circle", "square", "figure8")
+        "str",
+        doc="path kind",
+        choices=("linear", "sinusoid", "circle", "square", "figure8"),
+        to="ref.kind",
+        convert=_kind_index,
+        fixed="is swept as whole references: key = 'reference' and values = config files, "
+        "so that each kind brings its own keys",
     )
-    origin: tuple = key("vec", (0.0, 0.0), "p0, start point or offset [m]", finite_vec, 2)
-    speed: float = key("float", None, "v [m/s]", positive)
-    heading: float = key("float", 0.0, "φ [rad] (linear)")
-    amplitude: float = key("float", None, "A [m] (sinusoid, figure8)", positive)
-    period: float = key("float", None, "P [s] (sinusoid, figure8)", positive)
-    radius: float = key("float", None, "r [m] (circle)", positive)
-    side: float = key("float", None, "ℓ, straight side [m] (square)", positive)
-    corner_radius: float = key("float", None, "ρ, corner arc radius [m] (square)", positive)
+    origin: tuple = key(
+        "vec", (0.0, 0.0), "p0, start point or offset [m]", finite_vec, 2, to="ref.p0"
+    )
+    speed: float = key("float", None, "v [m/s]", positive, to="ref.speed", convert=_or_one)
+    heading: float = key("float", 0.0, "φ [rad] (linear)", to="ref.heading")
+    amplitude: float = key(
+        "float", None, "A [m] (sinusoid, figure8)", positive, to="ref.amplitude", convert=_or_one
+    )
+    period: float = key(
+        "float", None, "P [s] (sinusoid, figure8)", positive, to="ref.period", convert=_or_one
+    )
+    radius: float = key("float", None, "r [m] (circle)", positive, to="ref.radius", convert=_or_one)
+    side: float = key(
+        "float", None, "ℓ, straight side [m] (square)", positive, to="ref.side", convert=_or_one
+    )
+    corner_radius: float = key(
+        "float",
+        None,
+        "ρ, corner arc radius [m] (square)",
+        positive,
+        to="ref.corner_radius",
+        convert=_or_one,
+    )
 
 
 REFERENCE_KEYS = {
@@ -145,7 +256,12 @@ class ControllerConfig:
         choices=("backstepping", "dynamic_nn"),
     )
     gains: tuple = key(
-        "vec", (1.0, 120.0, 3.0), "(K_x, K_y, K_θ) of Eq. 27 (initial if adaptive)", all_positive, 3
+        "vec",
+        (1.0, 120.0, 3.0),
+        "(K_x, K_y, K_θ) of Eq. 27 (initial if adaptive)",
+        all_positive,
+        3,
+        to="gains.K0",
     )
 
 
@@ -153,17 +269,46 @@ class ControllerConfig:
 class DynamicNNConfig:
     """The dynamic-level NN controller (Fig. 5, Fierro & Lewis), see `dynamic_nn`."""
 
-    k4: tuple = key("vec", (140.0, 4.4), "K_4 gains on the velocity error", nonneg, 2)
-    network: bool = key("bool", True, "add the network's torque (false: computed torque only)")
-    hidden: int = key("int", 10, "hidden tanh units", positive)
-    tuning_w: float = key("float", 10.0, "F, tuning rate of the output weights", nonneg)
-    tuning_v: float = key("float", 1.0, "G, tuning rate of the input weights", nonneg)
-    kappa: float = key("float", 0.1, "e-modification gain", nonneg)
-    nominal_mass: float = key(
-        "float", None, "the controller's model of m (default: [robot])", positive
+    k4: tuple = key(
+        "vec", (140.0, 4.4), "K_4 gains on the velocity error", nonneg, 2, to="platform.K4"
     )
-    nominal_inertia: float = key("float", None, "its model of I_c (default: [robot])", positive)
-    nominal_com_offset: float = key("float", None, "its model of a (default: [robot])")
+    network: bool = key(
+        "bool",
+        True,
+        "add the network's torque (false: computed torque only)",
+        to="platform.network",
+    )
+    hidden: int = key("int", 10, "hidden tanh units", positive, to="platform.hidden")
+    tuning_w: float = key(
+        "float", 10.0, "F, tuning rate of the output weights", nonneg, to="platform.F"
+    )
+    tuning_v: float = key(
+        "float", 1.0, "G, tuning rate of the input weights", nonneg, to="platform.G"
+    )
+    kappa: float = key("float", 0.1, "e-modification gain", nonneg, to="platform.kappa")
+    nominal_mass: float = key(
+        "float",
+        None,
+        "the controller's model of m (default: [robot])",
+        positive,
+        to="platform.m0",
+        convert=_nominal("mass"),
+    )
+    nominal_inertia: float = key(
+        "float",
+        None,
+        "its model of I_c (default: [robot])",
+        positive,
+        to="platform.I0",
+        convert=_nominal("inertia"),
+    )
+    nominal_com_offset: float = key(
+        "float",
+        None,
+        "its model of a (default: [robot])",
+        to="platform.a0",
+        convert=_nominal("com_offset"),
+    )
 
 
 @dataclass(frozen=True)
@@ -172,11 +317,21 @@ class AdaptationConfig:
 
     enabled: bool = key("bool", False, "tune the gains online")
     jacobian: str = key("str", "nn", "source of J", choices=("exact", "analytic", "nn"))
-    gamma: tuple = key("vec", (1.0, 20.0, 1.0), "cost weights (γ_x, γ_y, γ_θ)", nonneg, 3)
-    eta: tuple = key("vec", (0.9, 0.9, 0.9), "learning rates (η_x, η_y, η_θ)", nonneg, 3)
-    beta: tuple = key("vec", (0.1, 0.1, 0.1), "momentum (β_x, β_y, β_θ)", unit_interval, 3)
-    gain_min: tuple = key("vec", (0.01, 0.01, 0.01), "lower gain bounds", all_positive, 3)
-    gain_max: tuple = key("vec", (100.0, 1000.0, 100.0), "upper gain bounds", all_positive, 3)
+    gamma: tuple = key(
+        "vec", (1.0, 20.0, 1.0), "cost weights (γ_x, γ_y, γ_θ)", nonneg, 3, to="gains.law.gamma"
+    )
+    eta: tuple = key(
+        "vec", (0.9, 0.9, 0.9), "learning rates (η_x, η_y, η_θ)", nonneg, 3, to="gains.law.eta"
+    )
+    beta: tuple = key(
+        "vec", (0.1, 0.1, 0.1), "momentum (β_x, β_y, β_θ)", unit_interval, 3, to="gains.law.beta"
+    )
+    gain_min: tuple = key(
+        "vec", (0.01, 0.01, 0.01), "lower gain bounds", all_positive, 3, to="gains.law.K_min"
+    )
+    gain_max: tuple = key(
+        "vec", (100.0, 1000.0, 100.0), "upper gain bounds", all_positive, 3, to="gains.law.K_max"
+    )
 
 
 @dataclass(frozen=True)
@@ -189,45 +344,66 @@ class NetworkConfig:
         "increment: (u_c, ω_c, u, ω) → pose change in the "
         "robot frame; command: the paper's (u_c, ω_c) → pose",
         choices=("increment", "command"),
+        to="gains.source.inputs",
     )
-    hidden: int = key("int", 16, "N tanh units in the hidden layer", positive)
+    hidden: int = key(
+        "int", 16, "N tanh units in the hidden layer", positive, to="gains.source.hidden"
+    )
     optimizer: str = key(
         "str",
         "adam",
         "online training rule: adam, or sgd (plain gradient descent, the paper's back-propagation)",
         choices=("adam", "sgd"),
+        to="gains.source.optimizer",
     )
-    learning_rate: float = key("float", 0.001, "learning rate of the online training", nonneg)
-    seed: int = key("int", 0, "seed of the initial weights and the excitation", nonneg)
-    warmup: int = key("int", 10000, "excitation periods before tracking (robot then reset)", nonneg)
-    excitation_speed: tuple = key("vec", (0.0, 0.6), "u_c range during warm-up [m/s]", ordered, 2)
-    excitation_turn_rate: float = key("float", 2.0, "|ω_c| bound during warm-up [rad/s]", nonneg)
-    excitation_hold: int = key("int", 1, "periods each excitation command is held", positive)
+    learning_rate: float = key(
+        "float", 0.001, "learning rate of the online training", nonneg, to="gains.source.lr"
+    )
+    seed: int = key(
+        "int", 0, "seed of the initial weights and the excitation", nonneg, to="seed", convert=_seed
+    )
+    warmup: int = key(
+        "int",
+        10000,
+        "excitation periods before tracking (robot then reset)",
+        nonneg,
+        to="gains.source.warmup",
+    )
+    excitation_speed: tuple = key(
+        "vec",
+        (0.0, 0.6),
+        "u_c range during warm-up [m/s]",
+        ordered,
+        2,
+        to="gains.source.excitation.u_range",
+    )
+    excitation_turn_rate: float = key(
+        "float",
+        2.0,
+        "|ω_c| bound during warm-up [rad/s]",
+        nonneg,
+        to="gains.source.excitation.w_max",
+    )
+    excitation_hold: int = key(
+        "int", 1, "periods each excitation command is held", positive, to="gains.source.hold"
+    )
 
 
 @dataclass(frozen=True)
 class DisturbanceConfig:
     """A bounded disturbance (d_u [N], d_ω [N m]) on Eq. 25 while start ≤ t < end."""
 
-    start: float = key("float", 0.0, "window start [s]", nonneg)
-    end: float = key("float", 0.0, "window end [s] (inf: a step)", nonneg)
-    torque: tuple = key("vec", (0.0, 0.0), "(d_u, d_ω)", finite_vec, 2)
-
-
-TUNABLE = (
-    "controller.gains",
-    "adaptation.eta",
-    "adaptation.gamma",
-    "adaptation.beta",
-    "velocity_loop.kp",
-    "velocity_loop.kd",
-)
+    start: float = key("float", 0.0, "window start [s]", nonneg, to="platform.disturbance.start")
+    end: float = key(
+        "float", 0.0, "window end [s] (inf: a step)", nonneg, to="platform.disturbance.end"
+    )
+    torque: tuple = key("vec", (0.0, 0.0), "(d_u, d_ω)", finite_vec, 2, to="platform.disturbance.d")
 
 
 def _tunable(v):
-    bad = [p for p in v if p not in TUNABLE]
+    bad = [p for p in v if p not in tunable()]
     if bad or not v:
-        return "a non-empty list out of " + ", ".join(TUNABLE)
+        return "a non-empty list out of " + ", ".join(tunable())
     return None
 
 
@@ -469,99 +645,165 @@ def read_toml(path: str | Path) -> dict:
         raise ConfigError(f"{path}: TOML syntax error: {e}") from None
 
 
-def to_problem(cfg: Config, record_dtype: str | None = None):
-    """The `rollout.Problem` of a config."""
+# ---------------------------------------------------------------------------------------------
+# The registry, derived from the declarations above: every key once, with where it lands.
+
+
+def _spec_of(cls, name):
+    return next(f for f in dataclasses.fields(cls) if f.name == name).metadata
+
+
+KEYS = {
+    f"{section}.{f.name}": f.metadata
+    for section, cls in _SECTION_CLASSES.items()
+    for f in dataclasses.fields(cls)
+}
+
+
+def variants(cfg: Config) -> dict:
+    """The variant types of a config: {Problem path: class}.  A new platform, Jacobian source
+    or sensor is one class here plus its keys (their `to` paths under its node)."""
+    from .adaptation import Adaptation, Adaptive, Fixed
+    from .controllers import VelocityLoop
+    from .direct_model import Excitation, Network
+    from .dynamic_nn import DynamicNN
+    from .jacobians import Analytic, Exact
+    from .platform import Disturbance, PDLoop, Quiet, VelocityNoise
+    from .references import Reference
+    from .robot import Robot
+
+    platform = {"backstepping": PDLoop, "dynamic_nn": DynamicNN}[cfg.controller.type]
+    source = {"exact": Exact, "analytic": Analytic, "nn": Network}[cfg.adaptation.jacobian]
+    noisy = any(v > 0 for v in cfg.sim.velocity_noise)
+    return {
+        "platform": platform,
+        "platform.robot": Robot,
+        "platform.loop": VelocityLoop,
+        "platform.disturbance": Disturbance,
+        "ref": Reference,
+        "gains": Adaptive if cfg.adaptation.enabled else Fixed,
+        "gains.law": Adaptation,
+        "gains.source": source,
+        "gains.source.excitation": Excitation,
+        "sensor": VelocityNoise if noisy else Quiet,
+    }
+
+
+def _placed(cfg: Config, dtype) -> dict:
+    """{Problem path: value} of every key that lands in the Problem: numbers as arrays of the
+    run's dtype, static fields as they are."""
     import jax.numpy as jnp
 
-    from .adaptation import Adaptation
-    from .controllers import VelocityLoop
-    from .dynamic_nn import DynamicNN
-    from .platform import Disturbance, Platform
-    from .references import KINDS, Reference
-    from .robot import Robot
-    from .rollout import Excitation, Problem
+    out = {}
+    for name, meta in KEYS.items():
+        if meta["to"] is None:
+            continue
+        section, field_name = name.split(".", 1)
+        v = getattr(getattr(cfg, section), field_name)
+        if meta["convert"] is not None:
+            v = meta["convert"](v, cfg)
+        if isinstance(v, (float, tuple)):  # numbers become leaves; ints, strs, bools stay static
+            v = jnp.asarray(v, dtype)
+        out[meta["to"]] = v
+    return out
 
-    dt = jnp.float64 if (record_dtype or cfg.sim.dtype) == "float64" else jnp.float32
 
-    def a(x):
-        return jnp.asarray(x, dt)
+def _build(cls, prefix: str, placed: dict, nodes: dict):
+    kw = {}
+    for f in dataclasses.fields(cls):
+        path = f"{prefix}.{f.name}" if prefix else f.name
+        if path in nodes:
+            kw[f.name] = _build(nodes[path], path, placed, nodes)
+        elif path in placed:
+            kw[f.name] = placed[path]
+    return cls(**kw)
 
-    r, ref, ad, net, dist = (cfg.robot, cfg.reference, cfg.adaptation, cfg.network, cfg.disturbance)
-    robot = Robot(
-        m=a(r.mass),
-        I_c=a(r.inertia),
-        a=a(r.com_offset),
-        R=a(r.wheel_radius),
-        L=a(r.half_axle),
-        tau_max=a(r.torque_limit),
+
+def to_problem(cfg: Config, record_dtype: str | None = None):
+    """The `rollout.Problem` of a config, built from the registry: each key's value lands at its
+    `to` path, inside the variant types that `variants(cfg)` chooses."""
+    import jax.numpy as jnp
+
+    from ._setup import require_dtype
+    from .rollout import Problem
+
+    dtype = record_dtype or cfg.sim.dtype
+    require_dtype(dtype, cfg.source)
+    dt = jnp.float64 if dtype == "float64" else jnp.float32
+    return _build(Problem, "", _placed(cfg, dt), variants(cfg))
+
+
+def source(cfg: Config, name: str):
+    """The Jacobian source `name` (exact | analytic | nn) as this config would build it, e.g. to
+    record beside the gains' own (`rollout.run(pb, record=...)`)."""
+    import jax.numpy as jnp
+
+    from .adaptation import Adaptive
+
+    cfg = dataclasses.replace(
+        cfg, adaptation=dataclasses.replace(cfg.adaptation, enabled=True, jacobian=name)
     )
-    loop = VelocityLoop(kp=a(cfg.velocity_loop.kp), kd=a(cfg.velocity_loop.kd))
-    platform = Platform(robot, loop, Disturbance(a(dist.start), a(dist.end), a(dist.torque)))
+    dt = jnp.float64 if cfg.sim.dtype == "float64" else jnp.float32
+    nodes = variants(cfg)
+    placed = _placed(cfg, dt)
+    src = _build(Adaptive, "gains", placed, nodes).source
+    return src
 
-    def opt(v, default=1.0):
-        return a(default if v is None else v)
 
-    reference = Reference(
-        kind=jnp.asarray(KINDS.index(ref.kind), jnp.int32),
-        p0=a(ref.origin),
-        speed=opt(ref.speed),
-        heading=a(ref.heading),
-        amplitude=opt(ref.amplitude),
-        period=opt(ref.period),
-        radius=opt(ref.radius),
-        side=opt(ref.side),
-        corner_radius=opt(ref.corner_radius),
-    )
-    adapt = Adaptation(
-        gamma=a(ad.gamma),
-        eta=a(ad.eta),
-        beta=a(ad.beta),
-        K_min=a(ad.gain_min),
-        K_max=a(ad.gain_max),
-    )
-    excitation = Excitation(
-        u_lo=a(net.excitation_speed[0]),
-        u_hi=a(net.excitation_speed[1]),
-        w_max=a(net.excitation_turn_rate),
-    )
-    dn = cfg.dynamic_nn
+def leaf(pb, path: str):
+    """The Problem field at a `to` path, or None where this Problem's variants have none."""
+    x = pb
+    for part in path.split("."):
+        if not hasattr(x, part):
+            return None
+        x = getattr(x, part)
+    return x
 
-    def nom(v, robot_value):
-        return a(robot_value if v is None else v)
 
-    dyn = DynamicNN(
-        K4=a(dn.k4),
-        F=a(dn.tuning_w),
-        G=a(dn.tuning_v),
-        kappa=a(dn.kappa),
-        m0=nom(dn.nominal_mass, r.mass),
-        I0=nom(dn.nominal_inertia, r.inertia),
-        a0=nom(dn.nominal_com_offset, r.com_offset),
-        network=dn.network,
-        hidden=dn.hidden,
-    )
-    return Problem(
-        platform=platform,
-        dyn=dyn,
-        controller=cfg.controller.type,
-        delay=a(float(cfg.sim.control_delay)),
-        noise_v=a(cfg.sim.velocity_noise),
-        noisy=any(v > 0 for v in cfg.sim.velocity_noise),
-        ref=reference,
-        K0=a(cfg.controller.gains),
-        adapt=adapt,
-        net_lr=a(net.learning_rate),
-        net_seed=jnp.asarray(net.seed, jnp.uint32),
-        excitation=excitation,
-        s0=a(cfg.sim.initial_pose + cfg.sim.initial_velocity),
-        Ts=a(cfg.sim.control_period),
-        n=cfg.sim.substeps,
-        N=cfg.N,
-        integrator=cfg.sim.integrator,
-        jacobian=ad.jacobian if ad.enabled else "none",
-        net_inputs=net.inputs,
-        net_optimizer=net.optimizer,
-        hidden=net.hidden,
-        warmup=net.warmup,
-        hold=net.excitation_hold,
+def set_leaf(pb, path: str, value):
+    import equinox as eqx
+
+    return eqx.tree_at(lambda p: leaf(p, path), pb, value)
+
+
+def traced(name: str, pb) -> tuple[bool, str]:
+    """(can be swept, why not): a key whose value is an array leaf of this Problem."""
+    import equinox as eqx
+
+    meta = KEYS[name]
+    if meta["to"] is None:
+        return False, "selects a variant or is no part of a run"
+    if meta["fixed"]:
+        return False, meta["fixed"]
+    x = leaf(pb, meta["to"])
+    if x is None:
+        return False, "has no effect in this config (its variant is not in use)"
+    if not eqx.is_array(x):
+        return False, "changes array shapes or the compiled program"
+    return True, ""
+
+
+POSITIVE = (positive, all_positive, nonneg)
+
+
+def transform(name: str):
+    """(to θ, from θ, the domain a start must lie in) for tuning a key: log space for a positive
+    key, logit space for one in [0, 1), none for a real one."""
+    import jax
+    import jax.numpy as jnp
+
+    check = KEYS[name]["check"]
+    if check is unit_interval:
+        return (lambda x: jnp.log(x / (1 - x))), jax.nn.sigmoid, "in (0, 1), in logit space"
+    if check in POSITIVE:
+        return jnp.log, jnp.exp, "positive, in log space"
+    return (lambda x: x), (lambda t: t), "finite"
+
+
+def tunable() -> tuple:
+    """Every continuous key that lands in a traced leaf of some variant (`tune.params`)."""
+    return tuple(
+        k
+        for k, m in KEYS.items()
+        if m["to"] is not None and not m["fixed"] and m["kind"] in ("float", "vec")
     )

@@ -12,18 +12,21 @@ would bound the prediction; the targets here are scaled instead).  Two input/out
 
 The Jacobian is by autodiff (`jax.jacfwd`), which is Eq. 59–62 for this network.  Training is one
 optax step per control period (Adam, or SGD as an option) on the squared error of the
-latest sample.
+latest sample.  `Network` is the source of J that `rollout` trains and reads.
 """
 
 from __future__ import annotations
+
+from typing import ClassVar, NamedTuple
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import optax
-from jax import Array
+from jax import Array, lax
 
 from .controllers import T_e
+from .jacobians import AbstractJacobian
 
 INPUTS = {"increment": 4, "command": 2}
 
@@ -59,3 +62,82 @@ def train_step(model, opt_state, x: Array, y: Array, opt: optax.GradientTransfor
     grads = eqx.filter_grad(loss)(model, x, y)
     updates, opt_state = opt.update(grads, opt_state, eqx.filter(model, eqx.is_array))
     return eqx.apply_updates(model, updates), opt_state
+
+
+class Excitation(eqx.Module):
+    """Warm-up commands: piecewise constant, u_c ~ U[u_range], ω_c ~ U[−ω_max, ω_max]."""
+
+    u_range: Array  # (2,) [m/s]
+    w_max: Array
+
+
+class NetState(NamedTuple):
+    params: eqx.nn.MLP  # the network's array leaves (its structure: `Network.static`)
+    opt_state: optax.OptState
+
+
+class Network(AbstractJacobian):
+    """The direct-model network as a Jacobian source: initialised from the run's seed, warmed up
+    on `warmup` periods of excitation from the initial state (the robot is then reset), trained
+    one step per period on the observed response, J its input Jacobian."""
+
+    name: ClassVar[str] = "nn"
+    lr: Array  # learning rate of the online training
+    excitation: Excitation
+    inputs: str = eqx.field(static=True, default="increment")
+    optimizer: str = eqx.field(static=True, default="adam")  # or "sgd"
+    hidden: int = eqx.field(static=True, default=16)
+    warmup: int = eqx.field(static=True, default=0)  # excitation periods before tracking
+    hold: int = eqx.field(static=True, default=1)  # periods each excitation command is held
+
+    def opt(self) -> optax.GradientTransformation:
+        return optax.adam(self.lr) if self.optimizer == "adam" else optax.sgd(self.lr)
+
+    def static(self, dtype):
+        """The network's non-array part (activation, sizes), built without computing."""
+        shape = eqx.filter_eval_shape(init, jax.random.key(0), self.inputs, self.hidden, dtype)
+        return eqx.partition(shape, lambda x: isinstance(x, jax.ShapeDtypeStruct))[1]
+
+    def init(self, pb, key):
+        params = eqx.filter(init(key, self.inputs, self.hidden, pb.s0.dtype), eqx.is_array)
+        state = NetState(params, self.opt().init(params))
+        if self.warmup > 0:
+            data = excitation_samples(pb, self, jax.random.fold_in(key, 1), self.warmup)
+
+            def body(st, d):
+                return self.learn(st, d["v_c"], d["s"], d["s_next"], pb.Ts)[0], None
+
+            state, _ = lax.scan(body, state, data)
+        return state
+
+    def learn(self, state: NetState, v_c, s, s1, Ts):
+        """(next state, trained model): one online step on the observed period (s, v_c) → s1."""
+        model = eqx.combine(state.params, self.static(s.dtype))
+        x = features(self.inputs, v_c, s)
+        y = target(self.inputs, s, s1, Ts)
+        model, opt_state = train_step(model, state.opt_state, x, y, self.opt())
+        return NetState(eqx.filter(model, eqx.is_array), opt_state), model
+
+    def observe(self, pb, state, obs, J_forward):
+        state, model = self.learn(state, obs.v_c, obs.s_meas, obs.s1, obs.Ts)
+        return jacobian(model, self.inputs, obs.v_c, obs.s_meas, obs.Ts), state
+
+
+def excitation_samples(pb, net: Network, key: Array, periods: int) -> dict:
+    """Run the platform open loop from s0 under random piecewise-constant commands; return the
+    samples (s_k, v_c(k), s_{k+1}) of every period, the direct model's training data."""
+    dtype = pb.s0.dtype
+    u = jax.random.uniform(key, (periods // net.hold + 1, 2), dtype)
+    lo, hi = net.excitation.u_range[0], net.excitation.u_range[1]
+    cmds = jnp.stack([lo + (hi - lo) * u[:, 0], net.excitation.w_max * (2 * u[:, 1] - 1)], 1)
+    s0 = pb.s0
+    state0 = pb.platform.init(jax.random.key(pb.seed), s0, s0[3:])  # at rest: e_c(−1) = 0
+
+    def body(c, k):
+        s, st = c
+        v_c = cmds[k // net.hold]
+        s1, st1, _ = pb.platform.period(st, s, v_c, k * pb.Ts, pb.Ts, pb.n, pb.integrator)
+        return (s1, st1), dict(s=s, v_c=v_c, s_next=s1)
+
+    _, data = lax.scan(body, (s0, state0), jnp.arange(periods))
+    return data

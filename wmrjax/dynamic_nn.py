@@ -1,5 +1,5 @@
 """The dynamic-level neural controller the paper compares against (Fig. 5; Fierro & Lewis 1998,
-its refs. [10, 57, 58]).
+its refs. [10, 57, 58]), as a platform (`platform.AbstractPlatform`).
 
 The kinematic law (Eq. 27, gains held fixed) gives v_c; instead of the platform's PD loop a
 torque controller makes v follow it.  With e_c = v_c − v the reduced dynamics (Eq. 20, 25) read
@@ -10,8 +10,9 @@ learns what the model misses (parameter error, disturbance):
     Ŵ̇ = F σ̂ e_cᵀ − F σ̂' V̂ᵀ x̄ e_cᵀ − κ F ‖e_c‖ Ŵ                 (gradient + e-modification)
     V̂̇ = G x̄ (σ̂'ᵀ Ŵ e_c)ᵀ − κ G ‖e_c‖ V̂
 with σ̂' = diag(1 − σ̂²).  The law runs, and the weights are tuned (explicit Euler), at every
-substep; v̇_c is the backward difference of the held command over one period.  With the
-network off (`network = false`) it is the computed-torque backstepping controller.
+substep; v̇_c is the backward difference of the held command over one period, so the
+platform's state is (Ŵ, V̂, the last command).  With the network off (`network = false`) it is
+the computed-torque backstepping controller.
 """
 
 from __future__ import annotations
@@ -19,14 +20,24 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-from jax import Array
+from jax import Array, lax
 
-from .robot import B_bar_inv, Robot
+from .integrators import INTEGRATORS
+from .platform import AbstractPlatform, Disturbance, _lift, disturbance_at, measured
+from .robot import B_bar_inv, Robot, dynamics_cs
 
 N_INPUTS = 7  # 1, v_c (2), v̇_c (2), v (2)
 
 
-class DynamicNN(eqx.Module):
+class DynState(eqx.Module):
+    W: Array  # Ŵ (hidden, 2)
+    V: Array  # V̂ (N_INPUTS, hidden)
+    v_c_prev: Array  # the command of the last period, for v̇_c
+
+
+class DynamicNN(AbstractPlatform):
+    robot: Robot
+    disturbance: Disturbance
     K4: Array  # (2,) gains on e_c [N s/m, N m s]
     F: Array  # tuning rate of Ŵ
     G: Array  # tuning rate of V̂
@@ -36,6 +47,30 @@ class DynamicNN(eqx.Module):
     a0: Array
     network: bool = eqx.field(static=True, default=True)
     hidden: int = eqx.field(static=True, default=10)
+
+    def init(self, key, s, v_c_prev):
+        W, V = init_weights(jax.random.fold_in(key, 2), self.hidden, s.dtype)
+        return DynState(W, V, v_c_prev)  # v̇_c(0) = 0 when v_c_prev is the first command
+
+    def period(self, state, s, v_c, t0, Ts, n, integrator="rk4", noise=None):
+        dt = Ts / n
+        vc_dot = (v_c - state.v_c_prev) / Ts
+        rob = self.robot
+
+        def substep(carry, j):
+            z, (W, V) = carry
+            t = t0 + j * dt
+            tau, x, sig, e_c = torque(self, W, V, measured(z, noise, j), v_c, vc_dot, rob)
+            d = disturbance_at(t, self.disturbance)
+            step = INTEGRATORS[integrator](lambda zz, tt: dynamics_cs(zz, tau, d, rob))
+            return (step(z, t, dt), tune(self, W, V, x, sig, e_c, dt)), tau
+
+        carry = (_lift(s), (state.W, state.V))
+        (z_next, (W, V)), taus = lax.scan(substep, carry, jnp.arange(n, dtype=s.dtype))
+        return z_next[:5], DynState(W, V, v_c), taus
+
+    def log(self, state):
+        return dict(W_norm=jnp.sqrt(jnp.sum(state.W**2) + jnp.sum(state.V**2)))
 
 
 def init_weights(key: Array, hidden: int, dtype) -> tuple[Array, Array]:

@@ -7,20 +7,25 @@ from pathlib import Path
 import equinox as eqx
 
 from . import io, metrics, plots
-from .config import Config, to_problem
+from .config import Config, source, to_problem
 from .rollout import run
 
 
 @eqx.filter_jit
-def _run_log(pb, record_jacobians: bool):
-    return run(pb, "log", record_jacobians)
+def _run_log(pb, record: tuple):
+    return run(pb, record=record)
+
+
+def recorded(cfg: Config) -> tuple:
+    """Every Jacobian source, to log beside the run's own (`--jacobians`)."""
+    return tuple(source(cfg, name) for name in ("exact", "analytic", "nn"))
 
 
 def simulate(cfg: Config, record_jacobians: bool = False) -> dict:
     """The host copy of a run's log (θ_r unwrapped) and its metrics."""
-    out = _run_log(to_problem(cfg), record_jacobians)
-    log = metrics.unwrap_log(out["log"])
-    return dict(log=log, metrics=metrics.summary(log), finite=bool(out["metrics"]["finite"]))
+    out = _run_log(to_problem(cfg), recorded(cfg) if record_jacobians else ())
+    log = metrics.unwrap_log(out.log)
+    return dict(log=log, metrics=metrics.summary(log), finite=bool(out.metrics.finite))
 
 
 def run_and_write(

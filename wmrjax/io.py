@@ -47,10 +47,7 @@ def write_npz(path: Path, arrays: dict) -> None:
 
 
 def write_figure(path: Path, fig) -> None:
-    import matplotlib.pyplot as plt
-
     atomic_write(path, lambda tmp: fig.savefig(tmp, format=Path(path).suffix[1:], dpi=110))
-    plt.close(fig)
 
 
 def _jsonable(x):

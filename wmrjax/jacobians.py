@@ -1,36 +1,97 @@
-"""The three sources of J = ∂q(k+1)/∂v_c (Eq. 34), MODEL.md "Jacobian sources".
+"""Sources of J = ∂q(k+1)/∂v_c (Eq. 34), MODEL.md "Jacobian sources", as types.
 
-- exact: `jax.jacfwd` of the true platform's pose one period ahead with respect to the held
-  command, through the PD loop and every substep (Sec. 3.1 without its approximations).  The
-  primal comes out as `aux`, so the step and its Jacobian cost one forward-mode pass.
-- analytic: Eq. 52 read over one period, J ≈ (T_s S_A(θ)) diag(T_s/m, T_s/(I_c + m a²)) K_P
-  (Eq. 44, 48, 50 with ∫ dt = T_s), from the true parameters.
-- nn: the input Jacobian of the direct-model network (Eq. 56–62), `direct_model.jacobian`.
+A source is an `AbstractJacobian`: `init(pb, key)` gives its own state and `observe` returns J
+for the period just run (and its next state).  `Problem.gains` uses one (`adaptation.Adaptive`);
+`rollout.run(pb, record=(...))` logs any tuple of them beside it, for comparison.
+
+- `Exact` (an oracle): `jax.jacfwd` of the true platform's pose one period ahead with respect to
+  the held command, through the platform's loop and every substep (Sec. 3.1 without its
+  approximations).  It knows the true plant and the noise that hits it: an upper bound on what
+  any source can give.  Asking for it makes the period itself run in forward mode
+  (`linearise`), so the step and its Jacobian cost one pass.
+- `Analytic`: Eq. 52 read over one period, J ≈ (T_s S_A(θ)) diag(T_s/m, T_s/(I_c + m a²)) K_P
+  (Eq. 44, 48, 50 with ∫ dt = T_s), from the true parameters of the PD platform.
+- `direct_model.Network`: the input Jacobian of the direct-model network (Eq. 56–62), learnt
+  online.
 """
 
 from __future__ import annotations
 
+import abc
+from typing import ClassVar, NamedTuple
+
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 from jax import Array
 
-from .platform import Platform, period
+from .platform import PDLoop
 from .robot import S_A, M_bar_diag
 
-SOURCES = ("exact", "analytic", "nn")
+
+class Observation(NamedTuple):
+    """What a source may learn from after period k: the sample s_k, its measured copy (velocity
+    noise added), the command v_c(k) sent and the sample s_{k+1}."""
+
+    s: Array
+    s_meas: Array
+    v_c: Array
+    s1: Array
+    Ts: Array
 
 
-def exact(platform: Platform, s, e_c_prev, v_c, t0, Ts, n: int, integrator: str, noise=None):
-    """(J (3×2), (s_next, e_c_prev_next, τ)) from one forward-mode pass over the period."""
+class AbstractJacobian(eqx.Module):
+    name: ClassVar[str]
+    forward: ClassVar[bool] = False  # needs the period run in forward mode (`linearise`)
+
+    def init(self, pb, key: Array):
+        """The source's own state before the first period (none by default)."""
+        return ()
+
+    @abc.abstractmethod
+    def observe(self, pb, state, obs: Observation, J_forward):
+        """(J (3×2), next state) for the period just run; J_forward is the forward-mode
+        Jacobian of the period when some source asked for it, else None."""
+
+
+class Exact(AbstractJacobian):
+    name: ClassVar[str] = "exact"
+    forward: ClassVar[bool] = True
+
+    def observe(self, pb, state, obs, J_forward):
+        return J_forward, state
+
+
+class Analytic(AbstractJacobian):
+    name: ClassVar[str] = "analytic"
+
+    def observe(self, pb, state, obs, J_forward):
+        return analytic(pb.platform, obs.s[2], obs.Ts), state
+
+
+def linearise(sources, period_fn, v_c):
+    """((s_next, platform state, τ), J_forward): the period under v_c, in forward mode with the
+    Jacobian of the next pose when a source asks for it (J_forward is None otherwise)."""
+    if not any(src.forward for src in sources):
+        return period_fn(v_c), None
 
     def pose_next(vc):
-        out = period(platform, s, e_c_prev, vc, t0, Ts, n, integrator, noise)
+        out = period_fn(vc)
         return out[0][:3], out
 
-    return jax.jacfwd(pose_next, has_aux=True)(v_c)
+    J, out = jax.jacfwd(pose_next, has_aux=True)(v_c)
+    return out, J
 
 
-def analytic(platform: Platform, theta: Array, Ts: Array) -> Array:
+def exact(platform: PDLoop, s, e_c_prev, v_c, t0, Ts, n: int, integrator: str, noise=None):
+    """(J (3×2), (s_next, e_c_prev_next, τ)) of the PD platform from one forward-mode pass."""
+    out, J = linearise(
+        (Exact(),), lambda vc: platform.period(e_c_prev, s, vc, t0, Ts, n, integrator, noise), v_c
+    )
+    return J, out
+
+
+def analytic(platform: PDLoop, theta: Array, Ts: Array) -> Array:
     """Eq. 52 over one period."""
     dv_dtau = jnp.diag(Ts / M_bar_diag(platform.robot))
     return (Ts * S_A(theta)) @ dv_dtau @ jnp.diag(platform.loop.kp)

@@ -50,7 +50,7 @@ def source_variant(cfg: Config, source: str) -> Config:
 @eqx.filter_jit
 def _eta_sweep(pb, scales):
     def one(s):
-        return run(eqx.tree_at(lambda p: p.adapt.eta, pb, pb.adapt.eta * s), "metrics")
+        return run(eqx.tree_at(lambda p: p.gains.law.eta, pb, pb.gains.law.eta * s), log=False)
 
     return jax.vmap(one)(scales)
 
@@ -61,7 +61,7 @@ def eta_study(cfg: Config, scales=ETA_SCALES) -> list[dict]:
         pb = to_problem(source_variant(cfg, source))
         out = _eta_sweep(pb, jnp.asarray(scales, pb.Ts.dtype))
         for i, s in enumerate(scales):
-            m = {k: float(v[i]) for k, v in out["metrics"].items()}
+            m = {k: float(v[i]) for k, v in out.metrics._asdict().items()}
             rows.append(
                 dict(
                     source=source,
@@ -71,7 +71,7 @@ def eta_study(cfg: Config, scales=ETA_SCALES) -> list[dict]:
                     smc_u=m["smc_u"],
                     smc_w=m["smc_w"],
                     finite=bool(m["finite"]) and np.isfinite(m["mse"]),
-                    final_gains=np.asarray(out["final"]["K"][i]).tolist(),
+                    final_gains=np.asarray(out.final.K[i]).tolist(),
                 )
             )
     return rows

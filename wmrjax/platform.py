@@ -1,14 +1,27 @@
-"""One control period of the platform: the PD velocity loop and the plant over `n` substeps.
+"""Platforms: what turns the held command v_c into motion over one control period.
 
-MODEL.md, "Time" and "Velocity loop": the command v_c is held over the period (zero-order hold);
-the digital velocity loop computes τ once per substep (Eq. 28–29) and holds it over that
-substep's integration step of length dt = T_s / n; the plant (Eq. 25) is integrated by RK4
-(default) or Euler.  A bounded generalised disturbance d(t) enters Eq. 25 over a time window.
+MODEL.md, "Time" and "Platforms": the command v_c is held over the period (zero-order hold); the
+platform runs `n` substeps of length dt = T_s / n, integrated by RK4 (default) or Euler.  A
+platform is an `AbstractPlatform` (equinox's abstract/final pattern): its parameters are array
+leaves; `init` gives its own state (its controller's memory) and `period` advances the plant
+state s = (x, y, θ, u, ω) and that state by one period.  A new platform is one new final class
+plus its config keys (`config.py`).
+
+- `PDLoop` (MODEL.md "pd", the paper's Sec. 2): the dynamics of Eq. 25 driven by the built-in
+  digital PD velocity loop (Eq. 28–29): τ once per substep, held over its integration step.
+  Its state is the loop's last velocity error e_c.
+- `dynamic_nn.DynamicNN`: the dynamic-level NN torque controller of Fig. 5 on Eq. 25.
+
+A bounded generalised disturbance d(t) enters Eq. 25 over a time window.  Velocity measurement
+noise (`VelocityNoise`) is added to the velocity the platform's loop measures at each substep.
 """
 
 from __future__ import annotations
 
+import abc
+
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 from jax import Array, lax
 
@@ -30,16 +43,52 @@ def disturbance_at(t: Array, dist: Disturbance) -> Array:
     return jnp.where(on, dist.d, jnp.zeros_like(dist.d))
 
 
-class Platform(eqx.Module):
-    """The true robot with its built-in velocity loop, as the controller sees it: a black box."""
+class AbstractPlatform(eqx.Module):
+    """The true robot with whatever makes it follow v_c, as the controller sees it: a black box."""
+
+    robot: eqx.AbstractVar[Robot]
+    disturbance: eqx.AbstractVar[Disturbance]
+
+    @abc.abstractmethod
+    def init(self, key: Array, s: Array, v_c_prev: Array):
+        """The platform's state at s, as if it had been holding the command v_c_prev."""
+
+    @abc.abstractmethod
+    def period(self, state, s, v_c, t0, Ts, n: int, integrator: str, noise):
+        """(s_next, state_next, τ of every substep (n, 2)) under the command v_c held from t0;
+        `noise` (n, 2) or None is added to the velocity measured at each substep."""
+
+    def log(self, state) -> dict:
+        """Extra per-sample log entries of this platform's state (none by default)."""
+        return {}
+
+
+def _lift(s: Array) -> Array:
+    """The state integrated by `robot.dynamics_cs`: s with cos θ and sin θ appended."""
+    return jnp.concatenate([s, jnp.stack([jnp.cos(s[2]), jnp.sin(s[2])])])
+
+
+def measured(z: Array, noise: Array | None, j: Array) -> Array:
+    """The velocity (u, ω) the platform's loop sees at substep j."""
+    return z[3:5] if noise is None else z[3:5] + noise[j.astype(jnp.int32)]
+
+
+class PDLoop(AbstractPlatform):
+    """Eq. 25 under the built-in PD velocity loop (Eq. 28–29); state: the loop's last e_c."""
 
     robot: Robot
     loop: VelocityLoop
     disturbance: Disturbance
 
+    def init(self, key, s, v_c_prev):
+        return v_c_prev - s[3:]  # e_c(−1): no derivative kick when v_c_prev is the first command
+
+    def period(self, state, s, v_c, t0, Ts, n, integrator="rk4", noise=None):
+        return period(self, s, state, v_c, t0, Ts, n, integrator, noise)
+
 
 def period(
-    platform: Platform,
+    platform: PDLoop,
     s: Array,
     e_c_prev: Array,
     v_c: Array,
@@ -49,8 +98,7 @@ def period(
     integrator: str = "rk4",
     noise: Array | None = None,
 ) -> tuple[Array, Array, Array]:
-    """Advance one control period under the held command v_c; `noise` (n, 2), if given, is added
-    to the velocity the loop measures at each substep.
+    """Advance one control period of the PD platform under the held command v_c.
 
     Returns (s_next, e_c_prev_next, τ of every substep (n, 2)).  The plant is integrated as
     `robot.dynamics_cs`, with cos θ and sin θ as states started from θ: the same ODE as
@@ -62,46 +110,27 @@ def period(
     def substep(carry, j):
         z, e_prev = carry
         t = t0 + j * dt
-        e_c = v_c - (z[3:5] if noise is None else z[3:5] + noise[j.astype(jnp.int32)])
+        e_c = v_c - measured(z, noise, j)
         tau = pd_torque(e_c, e_prev, dt, platform.loop, rob)
         d = disturbance_at(t, platform.disturbance)
         step = INTEGRATORS[integrator](lambda zz, tt: dynamics_cs(zz, tau, d, rob))
         return (step(z, t, dt), e_c), tau
 
-    z = jnp.concatenate([s, jnp.stack([jnp.cos(s[2]), jnp.sin(s[2])])])
-    (z_next, e_last), taus = lax.scan(substep, (z, e_c_prev), jnp.arange(n, dtype=s.dtype))
+    (z_next, e_last), taus = lax.scan(substep, (_lift(s), e_c_prev), jnp.arange(n, dtype=s.dtype))
     return z_next[:5], e_last, taus
 
 
-def period_dynamic(
-    platform: Platform,
-    ctrl,
-    s: Array,
-    weights: tuple[Array, Array],
-    v_c: Array,
-    vc_dot: Array,
-    t0: Array,
-    Ts: Array,
-    n: int,
-    integrator: str = "rk4",
-    noise: Array | None = None,
-):
-    """One control period under the dynamic-level NN controller (`dynamic_nn`) in place of the
-    platform's PD loop.  Returns (s_next, weights_next, τ of every substep (n, 2))."""
-    from . import dynamic_nn
+class Quiet(eqx.Module):
+    """No measurement noise."""
 
-    dt = Ts / n
-    rob = platform.robot
+    def draw(self, key: Array, n: int, dtype):
+        return None
 
-    def substep(carry, j):
-        z, (W, V) = carry
-        t = t0 + j * dt
-        v = z[3:5] if noise is None else z[3:5] + noise[j.astype(jnp.int32)]
-        tau, x, sig, e_c = dynamic_nn.torque(ctrl, W, V, v, v_c, vc_dot, rob)
-        d = disturbance_at(t, platform.disturbance)
-        step = INTEGRATORS[integrator](lambda zz, tt: dynamics_cs(zz, tau, d, rob))
-        return (step(z, t, dt), dynamic_nn.tune(ctrl, W, V, x, sig, e_c, dt)), tau
 
-    z = jnp.concatenate([s, jnp.stack([jnp.cos(s[2]), jnp.sin(s[2])])])
-    (z_next, weights), taus = lax.scan(substep, (z, weights), jnp.arange(n, dtype=s.dtype))
-    return z_next[:5], weights, taus
+class VelocityNoise(eqx.Module):
+    """Gaussian noise of std (σ_u, σ_ω) on the velocity measured at each substep."""
+
+    std: Array  # (2,)
+
+    def draw(self, key: Array, n: int, dtype):
+        return self.std * jax.random.normal(key, (n, 2), dtype)

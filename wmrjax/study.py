@@ -56,7 +56,7 @@ def _dynamic(gains) -> tuple:
 
 @eqx.filter_jit
 def _grid_mse(pb, K):
-    return jax.vmap(lambda k: run(eqx.tree_at(lambda p: p.K0, pb, k), "metrics")["metrics"]["mse"])(
+    return jax.vmap(lambda k: run(eqx.tree_at(lambda p: p.gains.K0, pb, k), log=False).metrics.mse)(
         K
     )
 
@@ -97,7 +97,7 @@ class Study:
         reference (MSE), then held fixed."""
         grid = np.array(list(itertools.product(*GAIN_GRID.values())))
         pb = C.to_problem(self.cfg("table1", *LINEAR, *_dynamic((1.0, 1.0, 1.0))))
-        mse = np.asarray(_grid_mse(pb, jnp.asarray(grid, pb.K0.dtype)))
+        mse = np.asarray(_grid_mse(pb, jnp.asarray(grid, pb.gains.K0.dtype)))
         mse = np.where(np.isfinite(mse), mse, np.inf)
         return tuple(float(k) for k in grid[int(np.argmin(mse))])
 

@@ -33,7 +33,6 @@ metrics masked; vmap keeps the others untouched.
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import json
 import math
@@ -52,63 +51,6 @@ from . import io
 from .config import ConfigError
 from .rollout import run
 
-# config key -> (path to the Problem leaf, slice of that leaf or None)
-LEAVES = {
-    "robot.mass": (lambda p: p.platform.robot.m, None),
-    "robot.inertia": (lambda p: p.platform.robot.I_c, None),
-    "robot.com_offset": (lambda p: p.platform.robot.a, None),
-    "robot.wheel_radius": (lambda p: p.platform.robot.R, None),
-    "robot.half_axle": (lambda p: p.platform.robot.L, None),
-    "robot.torque_limit": (lambda p: p.platform.robot.tau_max, None),
-    "velocity_loop.kp": (lambda p: p.platform.loop.kp, None),
-    "velocity_loop.kd": (lambda p: p.platform.loop.kd, None),
-    "disturbance.start": (lambda p: p.platform.disturbance.start, None),
-    "disturbance.end": (lambda p: p.platform.disturbance.end, None),
-    "disturbance.torque": (lambda p: p.platform.disturbance.d, None),
-    "sim.initial_pose": (lambda p: p.s0, slice(0, 3)),
-    "sim.initial_velocity": (lambda p: p.s0, slice(3, 5)),
-    "controller.gains": (lambda p: p.K0, None),
-    "sim.control_delay": (lambda p: p.delay, None),
-    "sim.velocity_noise": (lambda p: p.noise_v, None),
-    "adaptation.gamma": (lambda p: p.adapt.gamma, None),
-    "adaptation.eta": (lambda p: p.adapt.eta, None),
-    "adaptation.beta": (lambda p: p.adapt.beta, None),
-    "adaptation.gain_min": (lambda p: p.adapt.K_min, None),
-    "adaptation.gain_max": (lambda p: p.adapt.K_max, None),
-    "network.learning_rate": (lambda p: p.net_lr, None),
-    "network.seed": (lambda p: p.net_seed, None),
-    "network.excitation_turn_rate": (lambda p: p.excitation.w_max, None),
-    **{
-        f"reference.{k}": ((lambda p, leaf=leaf: getattr(p.ref, leaf)), None)
-        for k, leaf in [
-            ("origin", "p0"),
-            ("speed", "speed"),
-            ("heading", "heading"),
-            ("amplitude", "amplitude"),
-            ("period", "period"),
-            ("radius", "radius"),
-            ("side", "side"),
-            ("corner_radius", "corner_radius"),
-        ]
-    },
-}
-STATIC = {
-    "sim.duration",
-    "sim.control_period",
-    "sim.substeps",
-    "sim.integrator",
-    "sim.dtype",
-    "network.hidden",
-    "network.warmup",
-    "network.inputs",
-    "network.excitation_hold",
-    "adaptation.enabled",
-    "adaptation.jacobian",
-    "network.optimizer",
-    "controller.type",
-    "dynamic_nn.network",
-    "dynamic_nn.hidden",
-}
 METRICS = ("mse", "rmse", "max_error", "smc_u", "smc_w", "smc_u_measured", "smc_w_measured")
 
 
@@ -151,12 +93,6 @@ class Sweep:
 
 def _err(src, where, msg):
     return ConfigError(f"{src}: {where}: {msg}")
-
-
-def _spec(key: str):
-    section, name = key.split(".", 1)
-    cls = C._SECTION_CLASSES[section]
-    return next(f for f in dataclasses.fields(cls) if f.name == name).metadata
 
 
 def load_sweep(path: str | Path) -> Sweep:
@@ -213,7 +149,8 @@ def load_sweep(path: str | Path) -> Sweep:
     tables = raw.get("axis", [])
     if not isinstance(tables, list) or not tables:
         raise _err(src, "[[axis]]", "expected at least one [[axis]] table")
-    axes = tuple(_axis(src, i, t, mode, base, path.parent) for i, t in enumerate(tables))
+    base_pb = C.to_problem(base)
+    axes = tuple(_axis(src, i, t, mode, base, base_pb, path.parent) for i, t in enumerate(tables))
     names = [a.name for a in axes]
     if len(set(names)) != len(names):
         raise _err(src, "[[axis]] key", f"an axis is given twice: {names}")
@@ -246,7 +183,7 @@ def load_sweep(path: str | Path) -> Sweep:
     )
 
 
-def _axis(src, i, t, mode, base: C.Config, folder: Path) -> Axis:
+def _axis(src, i, t, mode, base: C.Config, base_pb, folder: Path) -> Axis:
     where = f"[[axis]] #{i + 1}"
     if not isinstance(t, dict):
         raise _err(src, where, "expected a table")
@@ -267,37 +204,24 @@ def _axis(src, i, t, mode, base: C.Config, folder: Path) -> Axis:
         index = int(idx)
     if name == "reference":
         return _reference_axis(src, where, t, mode, folder)
-    if name in STATIC:
+    if name not in C.KEYS:
+        sweepable = sorted(k for k in C.KEYS if C.traced(k, base_pb)[0])
         raise _err(
             src,
             f"{where} key",
-            f"'{name}' changes array shapes or the compiled program, "
-            "so it is not a sweep axis (run separate sweeps instead)",
+            f"unknown sweep axis {name!r} (expected one of: {', '.join(sweepable)}, reference)",
         )
-    if name == "reference.kind":
+    ok, why = C.traced(name, base_pb)
+    if not ok:
         raise _err(
             src,
             f"{where} key",
-            "sweep whole references with key = 'reference' and "
-            "values = config files, so that each kind brings its own keys",
+            f"'{name}' {why}, so it is not a sweep axis"
+            + (" (run separate sweeps instead)" if "program" in why else ""),
         )
-    if name not in LEAVES:
-        raise _err(
-            src,
-            f"{where} key",
-            f"unknown sweep axis {name!r} (expected one of: "
-            f"{', '.join(sorted(LEAVES))}, reference)",
-        )
-    meta = _spec(name)
+    meta = C.KEYS[name]
     section, field = name.split(".", 1)
     base_value = getattr(getattr(base, section), field)
-    if name == "sim.velocity_noise" and not any(base_value):
-        raise _err(
-            src,
-            f"{where} key",
-            "the base config draws no velocity noise: give it a "
-            "nonzero [sim] velocity_noise, which switches the noise on for the sweep",
-        )
     length = meta["length"]
     if index is not None and (length is None or index >= length):
         raise _err(src, f"{where} key", f"{name} has no element {index}")
@@ -390,7 +314,9 @@ def members(sw: Sweep) -> dict:
 
 
 def _getter(axis: Axis):
-    return (lambda p: p.ref) if axis.key == "reference" else LEAVES[axis.key][0]
+    if axis.key == "reference":
+        return lambda p: p.ref
+    return lambda p: C.leaf(p, C.KEYS[axis.key]["to"])
 
 
 def _set(batch, axis: Axis, vals: np.ndarray, base):
@@ -399,10 +325,8 @@ def _set(batch, axis: Axis, vals: np.ndarray, base):
     if axis.key == "reference":
         refs = jax.tree.map(lambda *x: jnp.stack(x), *axis.references)
         return eqx.tree_at(get, batch, jax.tree.map(lambda r: r[jnp.asarray(vals)], refs))
-    sl = LEAVES[axis.key][1]
-    leaf, base_leaf = get(batch), get(base)
-    v = jnp.asarray(vals, jnp.float64 if leaf.dtype == jnp.uint32 else leaf.dtype)
-    part, base_part = (leaf[:, sl], base_leaf[sl]) if sl is not None else (leaf, base_leaf)
+    part, base_part = get(batch), get(base)
+    v = jnp.asarray(vals, jnp.float64 if part.dtype == jnp.uint32 else part.dtype)
     if axis.index is not None:
         new = part.at[:, axis.index].set(
             (v * base_part[axis.index] if axis.relative else v).astype(part.dtype)
@@ -413,8 +337,6 @@ def _set(batch, axis: Axis, vals: np.ndarray, base):
         ).astype(part.dtype)
     else:
         new = (v * base_part if axis.relative else v).astype(part.dtype).reshape(part.shape)
-    if sl is not None:
-        new = leaf.at[:, sl].set(new)
     return eqx.tree_at(get, batch, new)
 
 
@@ -442,13 +364,13 @@ TRACES = {"count": 0}
 
 def _run_member(pb, bound):
     TRACES["count"] += 1  # runs at trace time only: counts compilations
-    out = run(pb, "metrics")
-    m = out["metrics"]
-    finite = m["finite"] & jnp.all(jnp.isfinite(out["final"]["K"]))
+    out = run(pb, log=False)
+    m = out.metrics._asdict()
+    finite = m["finite"] & jnp.all(jnp.isfinite(out.final.K))
     over = m["max_error"] > bound
     ok = finite & ~over
     masked = {k: jnp.where(ok, m[k], jnp.nan) for k in METRICS}
-    masked["final_gains"] = jnp.where(ok, out["final"]["K"], jnp.nan)
+    masked["final_gains"] = jnp.where(ok, out.final.K, jnp.nan)
     masked["status"] = jnp.where(finite, jnp.where(over, 2, 0), 1)  # 0 ok, 1 non-finite, 2 bound
     return masked
 

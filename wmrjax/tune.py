@@ -5,9 +5,11 @@ loss of an entire rollout,
     L(θ) = mean over members [ MSE + w_u SMC_u/N + w_ω SMC_ω/N + w_s Σ_k |v_c(k) − v_c(k−1)|²/N ],
 is differentiated with `jax.value_and_grad` through the `lax.scan` of every period (the PD loop,
 the substeps, the network's training and the gain adaptation included) and minimised with Adam.
-θ are the chosen traced values (`config.TUNABLE`) in log space, so gains stay positive (β in
-logit space, so it stays in (0, 1)).  The members are the product of the training references and
-initial poses; `jax.checkpoint` on the period step keeps memory bounded for long horizons.
+θ are the chosen traced values (`config.tunable()`: every continuous key), each in the space
+its declared domain gives (`config.transform`): log space for a positive key, so gains stay
+positive, logit space for one in [0, 1) such as β, none for a real one.  The members are the
+product of the training references and initial poses; `jax.checkpoint` on the period step keeps
+memory bounded for long horizons.
 """
 
 from __future__ import annotations
@@ -24,15 +26,18 @@ import optax
 
 from . import config as C
 from .rollout import run
-from .sweep import LEAVES
 
 
 def _to_theta(name, x):
-    return jnp.log(x / (1 - x)) if name == "adaptation.beta" else jnp.log(x)
+    return C.transform(name)[0](x)
 
 
 def _from_theta(name, th):
-    return jax.nn.sigmoid(th) if name == "adaptation.beta" else jnp.exp(th)
+    return C.transform(name)[1](th)
+
+
+def _value(pb, name):
+    return C.leaf(pb, C.KEYS[name]["to"])
 
 
 def members(cfg: C.Config, refs: tuple, poses: tuple):
@@ -52,20 +57,23 @@ def initial_theta(cfg: C.Config, params) -> dict:
     base = C.to_problem(cfg)
     out = {}
     for name in params:
-        v = LEAVES[name][0](base)
-        if not bool(jnp.all(v > 0)) or (name == "adaptation.beta" and not bool(jnp.all(v < 1))):
+        v = _value(base, name)
+        ok, why = C.traced(name, base)
+        if not ok:
+            raise C.ConfigError(f"{cfg.source}: [tune] params: {name} {why}, so it is not tuned")
+        th = _to_theta(name, v)
+        if not bool(jnp.all(jnp.isfinite(th))):
             raise C.ConfigError(
                 f"{cfg.source}: [tune] params: {name} must start "
-                f"{'in (0, 1)' if name == 'adaptation.beta' else 'positive'} "
-                f"to be tuned in log space, got {np.asarray(v).tolist()}"
+                f"{C.transform(name)[2]} to be tuned, got {np.asarray(v).tolist()}"
             )
-        out[name] = _to_theta(name, v)
+        out[name] = th
     return out
 
 
 def with_values(pb, values: dict):
     for name, v in values.items():
-        pb = eqx.tree_at(LEAVES[name][0], pb, v)
+        pb = C.set_leaf(pb, C.KEYS[name]["to"], v)
     return pb
 
 
@@ -75,17 +83,19 @@ def loss_fn(theta: dict, pb, refs, s0s, tc: C.TuneConfig, checkpoint: bool):
 
     def one(ref, s0):
         m = run(
-            eqx.tree_at(lambda p: (p.ref, p.s0), q, (ref, s0)), "metrics", checkpoint=checkpoint
-        )["metrics"]
+            eqx.tree_at(lambda p: (p.ref, p.q0, p.v0), q, (ref, s0[:3], s0[3:])),
+            log=False,
+            checkpoint=checkpoint,
+        ).metrics
         return (
-            m["mse"]
+            m.mse
             + (
-                tc.weight_smc_u * m["smc_u"]
-                + tc.weight_smc_w * m["smc_w"]
-                + tc.weight_smoothness * m["smoothness"]
+                tc.weight_smc_u * m.smc_u
+                + tc.weight_smc_w * m.smc_w
+                + tc.weight_smoothness * m.smoothness
             )
             / pb.N,
-            m["mse"],
+            m.mse,
         )
 
     loss, mse = jax.vmap(one)(refs, s0s)
@@ -121,7 +131,7 @@ def tune(cfg: C.Config, log_every: int = 0) -> dict:
         theta = optax.apply_updates(theta, updates)
     final, final_mse = _loss(theta, pb, refs, s0s, tc)
     history.append(dict(step=len(history), loss=float(final), mse=float(final_mse)))
-    initial = {k: np.asarray(LEAVES[k][0](pb)).tolist() for k in tc.params}
+    initial = {k: np.asarray(_value(pb, k)).tolist() for k in tc.params}
     tuned = {k: np.asarray(_from_theta(k, th)).tolist() for k, th in theta.items()}
     out = dict(
         params=list(tc.params),
@@ -148,5 +158,8 @@ def tuned_config(cfg: C.Config, tuned: dict) -> C.Config:
     for name, v in tuned.items():
         section, key = name.split(".")
         sec = getattr(cfg, section)
-        cfg = dataclasses.replace(cfg, **{section: dataclasses.replace(sec, **{key: tuple(v)})})
+        cfg = dataclasses.replace(
+            cfg,
+            **{section: dataclasses.replace(sec, **{key: tuple(v) if isinstance(v, list) else v})},
+        )
     return cfg

@@ -94,10 +94,21 @@ def collect(parts=PARTS) -> dict:
         if "tune" in parts:
             _cli("tune", cfg / "tune.toml", "--out", tmp / "tune", "--set", "tune.steps=5")
             t = _json(tmp / "tune" / "tune.json")
-            _flat("tune", {k: t[k] for k in ("initial", "tuned", "history", "held_out") if k in t}, out)
+            _flat(
+                "tune",
+                {k: t[k] for k in ("initial", "tuned", "history", "held_out") if k in t},
+                out,
+            )
         if "robustness" in parts:
-            _cli("robustness", cfg / "robustness.toml", "--out", tmp / "rob", "--samples", "16",
-                 "--quiet")
+            _cli(
+                "robustness",
+                cfg / "robustness.toml",
+                "--out",
+                tmp / "rob",
+                "--samples",
+                "16",
+                "--quiet",
+            )
             _flat("robustness", _json(tmp / "rob" / "robustness.json"), out)
     return out
 
