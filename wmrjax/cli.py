@@ -175,6 +175,14 @@ def _parser() -> argparse.ArgumentParser:
         "--out", type=Path, default=Path("results/claims"), help="output folder (results/claims)"
     )
     _add_set(c, "override a key in every config of the study")
+
+    sub.add_parser(
+        "keys",
+        help="print every config key: default, meaning, where it lands (the README's table)",
+        description="Print the config key registry as a markdown table: each key's default, "
+        "meaning and the Problem field it lands in (traced: a sweep axis and tunable; static: "
+        "it changes the program).",
+    )
     return p
 
 
@@ -197,6 +205,7 @@ def main(argv=None) -> int:
             "claims": cmd_claims,
             "tune": cmd_tune,
             "robustness": cmd_robustness,
+            "keys": cmd_keys,
         }[args.command](args)
     except ConfigError as e:
         print(f"wmrjax: error: {e}", file=sys.stderr)
@@ -391,6 +400,13 @@ def cmd_robustness(args) -> int:
     print(res["markdown"])
     io.write_text(out / "robustness.md", res["markdown"])
     print(f"wrote {out}/robustness.md, robustness.json, robustness.csv, robustness.png")
+    return 0
+
+
+def cmd_keys(args) -> int:
+    from .config import keys_markdown
+
+    print(keys_markdown(), end="")
     return 0
 
 

@@ -778,6 +778,13 @@ def traced(name: str, pb) -> tuple[bool, str]:
     x = leaf(pb, meta["to"])
     if x is None:
         return False, "has no effect in this config (its variant is not in use)"
+    section, field_name = name.split(".", 1)
+    if section == "reference" and field_name != "origin":
+        from .references import KINDS
+
+        kind = KINDS[int(pb.ref.kind)]
+        if field_name not in REFERENCE_KEYS[kind]:
+            return False, f"has no effect on a '{kind}' reference"
     if not eqx.is_array(x):
         return False, "changes array shapes or the compiled program"
     return True, ""
@@ -807,3 +814,52 @@ def tunable() -> tuple:
         for k, m in KEYS.items()
         if m["to"] is not None and not m["fixed"] and m["kind"] in ("float", "vec")
     )
+
+
+SELECTS = {
+    "sim.dtype": "the dtype of every array leaf",
+    "controller.type": "selects the `platform` type",
+    "adaptation.enabled": "selects the `gains` type (`Fixed` / `Adaptive`)",
+    "adaptation.jacobian": "selects the `gains.source` type",
+}
+
+
+def keys_markdown() -> str:
+    """The README's config table: every key, its default, meaning and where it lands
+    (`wmrjax keys`)."""
+    import jax.numpy as jnp
+
+    probe = from_dict({"reference": {"kind": "circle", "speed": 1.0, "radius": 1.0}})
+    placed = _placed(probe, jnp.float32)
+    rows = ["| key | default | meaning | lands in |", "|---|---|---|---|"]
+    for name, m in KEYS.items():
+        section, field_name = name.split(".", 1)
+        value = getattr(
+            ReferenceConfig() if section == "reference" else probe.__dict__[section], field_name
+        )
+        default = "required" if m["required"] else _fmt(value)
+        if m["to"] is None:
+            lands = SELECTS.get(name, "— (not part of a run)")
+        elif m["fixed"]:
+            lands = f"`{m['to']}` (not an axis: {m['fixed']})"
+        elif hasattr(placed[m["to"]], "dtype"):
+            lands = f"`{m['to']}` (traced)"
+        else:
+            lands = f"`{m['to']}` (static: changes the program)"
+        doc = m["doc"].replace("|", "\\|")
+        if m["choices"]:
+            doc += " (" + " / ".join(f"`{c}`" for c in m["choices"]) + ")"
+        rows.append(f"| `{name}` | {default} | {doc} | {lands} |")
+    return "\n".join(rows) + "\n"
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "—"
+    if isinstance(v, str):
+        return f"`{v}`"
+    if isinstance(v, tuple):
+        return "[" + ", ".join(_fmt(x) if not isinstance(x, float) else f"{x:g}" for x in v) + "]"
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    return f"{v:g}" if isinstance(v, float) else str(v)

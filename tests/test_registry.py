@@ -1,0 +1,108 @@
+"""The key registry: every traced key can be swept (and changes the run), every continuous one
+tuned, and the README's config table is the one `wmrjax keys` prints."""
+
+from pathlib import Path
+
+import jax.numpy as jnp
+import numpy as np
+from helpers import CONFIGS, ROOT
+
+from wmrjax import config as C
+from wmrjax import sweep
+
+SHORT = ("sim.duration=3.0", "network.warmup=100")
+BASES = {  # each traced key is swept on the first base where it has an effect
+    "table1": (
+        *SHORT,
+        "sim.velocity_noise=[0.01, 0.01]",
+        "disturbance.start=1.0",
+        "disturbance.end=2.0",
+        "disturbance.torque=[2.0, 0.2]",
+    ),
+    "disturbance": (
+        *SHORT,
+        "controller.type=dynamic_nn",
+        "adaptation.enabled=false",
+        "disturbance.start=1.0",
+        "disturbance.end=2.0",
+    ),
+    "circle": SHORT,
+    "square": ("sim.duration=12.0", "reference.side=1.0", "reference.corner_radius=0.3"),
+    "linear": SHORT,
+}
+SPECIAL = {  # two values that make a difference where a ±25 % change need not
+    "robot.torque_limit": (2.0, 3.0),
+    "sim.control_delay": (0.0, 1.0),
+    "network.seed": (0.0, 1.0),
+    "adaptation.gain_max": ((1.0, 120.0, 3.0), (100.0, 1000.0, 100.0)),
+    "adaptation.gain_min": ((0.01, 0.01, 0.01), (1.0, 120.0, 3.0)),
+}
+# keys that select a variant, set a shape or the program, or are no part of a run
+NOT_AXES = {
+    "sim.control_period", "sim.substeps", "sim.duration", "sim.integrator", "sim.dtype",
+    "reference.kind", "controller.type", "adaptation.enabled", "adaptation.jacobian",
+    "network.inputs", "network.hidden", "network.optimizer", "network.warmup",
+    "network.excitation_hold", "dynamic_nn.network", "dynamic_nn.hidden",
+    *(k for k in C.KEYS if k.startswith("tune.")),
+}  # fmt: skip
+
+
+def _two(name, v):
+    if name in SPECIAL:
+        return [np.asarray(x, float) for x in SPECIAL[name]]
+    v = np.asarray(v, float)
+    return [v, np.where(v == 0, v + 0.05, v * 1.25)]
+
+
+def test_every_traced_key_is_an_axis_that_changes_the_run(tmp_path):
+    covered = set()
+    for name, sets in BASES.items():
+        cfg = C.load(CONFIGS / f"{name}.toml", list(sets))
+        pb = C.to_problem(cfg)
+        keys = [k for k in C.KEYS if k not in covered and C.traced(k, pb)[0]]
+        if not keys:
+            continue
+        M = 2 * len(keys)
+        axes, values = [], {}
+        for i, k in enumerate(keys):
+            base = np.asarray(C.leaf(pb, C.KEYS[k]["to"]), float)
+            col = np.broadcast_to(base, (M, *base.shape)).copy()
+            col[2 * i], col[2 * i + 1] = _two(k, base)
+            axes.append(sweep.Axis(key=k, index=None, values=(), range=None, relative=False))
+            values[k] = col
+        sw = sweep.Sweep(
+            source=name, base=cfg, axes=tuple(axes), mode="zip", chunk=M, error_bound=50.0,
+            samples=M, method="lhs", seed=0, heatmap=None, profile=None, raw=dict(keys=keys),
+        )  # fmt: skip
+        t = sweep.run_sweep(sw, tmp_path / name, quiet=True, values=values)
+        assert set(t["status"]) == {"ok"}, (name, t["status"])
+        out = np.stack([t[m] for m in sweep.METRICS], 1)
+        for i, k in enumerate(keys):
+            assert np.any(out[2 * i] != out[2 * i + 1]), f"{k} swept on {name} changed nothing"
+        covered |= set(keys)
+    assert covered | NOT_AXES == set(C.KEYS), sorted(set(C.KEYS) - covered - NOT_AXES)
+    assert not covered & NOT_AXES
+
+
+def test_every_continuous_traced_key_is_tunable():
+    for k in C.KEYS:
+        if k not in NOT_AXES and C.KEYS[k]["kind"] in ("float", "vec"):
+            assert k in C.tunable(), k
+            to, back, _ = C.transform(k)
+            x = jnp.asarray(0.3)
+            np.testing.assert_allclose(back(to(x)), x, rtol=1e-12)
+
+
+def test_readme_config_table_is_generated():
+    readme = (ROOT / "README.md").read_text()
+    assert C.keys_markdown() in readme, "run `wmrjax keys` and paste its table into the README"
+
+
+def test_every_key_lands_in_the_problem_of_some_variant():
+    paths = {m["to"] for m in C.KEYS.values() if m["to"]}
+    seen = set()
+    for name, sets in BASES.items():
+        pb = C.to_problem(C.load(CONFIGS / f"{name}.toml", list(sets)))
+        seen |= {p for p in paths if C.leaf(pb, p) is not None}
+    assert seen == paths, sorted(paths - seen)
+    assert Path(C.__file__).name == "config.py"
