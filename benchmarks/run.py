@@ -56,7 +56,7 @@ def time_sweep(dtype: str, members: int, periods: int, repeats: int = 3):
     import jax
     import jax.numpy as jnp
 
-    from wmrjax import sweep
+    from wmrjax.studies import sweep
 
     _, pb = problem(dtype, periods)
     etas = pb.adapt.eta * jnp.linspace(0.5, 2.0, members, dtype=pb.adapt.eta.dtype)[:, None]

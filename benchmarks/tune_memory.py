@@ -18,7 +18,7 @@ CODE = """
 import resource, sys, jax
 import wmrjax
 wmrjax.setup()
-from wmrjax import tune
+from wmrjax.studies import tune
 periods, ck = int(sys.argv[1]), sys.argv[2] == "1"
 c = wmrjax.load({cfg!r}, ["network.warmup=0", f"sim.duration={{periods * 0.05}}"])
 pb = wmrjax.to_problem(c)

@@ -24,7 +24,7 @@ def test_import_changes_nothing_global():
     p = _py(
         "import matplotlib, jax\n"
         "before = (jax.config.jax_enable_x64, matplotlib.get_backend())\n"
-        "import wmrjax, wmrjax.plots, wmrjax.cli, wmrjax.sweep\n"
+        "import wmrjax, wmrjax.plots, wmrjax.cli, wmrjax.studies.sweep\n"
         "after = (jax.config.jax_enable_x64, matplotlib.get_backend())\n"
         "assert before == after, (before, after)\n"
         "assert len(jax.devices()) == 1, jax.devices()\n"

@@ -8,7 +8,7 @@ import numpy as np
 from helpers import CONFIGS, ROOT
 
 from wmrjax import config as C
-from wmrjax import sweep
+from wmrjax.studies import sweep
 
 SHORT = ("sim.duration=3.0", "network.warmup=100")
 BASES = {  # each traced key is swept on the first base where it has an effect

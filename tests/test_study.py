@@ -4,10 +4,11 @@ import numpy as np
 import pytest
 from helpers import cfg, run_log
 
-from wmrjax import claims, figures, metrics, robot
+from wmrjax import metrics, robot
 from wmrjax.config import to_problem
-from wmrjax.experiment import simulate
-from wmrjax.study import Study, window_error
+from wmrjax.studies import claims, figures
+from wmrjax.studies.run import simulate
+from wmrjax.studies.study import Study, window_error
 
 DYN = [
     "controller.type=dynamic_nn",
@@ -106,7 +107,8 @@ def test_claims_report_what_the_runs_measure(study):
     pi = metrics.PI(t1["fixed"]["metrics"]["mse"], t1["adaptive"]["metrics"]["mse"])
     assert res["table1-mse"]["values"]["mse"] == pytest.approx(pi)
     assert res["table1-mse"]["holds"] == (pi > 0)
-    report = claims.report(list(res.values())).splitlines()
+    report = claims.report(dict(claims=list(res.values()), workdir="x")).splitlines()
+    assert report.pop() == "wrote x/claims.json"
     assert len(report) == 3 * len(res) + 1
     for r, line in zip(res.values(), report[::3]):
         assert line.startswith("[HOLDS]" if r["holds"] else "[DOES NOT HOLD]")

@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 from helpers import CONFIGS, ROOT, problem, run_metrics
 
-from wmrjax import ConfigError, sweep
+from wmrjax import ConfigError
 from wmrjax.cli import main
+from wmrjax.studies import sweep
 
 BASE_SETS = {"sim": {"duration": 4.0}, "network": {"warmup": 300}}
 
@@ -156,7 +157,7 @@ def test_sharded_over_four_cpu_devices_equals_one_device(tmp_path):
     path = write_sweep(tmp_path, GRID)
     one = sweep.run_sweep(sweep.load_sweep(path), tmp_path / "one", quiet=True)
     code = (
-        "import jax, wmrjax, sys; wmrjax.setup(); from wmrjax import sweep; "
+        "import jax, wmrjax, sys; wmrjax.setup(); from wmrjax.studies import sweep; "
         "assert jax.device_count() == 4; "
         f"sweep.run_sweep(sweep.load_sweep({str(path)!r}), {str(tmp_path / 'four')!r}, "
         "quiet=True)"

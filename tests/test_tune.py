@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 from helpers import CONFIGS, cfg, run_log
 
-from wmrjax import robustness, tune
 from wmrjax.config import to_problem
 from wmrjax.platform import period
 from wmrjax.rollout import run
+from wmrjax.studies import robustness, tune
 
 
 @pytest.mark.parametrize(

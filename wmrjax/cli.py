@@ -7,8 +7,6 @@ import argparse
 import sys
 from pathlib import Path
 
-import numpy as np
-
 from .config import ConfigError
 
 SET_HELP = (
@@ -190,138 +188,31 @@ def _figure_names():
     return ["fig07", "fig08"] + [f"fig{i}" for i in range(11, 20)]
 
 
-def main(argv=None) -> int:
-    args = _parser().parse_args(argv)
-    from ._setup import setup
-
-    setup()
-    try:
-        return {
-            "run": cmd_run,
-            "table1": cmd_table1,
-            "jacobians": cmd_jacobians,
-            "sweep": cmd_sweep,
-            "figures": cmd_figures,
-            "claims": cmd_claims,
-            "tune": cmd_tune,
-            "robustness": cmd_robustness,
-            "keys": cmd_keys,
-        }[args.command](args)
-    except ConfigError as e:
-        print(f"wmrjax: error: {e}", file=sys.stderr)
-        return 2
-
-
-def _out_dir(args, default_name: str) -> Path:
-    return args.out if args.out is not None else Path("results") / default_name
-
-
-def cmd_run(args) -> int:
+def _load(args):
     from .config import load
 
-    cfg = load(args.config, args.set)  # validate before anything is written
-    from . import experiment
-
-    out = _out_dir(args, Path(args.config).stem)
-    result = experiment.run_and_write(
-        cfg, out, figure=not args.no_figure, record_jacobians=args.jacobians
-    )
-    if args.figure:
-        from . import io, plots
-
-        io.write_figure(args.figure, plots.run_figure(result["log"], Path(cfg.source).name))
-    print(experiment.metrics_table(result["metrics"], cfg))
-    print(f"wrote {out}/")
-    return 0
+    return load(args.config, args.set)  # validated before anything is written
 
 
-def cmd_table1(args) -> int:
-    from .config import load
-
-    cfg = load(args.config, args.set)
-    from . import io, paper
-
-    out = _out_dir(args, "table1")
-    res = paper.table1(cfg, study=not args.no_study)
-    md = paper.markdown(res)
-    logs = res.pop("logs")
-    io.write_json(out / "table1.json", dict(res, provenance=io.provenance()))
-    io.write_text(out / "table1.md", md)
-    io.write_npz(
-        out / "logs.npz", {f"{run}_{k}": v for run, log in logs.items() for k, v in log.items()}
-    )
-    print(md)
-    print(f"wrote {out}/table1.json, table1.md, logs.npz")
-    return 0
-
-
-def cmd_jacobians(args) -> int:
-    from .config import load
-
-    cfg = load(args.config, args.set)
-    from . import experiment, io, jacobians, plots
-
-    out = _out_dir(args, Path(args.config).stem + "-jacobians")
-    log = experiment.simulate(cfg, record_jacobians=True)["log"]
-    stats = jacobians.compare(log, cfg.adaptation.gamma)
-    io.write_json(
-        out / "jacobians.json", dict(config=cfg.source, stats=stats, provenance=io.provenance())
-    )
-    io.write_figure(out / "jacobians.png", plots.jacobian_figure(log))
-    print(f"{cfg.source}: Jacobian sources against exact over {cfg.N} periods")
-    print(
-        f"  {'':<10} {'rel. Frobenius error':>22} {'gradient cosine':>16} "
-        f"{'same sign K_x, K_y, K_θ':>26}"
-    )
-    for name, s in stats.items():
-        sh = ", ".join(f"{v:.0%}" for v in s["same_sign_share"].values())
-        print(
-            f"  {name:<10} {s['rel_frobenius_median']:>13.3g} (median) "
-            f"{s['gradient_cosine_median']:>9.3f} (med.) {sh:>26}"
-        )
-    print(f"wrote {out}/jacobians.json, jacobians.png")
-    return 0
-
-
-def cmd_sweep(args) -> int:
+def _sweep(args):
     if args.distributed:
         import jax
 
         jax.distributed.initialize()
-    from . import sweep
+    from .studies.sweep import load_sweep
 
-    sw = sweep.load_sweep(args.config)
-    from . import io, plots
+    return load_sweep(args.config)
 
-    out = _out_dir(args, Path(args.config).stem)
-    table = sweep.run_sweep(sw, out, quiet=args.quiet)
-    if sw.heatmap or sw.profile:
-        for path in [out / "sweep.png"] + ([args.figure] if args.figure else []):
-            io.write_figure(
-                path, plots.sweep_figure(table, sw.heatmap, sw.profile, Path(sw.source).name)
-            )
-    n = len(table["member"])
-    ok = table["status"] == "ok"
-    best = int(np.argmin(np.where(ok, table["mse"], np.inf))) if ok.any() else None
-    print(
-        f"{sw.source}: {n} members, {int(ok.sum())} ok, {n - int(ok.sum())} diverged, "
-        f"{table['seconds']:.1f} s"
-    )
-    if best is not None:
-        vals = ", ".join(
-            f"{k}={table[k][best]}"
-            for k in table
-            if k not in ("member", "status", "seconds", *sweep.METRICS)
-            and not k.startswith("final_")
-        )
-        print(f"  best MSE {table['mse'][best]:.6g} m² at {vals}")
-    print(f"wrote {out}/")
-    return 0
+
+def _robustness(args):
+    from .studies.robustness import load
+
+    return load(args.config, samples=args.samples)
 
 
 def _study(args):
     from .config import parse_override
-    from .study import Study
+    from .studies.study import Study
 
     for s in args.set:
         parse_override(s)
@@ -331,82 +222,64 @@ def _study(args):
     return st
 
 
-def cmd_figures(args) -> int:
+def _only(args):
     from .config import ConfigError as CE
 
-    names = args.only or _figure_names()
-    bad = [n for n in names if n not in _figure_names()]
+    bad = [n for n in args.only or () if n not in _figure_names()]
     if bad:
         raise CE(f"--only {bad[0]}: unknown figure (expected one of: {', '.join(_figure_names())})")
-    st = _study(args)
-    from . import figures
-
-    for path in figures.write(names, args.out, st):
-        print(f"wrote {path} and its caption")
-    return 0
+    return args.only
 
 
-def cmd_claims(args) -> int:
-    st = _study(args)
-    from . import claims, io
-
-    res = claims.check(st)
-    print(claims.report(res))
-    io.write_json(
-        args.out / "claims.json", dict(claims=res, sets=list(args.set), provenance=io.provenance())
-    )
-    print(f"wrote {args.out}/claims.json")
-    return 0
+def _stem(args) -> str:
+    return Path(args.config).stem
 
 
-def cmd_tune(args) -> int:
-    from .config import load
-
-    cfg = load(args.config, args.set)
-    from . import experiment, io, plots, tune
-
-    tune.initial_theta(cfg, cfg.tune.params)  # refuse non-positive starting values early
-    out = _out_dir(args, Path(args.config).stem + "-tune")
-    print(f"{cfg.source}: tuning {', '.join(cfg.tune.params)} for {cfg.tune.steps} steps")
-    res = tune.tune(cfg, log_every=max(1, cfg.tune.steps // 10))
-    io.write_json(out / "tune.json", dict(res, config=cfg.source, provenance=io.provenance()))
-    io.write_figure(out / "loss.png", plots.loss_curve(res["history"]))
-    experiment.run_and_write(tune.tuned_config(cfg, res["tuned"]), out / "run")
-    h = res["history"]
-    print(
-        f"  training loss {h[0]['loss']:.6g} -> {h[-1]['loss']:.6g} "
-        f"({res['train_members']} members)"
-    )
-    for k in res["params"]:
-        print(f"  {k}: {res['initial'][k]} -> {[round(v, 6) for v in res['tuned'][k]]}")
-    if "held_out" in res:
-        ho = res["held_out"]
-        print(
-            f"  held-out {', '.join(ho['references'])}: MSE {ho['initial']['mse']:.6g} -> "
-            f"{ho['tuned']['mse']:.6g}"
-        )
-    print(f"wrote {out}/tune.json, loss.png, run/")
-    return 0
+# command -> (study module, spec from args, default folder from args, options from args)
+COMMANDS = {
+    "run": (
+        "run",
+        _load,
+        _stem,
+        lambda a: dict(figure=not a.no_figure, extra_figure=a.figure, record_jacobians=a.jacobians),
+    ),
+    "table1": ("table1", _load, lambda a: "table1", lambda a: dict(study=not a.no_study)),
+    "jacobians": ("jacobians", _load, lambda a: _stem(a) + "-jacobians", lambda a: {}),
+    "sweep": ("sweep", _sweep, _stem, lambda a: dict(quiet=a.quiet, figure=a.figure)),
+    "figures": ("figures", _study, None, lambda a: dict(only=_only(a))),
+    "claims": ("claims", _study, None, lambda a: {}),
+    "tune": ("tune", _load, lambda a: _stem(a) + "-tune", lambda a: {}),
+    "robustness": (
+        "robustness",
+        _robustness,
+        lambda a: "robustness",
+        lambda a: dict(quiet=a.quiet, figure=a.figure),
+    ),
+}
 
 
-def cmd_robustness(args) -> int:
-    from . import robustness
+def main(argv=None) -> int:
+    import importlib
 
-    study = robustness.load(args.config, samples=args.samples)
-    from . import io
+    args = _parser().parse_args(argv)
+    from ._setup import setup
 
-    out = _out_dir(args, "robustness")
-    res = robustness.run_study(study, out, quiet=args.quiet, figure=args.figure)
-    print(res["markdown"])
-    io.write_text(out / "robustness.md", res["markdown"])
-    print(f"wrote {out}/robustness.md, robustness.json, robustness.csv, robustness.png")
-    return 0
+    setup()
+    if args.command == "keys":
+        from .config import keys_markdown
 
-
-def cmd_keys(args) -> int:
-    from .config import keys_markdown
-
-    print(keys_markdown(), end="")
+        print(keys_markdown(), end="")
+        return 0
+    module, spec_of, folder, options = COMMANDS[args.command]
+    try:
+        opts = options(args)
+        spec = spec_of(args)  # every check before any computation or file
+        out = args.out if args.out is not None else Path("results") / folder(args)
+        study = importlib.import_module(f".studies.{module}", __package__)
+        print(study.report(study.run(spec, out, **opts)))
+    except ConfigError as e:
+        print(f"wmrjax: error: {e}", file=sys.stderr)
+        return 2
     return 0
 
 

@@ -1,4 +1,6 @@
-"""Sweeps: many closed-loop runs as one `jit(vmap(run))`, sharded over devices, resumable.
+"""Sweep specs: the sweep file's [sweep] and [[axis]] tables, validated, and its members.
+
+Sweeps: many closed-loop runs as one `jit(vmap(run))`, sharded over devices, resumable.
 
 A sweep file (`configs/sweep_*.toml`) names a base config and axes over traced values:
 
@@ -35,21 +37,13 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import equinox as eqx
-import jax
-import jax.numpy as jnp
 import numpy as np
-from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from . import config as C
-from . import io
-from .config import ConfigError
-from .rollout import run
+from ... import config as C
+from ...config import ConfigError
 
 METRICS = ("mse", "rmse", "max_error", "smc_u", "smc_w", "smc_u_measured", "smc_w_measured")
 
@@ -286,16 +280,18 @@ def _reference_axis(src, where, t, mode, folder: Path) -> Axis:
     )
 
 
+def lhs(rng: np.random.Generator, n: int, d: int) -> np.ndarray:
+    """A Latin hypercube of n points in [0, 1)^d: each axis' n strata hit once."""
+    return (np.stack([rng.permutation(n) for _ in range(d)], 1) + rng.random((n, d))) / n
+
+
 def members(sw: Sweep) -> dict:
     """The value of every axis for every member: {axis name: array (M,) or (M, k)}."""
     axes = sw.axes
     if sw.mode == "random":
         rng = np.random.default_rng(sw.seed)
         d, n = len(axes), sw.samples
-        if sw.method == "lhs":
-            u = (np.stack([rng.permutation(n) for _ in range(d)], 1) + rng.random((n, d))) / n
-        else:
-            u = rng.random((n, d))
+        u = lhs(rng, n, d) if sw.method == "lhs" else rng.random((n, d))
         return {
             a.name: a.range[0] + (a.range[1] - a.range[0]) * u[:, j] for j, a in enumerate(axes)
         }
@@ -311,238 +307,3 @@ def members(sw: Sweep) -> dict:
         else:
             out[a.name] = np.asarray([a.values[i] for i in ix], dtype=float)
     return out
-
-
-def _getter(axis: Axis):
-    if axis.key == "reference":
-        return lambda p: p.ref
-    return lambda p: C.leaf(p, C.KEYS[axis.key]["to"])
-
-
-def _set(batch, axis: Axis, vals: np.ndarray, base):
-    """Put one axis' values for a chunk into the batched leaf of the Problem."""
-    get = _getter(axis)
-    if axis.key == "reference":
-        refs = jax.tree.map(lambda *x: jnp.stack(x), *axis.references)
-        return eqx.tree_at(get, batch, jax.tree.map(lambda r: r[jnp.asarray(vals)], refs))
-    part, base_part = get(batch), get(base)
-    v = jnp.asarray(vals, jnp.float64 if part.dtype == jnp.uint32 else part.dtype)
-    if axis.index is not None:
-        new = part.at[:, axis.index].set(
-            (v * base_part[axis.index] if axis.relative else v).astype(part.dtype)
-        )
-    elif part.ndim == 2 and v.ndim == 1:  # a scalar for every element of a vector key
-        new = (
-            v[:, None] * base_part if axis.relative else jnp.broadcast_to(v[:, None], part.shape)
-        ).astype(part.dtype)
-    else:
-        new = (v * base_part if axis.relative else v).astype(part.dtype).reshape(part.shape)
-    return eqx.tree_at(get, batch, new)
-
-
-def chunk_problem(base, sw: Sweep, values: dict, idx: np.ndarray):
-    """(batch, varies): the Problem of members idx, where only the leaves that some axis sets
-    carry a leading member axis (`varies` marks them), so the rest stay unbatched in the vmap
-    (a reference kind shared by all members stays one `lax.switch` branch, for instance)."""
-    n = len(idx)
-    batch, varies = base, jax.tree.map(lambda _: False, base)
-    for a in sw.axes:
-        get = _getter(a)
-        if not any(jax.tree.leaves(get(varies))):
-            batch = eqx.tree_at(
-                get,
-                batch,
-                jax.tree.map(lambda x: jnp.broadcast_to(x, (n, *jnp.shape(x))), get(batch)),
-            )
-            varies = eqx.tree_at(get, varies, jax.tree.map(lambda _: True, get(varies)))
-        batch = _set(batch, a, values[a.name][idx], base)
-    return batch, varies
-
-
-TRACES = {"count": 0}
-
-
-def _run_member(pb, bound):
-    TRACES["count"] += 1  # runs at trace time only: counts compilations
-    out = run(pb, log=False)
-    m = out.metrics._asdict()
-    finite = m["finite"] & jnp.all(jnp.isfinite(out.final.K))
-    over = m["max_error"] > bound
-    ok = finite & ~over
-    masked = {k: jnp.where(ok, m[k], jnp.nan) for k in METRICS}
-    masked["final_gains"] = jnp.where(ok, out.final.K, jnp.nan)
-    masked["status"] = jnp.where(finite, jnp.where(over, 2, 0), 1)  # 0 ok, 1 non-finite, 2 bound
-    return masked
-
-
-@eqx.filter_jit
-def _run_chunk(varying, fixed, bound):
-    return jax.vmap(lambda v: _run_member(eqx.combine(v, fixed), bound))(varying)
-
-
-def mesh() -> Mesh:
-    """A 1-D mesh over every visible device (all hosts' devices under jax.distributed)."""
-    return Mesh(np.asarray(jax.devices()), ("members",))
-
-
-def _shard(tree, m: Mesh, spec):
-    """Global arrays over the mesh, each device taking its slice of the host's full copy (every
-    process builds the same chunk, so this works across hosts too)."""
-    sharding = NamedSharding(m, spec)
-
-    def put(x):
-        x = np.asarray(x)
-        return jax.make_array_from_callback(x.shape, sharding, lambda idx: x[idx])
-
-    return jax.tree.map(lambda x: put(x) if eqx.is_array(x) else x, tree)
-
-
-def _gather(x):
-    if jax.process_count() > 1:
-        from jax.experimental import multihost_utils
-
-        return np.asarray(multihost_utils.process_allgather(x, tiled=True))
-    return np.asarray(x)
-
-
-STATUS = {0: "ok", 1: "diverged: non-finite state", 2: "diverged: error above bound"}
-
-
-def run_sweep(
-    sw: Sweep,
-    out: Path,
-    quiet: bool = False,
-    stop_after: int | None = None,
-    values: dict | None = None,
-) -> dict:
-    """Run (or resume) a sweep into `out`; returns the final table (None if stopped early).
-    `values` ({axis name: array}) replaces the members drawn from `sw` (its `raw` must then
-    describe them, for the manifest)."""
-    out = Path(out)
-    manifest = dict(sw.describe(), digest=sw.digest(), chunk=sw.chunk)
-    _claim(out, manifest, sw)
-    base = C.to_problem(sw.base)
-    values = members(sw) if values is None else values
-    M = len(next(iter(values.values())))
-    m = mesh()
-    chunk = math.ceil(min(sw.chunk, M) / m.size) * m.size
-    n_chunks = math.ceil(M / chunk)
-    bar = None
-    if not quiet and jax.process_index() == 0:
-        from tqdm import tqdm
-
-        bar = tqdm(total=M, unit="member", desc=Path(sw.source).stem)
-    t0 = time.perf_counter()
-    for c in range(n_chunks):
-        path = out / "chunks" / f"chunk_{c:05d}.npz"
-        idx = np.arange(c * chunk, min((c + 1) * chunk, M))
-        if not path.exists():
-            if stop_after is not None and c >= stop_after:
-                if bar:
-                    bar.close()
-                return None
-            padded = np.concatenate([idx, np.full(chunk - len(idx), idx[0])])
-            batch, varies = chunk_problem(base, sw, values, padded)
-            varying, fixed = eqx.partition(batch, varies)
-            res = _run_chunk(
-                _shard(varying, m, PartitionSpec("members")),
-                _shard(fixed, m, PartitionSpec()),
-                sw.error_bound,
-            )
-            res = {k: _gather(v)[: len(idx)] for k, v in res.items()}
-            if jax.process_index() == 0:
-                io.write_npz(path, dict(res, members=idx))
-        if bar:
-            bar.update(len(idx))
-    if bar:
-        bar.close()
-    table = _collect(out, sw, values, n_chunks)
-    table["seconds"] = time.perf_counter() - t0
-    if jax.process_index() == 0:
-        _write_results(out, sw, table)
-    return table
-
-
-def _claim(out: Path, manifest: dict, sw: Sweep):
-    """Refuse a non-empty folder that holds another sweep; write the manifest otherwise."""
-    mf = out / "manifest.json"
-    if mf.exists():
-        old = json.loads(mf.read_text())
-        if old.get("digest") == manifest["digest"] and old.get("chunk") == manifest["chunk"]:
-            return
-        raise ConfigError(
-            f"{sw.source}: --out {out}: holds the results of a different sweep "
-            f"({old.get('source')}, digest {old.get('digest')}); refusing to "
-            "overwrite them (choose another --out)"
-        )
-    if out.exists() and any(out.iterdir()):
-        raise ConfigError(
-            f"{sw.source}: --out {out}: is not empty and holds no sweep manifest; "
-            "refusing to write into it (choose another --out)"
-        )
-    if jax.process_index() == 0:
-        io.write_json(mf, manifest)
-
-
-def _collect(out: Path, sw: Sweep, values: dict, n_chunks: int) -> dict:
-    parts = [dict(np.load(out / "chunks" / f"chunk_{c:05d}.npz")) for c in range(n_chunks)]
-    res = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
-    cols = {"member": res.pop("members")}
-    for a in sw.axes:
-        v = values[a.name]
-        if a.key == "reference":
-            cols[a.name] = np.asarray([a.values[i] for i in v])
-        elif v.ndim == 2:  # vector values: one column per element
-            cols.update({f"{a.name}[{j}]": v[:, j] for j in range(v.shape[1])})
-        elif a.relative:  # the value the member ran with, not its multiplier
-            section, field = a.key.split(".", 1)
-            b = getattr(getattr(sw.base, section), field)
-            if isinstance(b, tuple) and a.index is None:
-                cols[f"{a.name} (x base)"] = v
-            else:
-                cols[a.name] = v * (b[a.index] if isinstance(b, tuple) else b)
-        else:
-            cols[a.name] = v
-    for k in METRICS:
-        cols[k] = res[k]
-    for i, g in enumerate(("K_x", "K_y", "K_theta")):
-        cols[f"final_{g}"] = res["final_gains"][:, i]
-    cols["status"] = np.asarray([STATUS[int(s)] for s in res["status"]])
-    return cols
-
-
-def _write_results(out: Path, sw: Sweep, table: dict):
-    cols = {k: v for k, v in table.items() if k != "seconds"}
-    io.write_npz(out / "results.npz", cols)
-    names = list(cols)
-    lines = [",".join(names)]
-    for i in range(len(cols["member"])):
-        lines.append(",".join(_csv(cols[k][i]) for k in names))
-    io.write_text(out / "results.csv", "\n".join(lines) + "\n")
-    ok = cols["status"] == "ok"
-    order = np.argsort(np.where(ok, cols["mse"], np.inf))[: min(10, int(ok.sum()))]
-    best = [{k: _py(cols[k][i]) for k in names} for i in order]
-    io.write_json(
-        out / "summary.json",
-        dict(
-            source=sw.source,
-            members=len(cols["member"]),
-            ok=int(ok.sum()),
-            diverged=int((~ok).sum()),
-            seconds=table["seconds"],
-            devices=jax.device_count(),
-            best=best,
-            provenance=io.provenance(),
-        ),
-    )
-
-
-def _py(x):
-    return x.item() if hasattr(x, "item") else x
-
-
-def _csv(x):
-    x = _py(x)
-    if isinstance(x, str):
-        return '"' + x.replace('"', '""') + '"' if "," in x else x
-    return repr(x) if isinstance(x, float) else str(x)

@@ -14,16 +14,17 @@ results, not the digits.
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .config import Config, to_problem
-from .experiment import simulate
-from .metrics import PI
-from .rollout import run
+from .. import rollout
+from ..config import Config, to_problem
+from ..metrics import PI
+from .run import simulate
 
 PAPER_TABLE1 = {
     "mse": (0.1335, 0.0545, 59.18),
@@ -50,7 +51,9 @@ def source_variant(cfg: Config, source: str) -> Config:
 @eqx.filter_jit
 def _eta_sweep(pb, scales):
     def one(s):
-        return run(eqx.tree_at(lambda p: p.gains.law.eta, pb, pb.gains.law.eta * s), log=False)
+        return rollout.run(
+            eqx.tree_at(lambda p: p.gains.law.eta, pb, pb.gains.law.eta * s), log=False
+        )
 
     return jax.vmap(one)(scales)
 
@@ -147,3 +150,24 @@ def markdown(res: dict) -> str:
                 f"{p['smc_u']:.1f} % | {p['smc_w']:.1f} % | ({g}) |"
             )
     return "\n".join(lines) + "\n"
+
+
+def run(cfg: Config, workdir: Path, study: bool = True) -> dict:
+    """`wmrjax table1`: DIR/table1.json, table1.md and the two runs' logs.npz."""
+    from .. import io
+
+    workdir = Path(workdir)
+    res = table1(cfg, study=study)
+    logs = res.pop("logs")
+    res["markdown"] = markdown(res)
+    io.write_json(workdir / "table1.json", dict(res, provenance=io.provenance()))
+    io.write_text(workdir / "table1.md", res["markdown"])
+    io.write_npz(
+        workdir / "logs.npz",
+        {f"{run}_{k}": v for run, log in logs.items() for k, v in log.items()},
+    )
+    return dict(res, workdir=workdir)
+
+
+def report(res: dict) -> str:
+    return res["markdown"] + f"wrote {res['workdir']}/table1.json, table1.md, logs.npz"

@@ -24,8 +24,8 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from . import config as C
-from .rollout import run
+from .. import config as C
+from .. import rollout
 
 
 def _to_theta(name, x):
@@ -82,7 +82,7 @@ def loss_fn(theta: dict, pb, refs, s0s, tc: C.TuneConfig, checkpoint: bool):
     q = with_values(pb, values)
 
     def one(ref, s0):
-        m = run(
+        m = rollout.run(
             eqx.tree_at(lambda p: (p.ref, p.q0, p.v0), q, (ref, s0[:3], s0[3:])),
             log=False,
             checkpoint=checkpoint,
@@ -163,3 +163,38 @@ def tuned_config(cfg: C.Config, tuned: dict) -> C.Config:
             **{section: dataclasses.replace(sec, **{key: tuple(v) if isinstance(v, list) else v})},
         )
     return cfg
+
+
+def run(cfg: C.Config, workdir: Path) -> dict:
+    """`wmrjax tune`: DIR/tune.json, loss.png and a run with the tuned values in DIR/run/."""
+    from .. import io, plots
+    from .run import run_and_write
+
+    initial_theta(cfg, cfg.tune.params)  # refuse starting values outside the domain early
+    workdir = Path(workdir)
+    print(f"{cfg.source}: tuning {', '.join(cfg.tune.params)} for {cfg.tune.steps} steps")
+    res = tune(cfg, log_every=max(1, cfg.tune.steps // 10))
+    io.write_json(workdir / "tune.json", dict(res, config=cfg.source, provenance=io.provenance()))
+    io.write_figure(workdir / "loss.png", plots.loss_curve(res["history"]))
+    run_and_write(tuned_config(cfg, res["tuned"]), workdir / "run")
+    return dict(res, workdir=workdir)
+
+
+def report(res: dict) -> str:
+    h = res["history"]
+    lines = [
+        f"  training loss {h[0]['loss']:.6g} -> {h[-1]['loss']:.6g} "
+        f"({res['train_members']} members)"
+    ]
+    for k in res["params"]:
+        tuned = res["tuned"][k]
+        tuned = [round(v, 6) for v in tuned] if isinstance(tuned, list) else round(tuned, 6)
+        lines.append(f"  {k}: {res['initial'][k]} -> {tuned}")
+    if "held_out" in res:
+        ho = res["held_out"]
+        lines.append(
+            f"  held-out {', '.join(ho['references'])}: MSE {ho['initial']['mse']:.6g} -> "
+            f"{ho['tuned']['mse']:.6g}"
+        )
+    lines.append(f"wrote {res['workdir']}/tune.json, loss.png, run/")
+    return "\n".join(lines)

@@ -21,9 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import config as C
-from . import io, sweep
-from .config import ConfigError
+from .. import config as C
+from .. import io
+from ..config import ConfigError
+from . import sweep
 
 FACTORS = {  # uncertainty key -> (config key, relative)
     "mass": ("robot.mass", True),
@@ -163,7 +164,7 @@ def draws(st: Robustness) -> dict:
     """The uncertainty of every draw: {sweep axis name: values}, shared by every controller."""
     rng = np.random.default_rng(st.seed)
     n, names = st.samples, list(st.ranges)
-    u = (np.stack([rng.permutation(n) for _ in names], 1) + rng.random((n, len(names)))) / n
+    u = sweep.lhs(rng, n, len(names))
     out = {
         FACTORS[k][0]: lo + (hi - lo) * u[:, j] for j, (k, (lo, hi)) in enumerate(st.ranges.items())
     }
@@ -249,7 +250,7 @@ def run_study(st: Robustness, out: Path, quiet: bool = False, figure: Path | Non
         out / "robustness.json",
         dict(source=st.source, gains=g, summary=summary, provenance=io.provenance()),
     )
-    from . import plots
+    from .. import plots
 
     for path in [out / "robustness.png"] + ([figure] if figure else []):
         io.write_figure(
@@ -325,3 +326,17 @@ def markdown(st: Robustness, g: dict, summary: dict) -> str:
             f"({s['common_draws']} draws) | {f[0]} ({f[1]:+.2f}) |"
         )
     return "\n".join(lines) + "\n"
+
+
+def run(st: Robustness, workdir: Path, quiet: bool = False, figure: Path | None = None) -> dict:
+    """`wmrjax robustness`: the study into workdir, DIR/robustness.md beside its tables."""
+    workdir = Path(workdir)
+    res = run_study(st, workdir, quiet=quiet, figure=figure)
+    io.write_text(workdir / "robustness.md", res["markdown"])
+    return dict(res, workdir=workdir)
+
+
+def report(res: dict) -> str:
+    return res["markdown"] + (
+        f"wrote {res['workdir']}/robustness.md, robustness.json, robustness.csv, robustness.png"
+    )

@@ -3,11 +3,13 @@ verdict (`wmrjax claims`).  A claim that does not hold is reported as such, neve
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
-from . import metrics
-from .paper import PAPER_TABLE1
+from .. import metrics
 from .study import Study, window_error
+from .table1 import PAPER_TABLE1
 
 
 def _flatness(x: np.ndarray, fs: float) -> float:
@@ -110,7 +112,7 @@ def check(study: Study) -> list[dict]:
     return out
 
 
-def report(results: list[dict]) -> str:
+def _table(results: list[dict]) -> str:
     lines = []
     for r in results:
         verdict = "HOLDS" if r["holds"] else "DOES NOT HOLD"
@@ -122,3 +124,19 @@ def report(results: list[dict]) -> str:
     n = sum(r["holds"] for r in results)
     lines.append(f"{n} of {len(results)} claims hold in this simulation.")
     return "\n".join(lines)
+
+
+def run(study: Study, workdir: Path) -> dict:
+    """`wmrjax claims`: every testable claim with its evidence and verdict; DIR/claims.json."""
+    from .. import io
+
+    res = check(study)
+    io.write_json(
+        Path(workdir) / "claims.json",
+        dict(claims=res, sets=list(study.sets), provenance=io.provenance()),
+    )
+    return dict(claims=res, workdir=Path(workdir))
+
+
+def report(res: dict) -> str:
+    return _table(res["claims"]) + f"\nwrote {res['workdir']}/claims.json"

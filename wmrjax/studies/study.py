@@ -26,11 +26,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import config as C
-from .experiment import simulate
-from .rollout import run
+from .. import config as C
+from ..rollout import run
+from .run import simulate
 
-CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 LINEAR = ("reference.kind=linear", "reference.speed=0.3", "reference.heading=0.0")
 PATHS = {
     "sinusoid": (),

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from . import io, plots
+from .. import io, plots
 from .study import GAMMA_Y, Study
 
 
@@ -135,3 +135,12 @@ def write(names, out: Path, study: Study) -> list[Path]:
         )
         written.append(out / f"{name}.png")
     return written
+
+
+def run(study: Study, workdir: Path, only=None) -> dict:
+    """`wmrjax figures`: every figure (or those named) with its caption, into workdir."""
+    return dict(paths=write(only or list(FIGURES), Path(workdir), study))
+
+
+def report(res: dict) -> str:
+    return "\n".join(f"wrote {p} and its caption" for p in res["paths"])

@@ -6,14 +6,13 @@ from pathlib import Path
 
 import equinox as eqx
 
-from . import io, metrics, plots
-from .config import Config, source, to_problem
-from .rollout import run
+from .. import io, metrics, plots, rollout
+from ..config import Config, source, to_problem
 
 
 @eqx.filter_jit
 def _run_log(pb, record: tuple):
-    return run(pb, record=record)
+    return rollout.run(pb, record=record)
 
 
 def recorded(cfg: Config) -> tuple:
@@ -63,3 +62,15 @@ def metrics_table(m: dict, cfg: Config) -> str:
         f"  {'final gains':<20} ({K})",
     ]
     return "\n".join(lines)
+
+
+def run(cfg: Config, workdir: Path, figure: bool = True, extra_figure=None, record_jacobians=False):
+    """`wmrjax run`: one config, its files in workdir."""
+    result = run_and_write(cfg, workdir, figure=figure, record_jacobians=record_jacobians)
+    if extra_figure:
+        io.write_figure(extra_figure, plots.run_figure(result["log"], Path(cfg.source).name))
+    return dict(result, cfg=cfg, workdir=Path(workdir))
+
+
+def report(res: dict) -> str:
+    return metrics_table(res["metrics"], res["cfg"]) + f"\nwrote {res['workdir']}/"

@@ -1,0 +1,172 @@
+"""The sweep engine: a chunk of members as one `jit(vmap(run))`, sharded over devices.
+
+Only the Problem leaves that some axis sets carry a member axis; the chunk's members are
+sharded over every visible device (one mesh axis, every host's under jax.distributed); each
+member's metrics are masked where it diverged, so vmap keeps the others untouched.  Chunks are
+written and resumed by `store`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from ... import config as C
+from ... import io
+from ...rollout import run
+from .spec import METRICS, Axis, Sweep, members
+from .store import claim, collect, write_results
+
+
+def _getter(axis: Axis):
+    if axis.key == "reference":
+        return lambda p: p.ref
+    return lambda p: C.leaf(p, C.KEYS[axis.key]["to"])
+
+
+def _set(batch, axis: Axis, vals: np.ndarray, base):
+    """Put one axis' values for a chunk into the batched leaf of the Problem."""
+    get = _getter(axis)
+    if axis.key == "reference":
+        refs = jax.tree.map(lambda *x: jnp.stack(x), *axis.references)
+        return eqx.tree_at(get, batch, jax.tree.map(lambda r: r[jnp.asarray(vals)], refs))
+    part, base_part = get(batch), get(base)
+    v = jnp.asarray(vals, jnp.float64 if part.dtype == jnp.uint32 else part.dtype)
+    if axis.index is not None:
+        new = part.at[:, axis.index].set(
+            (v * base_part[axis.index] if axis.relative else v).astype(part.dtype)
+        )
+    elif part.ndim == 2 and v.ndim == 1:  # a scalar for every element of a vector key
+        new = (
+            v[:, None] * base_part if axis.relative else jnp.broadcast_to(v[:, None], part.shape)
+        ).astype(part.dtype)
+    else:
+        new = (v * base_part if axis.relative else v).astype(part.dtype).reshape(part.shape)
+    return eqx.tree_at(get, batch, new)
+
+
+def chunk_problem(base, sw: Sweep, values: dict, idx: np.ndarray):
+    """(batch, varies): the Problem of members idx, where only the leaves that some axis sets
+    carry a leading member axis (`varies` marks them), so the rest stay unbatched in the vmap
+    (a reference kind shared by all members stays one `lax.switch` branch, for instance)."""
+    n = len(idx)
+    batch, varies = base, jax.tree.map(lambda _: False, base)
+    for a in sw.axes:
+        get = _getter(a)
+        if not any(jax.tree.leaves(get(varies))):
+            batch = eqx.tree_at(
+                get,
+                batch,
+                jax.tree.map(lambda x: jnp.broadcast_to(x, (n, *jnp.shape(x))), get(batch)),
+            )
+            varies = eqx.tree_at(get, varies, jax.tree.map(lambda _: True, get(varies)))
+        batch = _set(batch, a, values[a.name][idx], base)
+    return batch, varies
+
+
+TRACES = {"count": 0}
+
+
+def _run_member(pb, bound):
+    TRACES["count"] += 1  # runs at trace time only: counts compilations
+    out = run(pb, log=False)
+    m = out.metrics._asdict()
+    finite = m["finite"] & jnp.all(jnp.isfinite(out.final.K))
+    over = m["max_error"] > bound
+    ok = finite & ~over
+    masked = {k: jnp.where(ok, m[k], jnp.nan) for k in METRICS}
+    masked["final_gains"] = jnp.where(ok, out.final.K, jnp.nan)
+    masked["status"] = jnp.where(finite, jnp.where(over, 2, 0), 1)  # 0 ok, 1 non-finite, 2 bound
+    return masked
+
+
+@eqx.filter_jit
+def _run_chunk(varying, fixed, bound):
+    return jax.vmap(lambda v: _run_member(eqx.combine(v, fixed), bound))(varying)
+
+
+def mesh() -> Mesh:
+    """A 1-D mesh over every visible device (all hosts' devices under jax.distributed)."""
+    return Mesh(np.asarray(jax.devices()), ("members",))
+
+
+def _shard(tree, m: Mesh, spec):
+    """Global arrays over the mesh, each device taking its slice of the host's full copy (every
+    process builds the same chunk, so this works across hosts too)."""
+    sharding = NamedSharding(m, spec)
+
+    def put(x):
+        x = np.asarray(x)
+        return jax.make_array_from_callback(x.shape, sharding, lambda idx: x[idx])
+
+    return jax.tree.map(lambda x: put(x) if eqx.is_array(x) else x, tree)
+
+
+def _gather(x):
+    if jax.process_count() > 1:
+        from jax.experimental import multihost_utils
+
+        return np.asarray(multihost_utils.process_allgather(x, tiled=True))
+    return np.asarray(x)
+
+
+def run_sweep(
+    sw: Sweep,
+    out: Path,
+    quiet: bool = False,
+    stop_after: int | None = None,
+    values: dict | None = None,
+) -> dict:
+    """Run (or resume) a sweep into `out`; returns the final table (None if stopped early).
+    `values` ({axis name: array}) replaces the members drawn from `sw` (its `raw` must then
+    describe them, for the manifest)."""
+    out = Path(out)
+    manifest = dict(sw.describe(), digest=sw.digest(), chunk=sw.chunk)
+    claim(out, manifest, sw)
+    base = C.to_problem(sw.base)
+    values = members(sw) if values is None else values
+    M = len(next(iter(values.values())))
+    m = mesh()
+    chunk = math.ceil(min(sw.chunk, M) / m.size) * m.size
+    n_chunks = math.ceil(M / chunk)
+    bar = None
+    if not quiet and jax.process_index() == 0:
+        from tqdm import tqdm
+
+        bar = tqdm(total=M, unit="member", desc=Path(sw.source).stem)
+    t0 = time.perf_counter()
+    for c in range(n_chunks):
+        path = out / "chunks" / f"chunk_{c:05d}.npz"
+        idx = np.arange(c * chunk, min((c + 1) * chunk, M))
+        if not path.exists():
+            if stop_after is not None and c >= stop_after:
+                if bar:
+                    bar.close()
+                return None
+            padded = np.concatenate([idx, np.full(chunk - len(idx), idx[0])])
+            batch, varies = chunk_problem(base, sw, values, padded)
+            varying, fixed = eqx.partition(batch, varies)
+            res = _run_chunk(
+                _shard(varying, m, PartitionSpec("members")),
+                _shard(fixed, m, PartitionSpec()),
+                sw.error_bound,
+            )
+            res = {k: _gather(v)[: len(idx)] for k, v in res.items()}
+            if jax.process_index() == 0:
+                io.write_npz(path, dict(res, members=idx))
+        if bar:
+            bar.update(len(idx))
+    if bar:
+        bar.close()
+    table = collect(out, sw, values, n_chunks)
+    table["seconds"] = time.perf_counter() - t0
+    if jax.process_index() == 0:
+        write_results(out, sw, table)
+    return table
