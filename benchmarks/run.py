@@ -47,7 +47,7 @@ def sweep_fn(pb):
     from wmrjax.rollout import run
 
     def one(eta):
-        return run(eqx.tree_at(lambda p: p.adapt.eta, pb, eta), "metrics")["metrics"]["mse"]
+        return run(eqx.tree_at(lambda p: p.gains.law.eta, pb, eta), log=False).metrics.mse
 
     return jax.jit(jax.vmap(one))
 
@@ -55,14 +55,16 @@ def sweep_fn(pb):
 def time_sweep(dtype: str, members: int, periods: int, repeats: int = 3):
     import jax
     import jax.numpy as jnp
+    from jax.sharding import NamedSharding, PartitionSpec
 
     from wmrjax.studies import sweep
 
     _, pb = problem(dtype, periods)
-    etas = pb.adapt.eta * jnp.linspace(0.5, 2.0, members, dtype=pb.adapt.eta.dtype)[:, None]
+    eta = pb.gains.law.eta
+    etas = eta * jnp.linspace(0.5, 2.0, members, dtype=eta.dtype)[:, None]
     m = sweep.mesh()
     if members % m.size == 0:  # shard the members over the devices, as `wmrjax sweep` does
-        etas = jax.device_put(etas, sweep.NamedSharding(m, sweep.PartitionSpec("members")))
+        etas = jax.device_put(etas, NamedSharding(m, PartitionSpec("members")))
     f = sweep_fn(pb)
     t0 = time.perf_counter()
     compiled = f.lower(etas).compile()
@@ -97,8 +99,8 @@ def numpy_check(periods: int):
     from wmrjax import rollout
 
     cfg, pb = problem("float64", periods)
-    carry, static = eqx.filter_jit(rollout.init)(pb)
-    mlp = eqx.combine(carry.net, static)
+    carry = eqx.filter_jit(rollout.init)(pb)
+    mlp = eqx.combine(carry.sources[0].params, pb.gains.source.static(pb.s0.dtype))
     net = dict(
         W1=mlp.layers[0].weight,
         b1=mlp.layers[0].bias,
@@ -132,16 +134,16 @@ def numpy_check(periods: int):
     t0 = time.perf_counter()
     ref = numpy_loop.run(p, {k: np.asarray(v) for k, v in net.items()}, periods)
     t_np = time.perf_counter() - t0
-    out = jax.jit(lambda q: rollout.run(q, "metrics"))(pb)
+    out = jax.jit(lambda q: rollout.run(q, log=False))(pb).metrics
     return dict(
         periods=periods,
         numpy_s=t_np,
         numpy_periods_per_s=periods / t_np,
         numpy_mse=ref["mse"],
-        wmrjax_mse=float(out["metrics"]["mse"]),
+        wmrjax_mse=float(out.mse),
         numpy_smc_w=ref["smc_w"],
-        wmrjax_smc_w=float(out["metrics"]["smc_w"]),
-        mse_rel_diff=abs(ref["mse"] - float(out["metrics"]["mse"])) / ref["mse"],
+        wmrjax_smc_w=float(out.smc_w),
+        mse_rel_diff=abs(ref["mse"] - float(out.mse)) / ref["mse"],
     )
 
 
