@@ -208,3 +208,15 @@ def test_network_after_warmup_predicts_held_out_periods():
     # and the warm-up is what does it: an untrained network is far off
     pred0, jac0 = held_out_errors(problem("table1", "network.warmup=0"))
     assert pred0 > 0.5 and jac0 > 0.5
+
+
+def test_recorded_sources_are_those_defined_for_the_platform():
+    """Eq. 52 needs the PD loop: under the dynamic-level controller only exact and nn are
+    recorded (and compared), with the PD platform all three."""
+    from helpers import cfg
+
+    from wmrjax.studies.run import recorded
+
+    dyn = cfg("disturbance", "controller.type=dynamic_nn", "adaptation.enabled=false")
+    assert [s.name for s in recorded(dyn)] == ["exact", "nn"]
+    assert [s.name for s in recorded(cfg("table1"))] == ["exact", "analytic", "nn"]

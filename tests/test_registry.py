@@ -1,8 +1,6 @@
 """The key registry: every traced key can be swept (and changes the run), every continuous one
 tuned, and the README's config table is the one `wmrjax keys` prints."""
 
-from pathlib import Path
-
 import jax.numpy as jnp
 import numpy as np
 from helpers import CONFIGS, ROOT
@@ -105,4 +103,3 @@ def test_every_key_lands_in_the_problem_of_some_variant():
         pb = C.to_problem(C.load(CONFIGS / f"{name}.toml", list(sets)))
         seen |= {p for p in paths if C.leaf(pb, p) is not None}
     assert seen == paths, sorted(paths - seen)
-    assert Path(C.__file__).name == "config.py"

@@ -38,7 +38,7 @@ def key(
 
     kind: float | int | bool | str | vec | strs | vecs | any; `check(value) -> error or None`.
     to: the path of the `rollout.Problem` field the value lands in (None: not part of a run,
-        or it selects a variant type, see `VARIANTS`); `convert(value, cfg)` makes that value.
+        or it selects a variant type, see `variants`); `convert(value, cfg)` makes that value.
     fixed: why it is not a sweep axis although it lands in a traced leaf (a static field is
         never one: it changes array shapes or the compiled program).
     """
@@ -649,10 +649,6 @@ def read_toml(path: str | Path) -> dict:
 # The registry, derived from the declarations above: every key once, with where it lands.
 
 
-def _spec_of(cls, name):
-    return next(f for f in dataclasses.fields(cls) if f.name == name).metadata
-
-
 KEYS = {
     f"{section}.{f.name}": f.metadata
     for section, cls in _SECTION_CLASSES.items()
@@ -722,32 +718,31 @@ def _build(cls, prefix: str, placed: dict, nodes: dict):
 def to_problem(cfg: Config, record_dtype: str | None = None):
     """The `rollout.Problem` of a config, built from the registry: each key's value lands at its
     `to` path, inside the variant types that `variants(cfg)` chooses."""
+    from .rollout import Problem
+
+    return _build(Problem, "", _placed(cfg, _dtype(cfg, record_dtype)), variants(cfg))
+
+
+def _dtype(cfg: Config, name: str | None = None):
+    """The run's array dtype (refused where float64 is asked for without x64)."""
     import jax.numpy as jnp
 
     from ._setup import require_dtype
-    from .rollout import Problem
 
-    dtype = record_dtype or cfg.sim.dtype
-    require_dtype(dtype, cfg.source)
-    dt = jnp.float64 if dtype == "float64" else jnp.float32
-    return _build(Problem, "", _placed(cfg, dt), variants(cfg))
+    name = name or cfg.sim.dtype
+    require_dtype(name, cfg.source)
+    return jnp.float64 if name == "float64" else jnp.float32
 
 
 def source(cfg: Config, name: str):
     """The Jacobian source `name` (exact | analytic | nn) as this config would build it, e.g. to
     record beside the gains' own (`rollout.run(pb, record=...)`)."""
-    import jax.numpy as jnp
-
     from .adaptation import Adaptive
 
     cfg = dataclasses.replace(
         cfg, adaptation=dataclasses.replace(cfg.adaptation, enabled=True, jacobian=name)
     )
-    dt = jnp.float64 if cfg.sim.dtype == "float64" else jnp.float32
-    nodes = variants(cfg)
-    placed = _placed(cfg, dt)
-    src = _build(Adaptive, "gains", placed, nodes).source
-    return src
+    return _build(Adaptive, "gains", _placed(cfg, _dtype(cfg)), variants(cfg)).source
 
 
 def leaf(pb, path: str):

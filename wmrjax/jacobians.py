@@ -44,6 +44,11 @@ class AbstractJacobian(eqx.Module):
     name: ClassVar[str]
     forward: ClassVar[bool] = False  # needs the period run in forward mode (`linearise`)
 
+    @classmethod
+    def applies_to(cls, platform_type) -> bool:
+        """Whether this source is defined for a platform of that type (all by default)."""
+        return True
+
     def init(self, pb, key: Array):
         """The source's own state before the first period (none by default)."""
         return ()
@@ -63,7 +68,13 @@ class Exact(AbstractJacobian):
 
 
 class Analytic(AbstractJacobian):
+    """Eq. 52 needs the PD loop's K_P and the robot's M̄: it is defined for `PDLoop` only."""
+
     name: ClassVar[str] = "analytic"
+
+    @classmethod
+    def applies_to(cls, platform_type) -> bool:
+        return issubclass(platform_type, PDLoop)
 
     def observe(self, pb, state, obs, J_forward):
         return analytic(pb.platform, obs.s[2], obs.Ts), state
@@ -117,7 +128,7 @@ def compare(log: dict, gamma) -> dict:
 
     ge = g(Je)
     out = {}
-    for name in ("analytic", "nn"):
+    for name in [k[2:] for k in log if k.startswith("J_") and k != "J_exact"]:
         J = np.asarray(log[f"J_{name}"])
         rel = np.linalg.norm(J - Je, axis=(1, 2)) / np.linalg.norm(Je, axis=(1, 2))
         gs = g(J)

@@ -6,7 +6,7 @@
     PI = (fixed − adaptive) / fixed × 100                  (Eq. 67)
     PSD of e_tr by Welch's method (Fig. 19)
 
-`rollout.run` accumulates the same sums inside the scan (metrics-only mode); the tests check that
+`rollout.run` accumulates the same sums inside the scan (`run(pb, log=False)`); the tests check that
 the two agree.
 """
 

@@ -123,14 +123,16 @@ def period(
 class Quiet(eqx.Module):
     """No measurement noise."""
 
-    def draw(self, key: Array, n: int, dtype):
+    def draw(self, key: Array, k: Array, n: int, dtype):
         return None
 
 
 class VelocityNoise(eqx.Module):
-    """Gaussian noise of std (σ_u, σ_ω) on the velocity measured at each substep."""
+    """Gaussian noise of std (σ_u, σ_ω) on the velocity measured at each substep; period k's
+    draw comes from the run's key folded with 3, then k."""
 
     std: Array  # (2,)
 
-    def draw(self, key: Array, n: int, dtype):
+    def draw(self, key: Array, k: Array, n: int, dtype):
+        key = jax.random.fold_in(jax.random.fold_in(key, 3), k)
         return self.std * jax.random.normal(key, (n, 2), dtype)

@@ -54,6 +54,8 @@ def jacobian_figure(log: dict, title: str = ""):
         for j in range(2):
             a = ax[i, j]
             for name, (c, ls) in styles.items():
+                if f"J_{name}" not in log:  # a source not defined for the run's platform
+                    continue
                 a.plot(t, log[f"J_{name}"][:, i, j], color=c, ls=ls, lw=1.2, label=name)
             a.set_ylabel(rf"$\partial {rows[i]}/\partial {cols[j]}$")
     ax[0, 0].legend()

@@ -20,7 +20,7 @@ pure and jit-able and a sweep is `vmap` of it.  `run` returns a `Rollout(metrics
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import equinox as eqx
 import jax
@@ -72,7 +72,7 @@ class Acc(NamedTuple):
 
 class Carry(NamedTuple):
     s: Array
-    platform: object  # the platform's own state (`AbstractPlatform.init`)
+    platform: Any  # a pytree: the platform's own state (`AbstractPlatform.init`)
     gains: GainState
     sources: tuple  # each Jacobian source's state
     ref: tuple  # (q_r, v_r, ω_r) at this sample, evaluated once in the period before
@@ -154,8 +154,7 @@ def step(pb: Problem, carry: Carry, k: Array, record: tuple = ()):
     e_p = tracking_error(s[:3], q_r)
     v_made = backstepping(e_p, v_r, w_r, carry.gains.K)  # 2
     v_c = v_made + pb.delay * (carry.acc.v_prev - v_made)  # sent: one period late if delay = 1
-    key = jax.random.fold_in(jax.random.fold_in(jax.random.key(pb.seed), 3), k)
-    noise = pb.sensor.draw(key, pb.n, s.dtype)
+    noise = pb.sensor.draw(jax.random.key(pb.seed), k, pb.n, s.dtype)
     srcs = sources(pb, record)
     (s1, plat1, tau), J_fwd = linearise(  # 3
         srcs,

@@ -7,7 +7,7 @@ from pathlib import Path
 import equinox as eqx
 
 from .. import io, metrics, plots, rollout
-from ..config import Config, source, to_problem
+from ..config import Config, source, to_problem, variants
 
 
 @eqx.filter_jit
@@ -16,8 +16,11 @@ def _run_log(pb, record: tuple):
 
 
 def recorded(cfg: Config) -> tuple:
-    """Every Jacobian source, to log beside the run's own (`--jacobians`)."""
-    return tuple(source(cfg, name) for name in ("exact", "analytic", "nn"))
+    """Every Jacobian source defined for the config's platform, to log beside the run's own
+    (`--jacobians`; Eq. 52 has no meaning under the dynamic-level controller)."""
+    platform = variants(cfg)["platform"]
+    sources = (source(cfg, name) for name in ("exact", "analytic", "nn"))
+    return tuple(s for s in sources if s.applies_to(platform))
 
 
 def simulate(cfg: Config, record_jacobians: bool = False) -> dict:
