@@ -36,7 +36,7 @@ def key(
 ):
     """A config key, declared once.
 
-    kind: float | int | bool | str | vec | strs | vecs | any; `check(value) -> error or None`.
+    kind: float | int | bool | str | vec | strs | vecs | list; `check(value) -> error or None`.
     to: the path of the `rollout.Problem` field the value lands in (None: not part of a run,
         or it selects a variant type, see `variants`); `convert(value, cfg)` makes that value.
     fixed: why it is not a sweep axis although it lands in a traced leaf (a static field is
@@ -504,6 +504,10 @@ def _value(src: str, where: str, meta: dict, v: Any):
         ):
             raise bad(f"a list of lists of {n} numbers")
         v = tuple(tuple(float(x) for x in r) for r in v)
+    elif kind == "list":  # values of any kind, checked where they are used
+        if not isinstance(v, list) or not v:
+            raise bad("a non-empty list")
+        v = tuple(v)
     elif kind == "vec":
         n = meta["length"]
         if not isinstance(v, list) or len(v) != n:
@@ -519,21 +523,26 @@ def _value(src: str, where: str, meta: dict, v: Any):
 
 
 def _section(src: str, name: str, table: Any):
-    cls = _SECTION_CLASSES[name]
+    return section(src, f"[{name}]", table, _SECTION_CLASSES[name])
+
+
+def section(src: str, where: str, table: Any, cls):
+    """Validate one TOML table against a dataclass of `key()` declarations: the one validator
+    of every file wmrjax reads (run configs, [sweep]/[[axis]], [robustness]/[uncertainty])."""
     if not isinstance(table, dict):
-        raise ConfigError(f"{src}: [{name}]: expected a table of keys, got {table!r}")
+        raise ConfigError(f"{src}: {where}: expected a table of keys, got {table!r}")
     fields = {f.name: f for f in dataclasses.fields(cls)}
     unknown = sorted(set(table) - set(fields))
     if unknown:
         raise ConfigError(
-            f"{src}: [{name}] {unknown[0]}: unknown key (expected one of: {', '.join(fields)})"
+            f"{src}: {where} {unknown[0]}: unknown key (expected one of: {', '.join(fields)})"
         )
     values = {}
     for k, f in fields.items():
         if k in table:
-            values[k] = _value(src, f"[{name}] {k}", f.metadata, table[k])
+            values[k] = _value(src, f"{where} {k}", f.metadata, table[k])
         elif f.metadata["required"]:
-            raise ConfigError(f"{src}: [{name}] {k}: missing (expected {f.metadata['doc']})")
+            raise ConfigError(f"{src}: {where} {k}: missing (expected {f.metadata['doc']})")
     return cls(**values)
 
 

@@ -59,6 +59,48 @@ class Robustness:
     raw: dict
 
 
+def _low_high(v):
+    return None if 0 <= v[0] <= v[1] else "[low, high] with 0 <= low <= high"
+
+
+def _positive_low(v):
+    return _low_high(v) or (None if v[0] > 0 else "[low, high] with a positive low end")
+
+
+@dataclasses.dataclass(frozen=True)
+class RobustnessSection:
+    """[robustness]: the study's own keys."""
+
+    base: str = C.key("str", doc="the path of a base config, relative to this file")
+    set: tuple = C.key("strs", (), "'section.key=value' overrides of the base for every run")
+    samples: int = C.key("int", 600, "random draws of the uncertainty", C.positive)
+    seed: int = C.key("int", 0, "seed of the draws", C.nonneg)
+    chunk: int = C.key("int", 256, "members per compiled call", C.positive)
+    error_bound: float = C.key("float", 5.0, "[m]: a larger e_tr counts as diverged", C.positive)
+    eta_scale: float = C.key("float", 1.0, "the adaptive controllers' η × this", C.nonneg)
+    tune_steps: int = C.key("int", 40, "tuning steps of the tuned fixed gains", C.positive)
+
+
+def _range(doc, check=_low_high):
+    return C.key("vec", None, doc, check, 2)
+
+
+@dataclasses.dataclass(frozen=True)
+class UncertaintySection:
+    """[uncertainty]: the ranges drawn (Latin hypercube), each optional."""
+
+    mass: tuple = _range("× the nominal mass")
+    inertia: tuple = _range("× the nominal inertia")
+    com_offset: tuple = _range("× the nominal CoM offset")
+    wheel_radius: tuple = _range("× the nominal wheel radius")
+    velocity_noise: tuple = _range("std of the velocity noise")
+    torque_limit: tuple = _range("per-wheel torque limit [N m]", _positive_low)
+    delay_share: float = C.key(
+        "float", 0.0, "share of draws with a one-period delay", lambda v: None if 0 <= v <= 1
+        else "a share in [0, 1]"
+    )  # fmt: skip
+
+
 def load(path, samples: int | None = None) -> Robustness:
     path = Path(path)
     raw = C.read_toml(path)
@@ -68,77 +110,24 @@ def load(path, samples: int | None = None) -> Robustness:
             raise ConfigError(
                 f"{src}: [{sec}]: unknown section (expected [robustness], [uncertainty])"
             )
-    r, u = raw.get("robustness", {}), raw.get("uncertainty", {})
-    known = {"base", "set", "samples", "seed", "chunk", "error_bound", "eta_scale", "tune_steps"}
-    for k in r:
-        if k not in known:
-            raise ConfigError(
-                f"{src}: [robustness] {k}: unknown key (expected one of: "
-                f"{', '.join(sorted(known))})"
-            )
-    for k in u:
-        if k not in (*FACTORS, "delay_share"):
-            raise ConfigError(
-                f"{src}: [uncertainty] {k}: unknown key (expected one of: "
-                f"{', '.join([*FACTORS, 'delay_share'])})"
-            )
-
-    def num(table, sec, k, default, check, what):
-        v = table.get(k, default)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not check(v):
-            raise ConfigError(f"{src}: [{sec}] {k}: expected {what}, got {v!r}")
-        return v
-
-    if not isinstance(r.get("base"), str):
-        raise ConfigError(f"{src}: [robustness] base: expected the path of a base config")
-    sets = r.get("set", [])
-    if not isinstance(sets, list) or not all(isinstance(s, str) for s in sets):
-        raise ConfigError(f"{src}: [robustness] set: expected a list of 'section.key=value'")
-    ranges = {}
-    for k in FACTORS:
-        if k in u:
-            v = u[k]
-            if (
-                not isinstance(v, list)
-                or len(v) != 2
-                or not all(
-                    isinstance(x, (int, float)) and not isinstance(x, bool) and x >= 0 for x in v
-                )
-                or v[0] > v[1]
-            ):
-                raise ConfigError(
-                    f"{src}: [uncertainty] {k}: expected [low, high] with "
-                    f"0 <= low <= high, got {v!r}"
-                )
-            ranges[k] = (float(v[0]), float(v[1]))
-    if "torque_limit" in ranges and ranges["torque_limit"][0] <= 0:
-        raise ConfigError(f"{src}: [uncertainty] torque_limit: expected a positive low end")
+    if "robustness" not in raw:
+        raise ConfigError(f"{src}: [robustness]: missing section (expected base, samples, ...)")
+    if samples is not None and samples < 1:
+        raise ConfigError(f"{src}: --samples {samples}: expected a positive integer")
+    r = C.section(src, "[robustness]", raw["robustness"], RobustnessSection)
+    u = C.section(src, "[uncertainty]", raw.get("uncertainty", {}), UncertaintySection)
     study = Robustness(
         source=src,
-        base=path.parent / r["base"],
-        sets=tuple(sets),
-        samples=samples
-        or num(
-            r, "robustness", "samples", 600, lambda v: int(v) == v and v >= 1, "a positive integer"
-        ),
-        seed=num(r, "robustness", "seed", 0, lambda v: int(v) == v and v >= 0, "an integer ≥ 0"),
-        chunk=num(
-            r, "robustness", "chunk", 256, lambda v: int(v) == v and v >= 1, "a positive integer"
-        ),
-        error_bound=num(r, "robustness", "error_bound", 5.0, lambda v: v > 0, "a positive number"),
-        eta_scale=num(r, "robustness", "eta_scale", 1.0, lambda v: v >= 0, "a number ≥ 0"),
-        tune_steps=num(
-            r,
-            "robustness",
-            "tune_steps",
-            40,
-            lambda v: int(v) == v and v >= 1,
-            "a positive integer",
-        ),
-        ranges=ranges,
-        delay_share=num(
-            u, "uncertainty", "delay_share", 0.0, lambda v: 0 <= v <= 1, "a share in [0, 1]"
-        ),
+        base=path.parent / r.base,
+        sets=r.set,
+        samples=samples or r.samples,
+        seed=r.seed,
+        chunk=r.chunk,
+        error_bound=r.error_bound,
+        eta_scale=r.eta_scale,
+        tune_steps=r.tune_steps,
+        ranges={k: getattr(u, k) for k in FACTORS if getattr(u, k) is not None},
+        delay_share=u.delay_share,
         raw=raw,
     )
     for name in CONTROLLERS:  # validate every controller's config before anything runs

@@ -89,6 +89,37 @@ def _err(src, where, msg):
     return ConfigError(f"{src}: {where}: {msg}")
 
 
+def _two_names(v):
+    return None if len(v) == 2 else "two axis names"
+
+
+@dataclass(frozen=True)
+class SweepSection:
+    """[sweep]: the sweep's own keys."""
+
+    base: str = C.key("str", doc="the path of a base config, relative to this file")
+    mode: str = C.key("str", "grid", "how axes combine", choices=("grid", "zip", "random"))
+    chunk: int = C.key("int", 256, "members per compiled call", C.positive)
+    error_bound: float = C.key(
+        "float", 10.0, "[m]: a member whose e_tr passes it is flagged diverged", C.positive
+    )
+    samples: int = C.key("int", None, "random mode: the number of members", C.positive)
+    method: str = C.key("str", "lhs", "random mode: how to draw", choices=("lhs", "uniform"))
+    seed: int = C.key("int", 0, "random mode: the seed of the draws", C.nonneg)
+    heatmap: tuple = C.key("strs", None, "two axis names: MSE over them", _two_names)
+    profile: str = C.key("str", None, "an axis name: MSE against it, spread over the others")
+
+
+@dataclass(frozen=True)
+class AxisSection:
+    """[[axis]]: one axis over a traced config key (or key = 'reference')."""
+
+    key: str = C.key("str", doc="a config key such as 'adaptation.eta' (key[i]: one element)")
+    values: tuple = C.key("list", None, "grid/zip: the values (a scalar sets every element)")
+    range: tuple = C.key("vec", None, "random mode: [low, high]", C.ordered, 2)
+    relative: bool = C.key("bool", False, "values multiply the base config's value")
+
+
 def load_sweep(path: str | Path) -> Sweep:
     path = Path(path)
     raw = C.read_toml(path)
@@ -96,97 +127,53 @@ def load_sweep(path: str | Path) -> Sweep:
     unknown = sorted(set(raw) - {"sweep", "axis"})
     if unknown:
         raise _err(src, f"[{unknown[0]}]", "unknown section (expected [sweep] and [[axis]])")
-    sw = raw.get("sweep")
-    if not isinstance(sw, dict):
+    if "sweep" not in raw:
         raise _err(src, "[sweep]", "missing section (expected base, mode, chunk, ...)")
-    allowed = {
-        "base",
-        "mode",
-        "chunk",
-        "error_bound",
-        "samples",
-        "method",
-        "seed",
-        "heatmap",
-        "profile",
-    }
-    for k in sw:
-        if k not in allowed:
-            raise _err(src, f"[sweep] {k}", f"unknown key (expected one of: {', '.join(allowed)})")
-    if not isinstance(sw.get("base"), str):
-        raise _err(src, "[sweep] base", "expected the path of a base config (a string)")
-    base = C.load(path.parent / sw["base"])
-    mode = sw.get("mode", "grid")
-    if mode not in ("grid", "zip", "random"):
-        raise _err(src, "[sweep] mode", f"expected one of 'grid', 'zip', 'random', got {mode!r}")
-
-    def pos_int(k, default):
-        v = sw.get(k, default)
-        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-            raise _err(src, f"[sweep] {k}", f"expected a positive integer, got {v!r}")
-        return v
-
-    chunk = pos_int("chunk", 256)
-    samples = pos_int("samples", 1) if mode == "random" else 0
-    if mode == "random" and "samples" not in sw:
+    sw = C.section(src, "[sweep]", raw["sweep"], SweepSection)
+    base = C.load(path.parent / sw.base)
+    if sw.mode == "random" and sw.samples is None:
         raise _err(src, "[sweep] samples", "missing (expected the number of random members)")
-    seed = sw.get("seed", 0)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise _err(src, "[sweep] seed", f"expected a non-negative integer, got {seed!r}")
-    method = sw.get("method", "lhs")
-    if method not in ("lhs", "uniform"):
-        raise _err(src, "[sweep] method", f"expected 'lhs' or 'uniform', got {method!r}")
-    bound = sw.get("error_bound", 10.0)
-    if isinstance(bound, bool) or not isinstance(bound, (int, float)) or not bound > 0:
-        raise _err(src, "[sweep] error_bound", f"expected a positive number [m], got {bound!r}")
-
     tables = raw.get("axis", [])
     if not isinstance(tables, list) or not tables:
         raise _err(src, "[[axis]]", "expected at least one [[axis]] table")
     base_pb = C.to_problem(base)
-    axes = tuple(_axis(src, i, t, mode, base, base_pb, path.parent) for i, t in enumerate(tables))
+    axes = tuple(
+        _axis(src, i, t, sw.mode, base, base_pb, path.parent) for i, t in enumerate(tables)
+    )
     names = [a.name for a in axes]
     if len(set(names)) != len(names):
         raise _err(src, "[[axis]] key", f"an axis is given twice: {names}")
-    if mode == "zip" and len({len(a.values) for a in axes}) > 1:
+    if sw.mode == "zip" and len({len(a.values) for a in axes}) > 1:
         lens = ", ".join(f"{a.name}: {len(a.values)}" for a in axes)
         raise _err(src, "[[axis]] values", f"zip mode needs axes of equal length, got {lens}")
-    heatmap = sw.get("heatmap")
-    if heatmap is not None and (
-        not isinstance(heatmap, list) or len(heatmap) != 2 or any(h not in names for h in heatmap)
-    ):
+    if sw.heatmap is not None and any(h not in names for h in sw.heatmap):
         raise _err(
-            src, "[sweep] heatmap", f"expected two axis names out of {names}, got {heatmap!r}"
+            src, "[sweep] heatmap", f"expected two axis names out of {names}, got {sw.heatmap!r}"
         )
-    profile = sw.get("profile")
-    if profile is not None and profile not in names:
-        raise _err(src, "[sweep] profile", f"expected an axis name out of {names}, got {profile!r}")
+    if sw.profile is not None and sw.profile not in names:
+        raise _err(
+            src, "[sweep] profile", f"expected an axis name out of {names}, got {sw.profile!r}"
+        )
     return Sweep(
         src,
         base,
         axes,
-        mode,
-        chunk,
-        float(bound),
-        samples,
-        method,
-        seed,
-        tuple(heatmap) if heatmap else None,
-        profile,
+        sw.mode,
+        sw.chunk,
+        float(sw.error_bound),
+        sw.samples if sw.mode == "random" else 0,
+        sw.method,
+        sw.seed,
+        sw.heatmap,
+        sw.profile,
         raw,
     )
 
 
 def _axis(src, i, t, mode, base: C.Config, base_pb, folder: Path) -> Axis:
     where = f"[[axis]] #{i + 1}"
-    if not isinstance(t, dict):
-        raise _err(src, where, "expected a table")
-    for k in t:
-        if k not in ("key", "values", "range", "relative"):
-            raise _err(src, f"{where} {k}", "unknown key (expected key, values, range, relative)")
-    key = t.get("key")
-    if not isinstance(key, str):
-        raise _err(src, f"{where} key", "expected a config key such as 'adaptation.eta'")
+    ax = C.section(src, where, t, AxisSection)
+    key = ax.key
     index = None
     name = key
     if key.endswith("]") and "[" in key:
@@ -197,7 +184,7 @@ def _axis(src, i, t, mode, base: C.Config, base_pb, folder: Path) -> Axis:
             )
         index = int(idx)
     if name == "reference":
-        return _reference_axis(src, where, t, mode, folder)
+        return _reference_axis(src, where, ax, mode, folder)
     if name not in C.KEYS:
         sweepable = sorted(k for k in C.KEYS if C.traced(k, base_pb)[0])
         raise _err(
@@ -219,30 +206,21 @@ def _axis(src, i, t, mode, base: C.Config, base_pb, folder: Path) -> Axis:
     length = meta["length"]
     if index is not None and (length is None or index >= length):
         raise _err(src, f"{where} key", f"{name} has no element {index}")
-    relative = t.get("relative", False)
-    if not isinstance(relative, bool):
-        raise _err(src, f"{where} relative", "expected true or false")
+    relative = ax.relative
     if mode == "random":
-        r = t.get("range")
-        if (
-            not isinstance(r, list)
-            or len(r) != 2
-            or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in r)
-            or not r[0] <= r[1]
-        ):
-            raise _err(src, f"{where} range", f"expected [low, high] with low <= high, got {r!r}")
+        if ax.range is None:
+            raise _err(src, f"{where} range", "missing (expected [low, high] in random mode)")
         if meta["kind"] == "int":
             raise _err(src, f"{where} key", f"{name} is an integer: sweep it in grid or zip mode")
-        if "values" in t:
+        if ax.values is not None:
             raise _err(src, f"{where} values", "random mode draws from range; give no values")
-        checks, values, rng = r, (), (float(r[0]), float(r[1]))
+        checks, values, rng = list(ax.range), (), ax.range
     else:
-        v = t.get("values")
-        if not isinstance(v, list) or not v:
-            raise _err(src, f"{where} values", f"expected a non-empty list, got {v!r}")
-        if "range" in t:
+        if ax.values is None:
+            raise _err(src, f"{where} values", "missing (expected a non-empty list)")
+        if ax.range is not None:
             raise _err(src, f"{where} range", "range is for random mode; give values")
-        checks, values, rng = v, tuple(v), None
+        checks, values, rng = list(ax.values), ax.values, None
     for value in checks:
         _check_value(src, f"{where} ({name})", meta, base_value, index, value, relative)
     return Axis(key=name, index=index, values=values, range=rng, relative=relative)
@@ -268,11 +246,11 @@ def _check_value(src, where, meta, base_value, index, value, relative):
     C._value(src, where, meta, candidate)
 
 
-def _reference_axis(src, where, t, mode, folder: Path) -> Axis:
+def _reference_axis(src, where, ax: AxisSection, mode, folder: Path) -> Axis:
     if mode == "random":
         raise _err(src, f"{where} key", "'reference' takes config files: use grid or zip mode")
-    v = t.get("values")
-    if not isinstance(v, list) or not v or not all(isinstance(x, str) for x in v):
+    v = ax.values
+    if not v or not all(isinstance(x, str) for x in v):
         raise _err(src, f"{where} values", "expected a non-empty list of config files")
     refs = tuple(C.to_problem(C.load(folder / f)).ref for f in v)
     return Axis(
