@@ -1,7 +1,9 @@
 """The sweep engine: a chunk of members as one `jit(vmap(run))`, sharded over devices.
 
-Only the Problem leaves that some axis sets carry a member axis; the chunk's members are
-sharded over every visible device (one mesh axis, every host's under jax.distributed); each
+Only the Problem leaves that some axis sets carry a member axis; the chunk's members (`chunk` of
+them, whatever the device count, so a sweep resumes on any number of devices) are padded to a
+multiple of the device count and sharded over every visible device (one mesh axis, every
+host's under jax.distributed); each
 member's metrics are masked where it diverged, so vmap keeps the others untouched.  Chunks are
 written and resumed by `store`.
 """
@@ -19,10 +21,9 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ... import config as C
-from ... import io
 from ...rollout import run
 from .spec import METRICS, Axis, Sweep, members
-from .store import claim, collect, write_results
+from .store import FORMAT, claim, collect, inputs_digest, read_chunk, write_chunk, write_results
 
 
 def _getter(axis: Axis):
@@ -128,13 +129,14 @@ def run_sweep(
     `values` ({axis name: array}) replaces the members drawn from `sw` (its `raw` must then
     describe them, for the manifest)."""
     out = Path(out)
-    manifest = dict(sw.describe(), digest=sw.digest(), chunk=sw.chunk)
-    claim(out, manifest, sw)
-    base = C.to_problem(sw.base)
     values = members(sw) if values is None else values
     M = len(next(iter(values.values())))
+    digest = sw.digest()
+    claim(out, dict(sw.describe(), digest=digest, chunk=sw.chunk, members=M, format=FORMAT), sw)
+    base = C.to_problem(sw.base)
     m = mesh()
-    chunk = math.ceil(min(sw.chunk, M) / m.size) * m.size
+    chunk = min(sw.chunk, M)  # members per chunk file: the same on any number of devices
+    padded = math.ceil(chunk / m.size) * m.size  # the compiled shape: shardable over them
     n_chunks = math.ceil(M / chunk)
     bar = None
     if not quiet and jax.process_index() == 0:
@@ -142,16 +144,19 @@ def run_sweep(
 
         bar = tqdm(total=M, unit="member", desc=Path(sw.source).stem)
     t0 = time.perf_counter()
+    parts = []
     for c in range(n_chunks):
         path = out / "chunks" / f"chunk_{c:05d}.npz"
         idx = np.arange(c * chunk, min((c + 1) * chunk, M))
-        if not path.exists():
+        inputs = inputs_digest(digest, values, idx)
+        res = read_chunk(path, idx, inputs)
+        if res is None:
             if stop_after is not None and c >= stop_after:
                 if bar:
                     bar.close()
                 return None
-            padded = np.concatenate([idx, np.full(chunk - len(idx), idx[0])])
-            batch, varies = chunk_problem(base, sw, values, padded)
+            pad = np.concatenate([idx, np.full(padded - len(idx), idx[0])])
+            batch, varies = chunk_problem(base, sw, values, pad)
             varying, fixed = eqx.partition(batch, varies)
             res = _run_chunk(
                 _shard(varying, m, PartitionSpec("members")),
@@ -159,13 +164,15 @@ def run_sweep(
                 sw.error_bound,
             )
             res = {k: _gather(v)[: len(idx)] for k, v in res.items()}
+            res["members"] = idx
             if jax.process_index() == 0:
-                io.write_npz(path, dict(res, members=idx))
+                write_chunk(path, res, idx, inputs)
+        parts.append(res)
         if bar:
             bar.update(len(idx))
     if bar:
         bar.close()
-    table = collect(out, sw, values, n_chunks)
+    table = collect(sw, values, parts)
     table["seconds"] = time.perf_counter() - t0
     if jax.process_index() == 0:
         write_results(out, sw, table)

@@ -7,7 +7,7 @@ A sweep file (`configs/sweep_*.toml`) names a base config and axes over traced v
     [sweep]
     base = "table1.toml"        # relative to the sweep file
     mode = "grid"               # grid | zip | random
-    chunk = 256                 # members per compiled call (rounded up to the device count)
+    chunk = 256                 # members per chunk file (padded to the device count to run)
     error_bound = 10.0          # a member whose e_tr passes this [m] is flagged diverged
     heatmap = ["adaptation.eta", "adaptation.gamma[1]"]   # optional: MSE over two axes
     profile = "adaptation.eta"  # optional: MSE against one axis, spread over the others
@@ -35,14 +35,17 @@ metrics masked; vmap keeps the others untouched.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ... import config as C
+from ... import io, limits
 from ...config import ConfigError
 
 METRICS = ("mse", "rmse", "max_error", "smc_u", "smc_w", "smc_u_measured", "smc_w_measured")
@@ -56,6 +59,7 @@ class Axis:
     range: tuple | None  # (low, high) in random mode
     relative: bool
     references: tuple = ()  # for key == "reference": the Reference pytrees of the files
+    resolved: tuple = ()  # for key == "reference": the files' [reference] tables, by content
 
     @property
     def name(self) -> str:
@@ -80,8 +84,33 @@ class Sweep:
     def describe(self) -> dict:
         return dict(sweep=self.raw, base=self.base.to_dict(), source=self.source)
 
+    def resolved(self) -> dict:
+        """What the members run with, by content: the base config's values, each axis with
+        its values (a reference axis: the [reference] tables its files resolve to) and the
+        draw; no path text, no figure options."""
+        axes = [
+            dict(
+                key=a.key,
+                index=a.index,
+                values=list(a.resolved) if a.key == "reference" else list(a.values),
+                range=a.range,
+                relative=a.relative,
+            )
+            for a in self.axes
+        ]
+        draw = dict(samples=self.samples, method=self.method, seed=self.seed)
+        return dict(
+            base=self.base.to_dict(),
+            axes=axes,
+            mode=self.mode,
+            error_bound=self.error_bound,
+            draw=draw if self.mode == "random" else None,
+        )
+
     def digest(self) -> str:
-        text = json.dumps(self.describe(), sort_keys=True, default=str)
+        """sha256 of `resolved()`: the same sweep named by any path, or with its files moved,
+        has the same digest; an edit to a file an axis names changes it."""
+        text = json.dumps(io.strict(self.resolved()), sort_keys=True, allow_nan=False)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -154,6 +183,16 @@ def load_sweep(path: str | Path) -> Sweep:
         raise _err(
             src, "[sweep] profile", f"expected an axis name out of {names}, got {sw.profile!r}"
         )
+    count = (
+        sw.samples
+        if sw.mode == "random"
+        else len(axes[0].values)
+        if sw.mode == "zip"
+        else math.prod(len(a.values) for a in axes)
+    )
+    where = "[sweep] samples" if sw.mode == "random" else "[[axis]] values"
+    limits.check_members(src, count, where)  # before anything is drawn or written
+    limits.check(base, members=count, log=False, where=src)
     return Sweep(
         src,
         base,
@@ -252,9 +291,15 @@ def _reference_axis(src, where, ax: AxisSection, mode, folder: Path) -> Axis:
     v = ax.values
     if not v or not all(isinstance(x, str) for x in v):
         raise _err(src, f"{where} values", "expected a non-empty list of config files")
-    refs = tuple(C.to_problem(C.load(folder / f)).ref for f in v)
+    cfgs = [C.load(folder / f) for f in v]
     return Axis(
-        key="reference", index=None, values=tuple(v), range=None, relative=False, references=refs
+        key="reference",
+        index=None,
+        values=tuple(v),
+        range=None,
+        relative=False,
+        references=tuple(C.to_problem(c).ref for c in cfgs),
+        resolved=tuple(dataclasses.asdict(c.reference) for c in cfgs),
     )
 
 

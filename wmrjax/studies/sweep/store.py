@@ -1,13 +1,19 @@
 """The sweep store: the manifest that claims a folder, the chunk files, and the results.
 
 Each finished chunk is written at once, atomically, under `DIR/chunks/`, beside
-`DIR/manifest.json`; a folder holding another sweep is refused.  At the end the chunks are
-collected into `results.npz`, `results.csv` and `summary.json`.
+`DIR/manifest.json`, which claims the folder with the sweep's digest of resolved content
+(`Sweep.digest`); a folder holding another sweep is refused.  A chunk holds its member indices and
+a digest of those members' inputs, so a chunk that is damaged, copied from elsewhere or stale is
+found, said in one line and recomputed.  At the end the chunks are collected into
+`results.npz`, `results.csv` and `summary.json`.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
+import sys
+import zipfile
 from pathlib import Path
 
 import jax
@@ -20,18 +26,42 @@ from .spec import METRICS, Sweep
 STATUS = {0: "ok", 1: "diverged: non-finite state", 2: "diverged: error above bound"}
 
 
+FORMAT = 2  # chunks hold their member indices and the digest of those members' inputs
+
+
+def _manifest(mf: Path, src: str) -> dict:
+    try:
+        old = json.loads(mf.read_text())
+        if isinstance(old, dict):
+            return old
+        why = "not a JSON object"
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        why = e.__class__.__name__
+    raise ConfigError(
+        f"{src}: --out {mf.parent}: manifest.json is damaged ({why}), so it cannot tell which "
+        "sweep this folder holds; refusing to write into it (remove the folder or choose "
+        "another --out)"
+    )
+
+
 def claim(out: Path, manifest: dict, sw: Sweep):
-    """Refuse a non-empty folder that holds another sweep; write the manifest otherwise."""
+    """Refuse a non-empty folder that holds another sweep (or one run with another chunk size,
+    or a damaged manifest); write the manifest otherwise."""
     mf = out / "manifest.json"
     if mf.exists():
-        old = json.loads(mf.read_text())
-        if old.get("digest") == manifest["digest"] and old.get("chunk") == manifest["chunk"]:
-            return
-        raise ConfigError(
-            f"{sw.source}: --out {out}: holds the results of a different sweep "
-            f"({old.get('source')}, digest {old.get('digest')}); refusing to "
-            "overwrite them (choose another --out)"
-        )
+        old = _manifest(mf, sw.source)
+        if old.get("digest") != manifest["digest"] or old.get("format") != FORMAT:
+            raise ConfigError(
+                f"{sw.source}: --out {out}: holds the results of a different sweep "
+                f"({old.get('source')}, digest {old.get('digest')}, this one "
+                f"{manifest['digest']}); refusing to overwrite them (choose another --out)"
+            )
+        if old.get("chunk") != manifest["chunk"]:
+            raise ConfigError(
+                f"{sw.source}: [sweep] chunk: {out} holds this sweep run with chunk = "
+                f"{old.get('chunk')}; expected the same to resume it, got {manifest['chunk']}"
+            )
+        return
     if out.exists() and any(out.iterdir()):
         raise ConfigError(
             f"{sw.source}: --out {out}: is not empty and holds no sweep manifest; "
@@ -41,8 +71,48 @@ def claim(out: Path, manifest: dict, sw: Sweep):
         io.write_json(mf, manifest)
 
 
-def collect(out: Path, sw: Sweep, values: dict, n_chunks: int) -> dict:
-    parts = [dict(np.load(out / "chunks" / f"chunk_{c:05d}.npz")) for c in range(n_chunks)]
+def inputs_digest(digest: str, values: dict, idx: np.ndarray) -> str:
+    """sha256 of the sweep's digest, the member indices and every axis value they run with."""
+    h = hashlib.sha256(digest.encode())
+    h.update(np.asarray(idx, np.int64).tobytes())
+    for name in sorted(values):
+        h.update(name.encode())
+        h.update(np.ascontiguousarray(np.asarray(values[name])[idx], np.float64).tobytes())
+    return h.hexdigest()[:16]
+
+
+def read_chunk(path: Path, idx: np.ndarray, inputs: str) -> dict | None:
+    """A finished chunk's results, or None (with a one-line notice on stderr) when the file is
+    missing, damaged, holds other members or was computed from other inputs."""
+    if not path.exists():
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as f:
+            res = {k: f[k] for k in f.files}
+        why = None
+        if set(res) != {*METRICS, "final_gains", "status", "members", "inputs"}:
+            why = "is damaged (missing arrays)"
+        elif not np.array_equal(res["members"], idx):
+            why = "holds other members' results"
+        elif str(res["inputs"]) != inputs:
+            why = "was computed from other inputs"
+        elif any(len(v) != len(idx) for k, v in res.items() if k != "inputs"):
+            why = "is damaged (rows missing)"
+    except (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile) as e:
+        why = f"is damaged ({e.__class__.__name__})"
+    if why is None:
+        del res["inputs"]
+        return res
+    print(f"wmrjax: {path}: {why}; recomputing it", file=sys.stderr)
+    return None
+
+
+def write_chunk(path: Path, res: dict, idx: np.ndarray, inputs: str):
+    io.write_npz(path, dict(res, members=idx, inputs=np.asarray(inputs)))
+
+
+def collect(sw: Sweep, values: dict, parts: list) -> dict:
+    """The table of every member from the chunks' results, in member order."""
     res = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
     cols = {"member": res.pop("members")}
     for a in sw.axes:
