@@ -41,11 +41,11 @@ BAD = {
     "unknown key": (BASE.replace("mass = 14.0", "mas = 14.0"), "[robot] mas: unknown key"),
     "wrong type": (
         BASE.replace("mass = 14.0", 'mass = "heavy"'),
-        "[robot] mass: expected a number",
+        "[robot] mass: expected a finite number",
     ),
     "vector length": (
         BASE.replace("kp = [140.0, 4.4]", "kp = [140.0]"),
-        "[velocity_loop] kp: expected a list of 2 numbers",
+        "[velocity_loop] kp: expected a list of 2 finite numbers",
     ),
     "mass": (BASE.replace("mass = 14.0", "mass = 0.0"), "[robot] mass: expected a positive"),
     "inertia": (BASE.replace("inertia = 0.4", "inertia = -1.0"), "[robot] inertia: expected a pos"),

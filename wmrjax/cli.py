@@ -7,7 +7,11 @@ import argparse
 import sys
 from pathlib import Path
 
+from . import io
 from .config import ConfigError
+
+NOT_OK = 3  # exit status: the results are written and say status = diverged (a run) or
+# stopped (tuning met a non-finite loss or gradient and kept the last finite step)
 
 SET_HELP = (
     "override one config key, TOML syntax, e.g. --set sim.duration=10 "
@@ -189,9 +193,18 @@ def _figure_names():
 
 
 def _load(args):
+    from . import limits
     from .config import load
 
-    return load(args.config, args.set)  # validated before anything is written
+    cfg = load(args.config, args.set)  # validated before anything is written
+    if args.command == "tune":
+        tc = cfg.tune
+        n = max(1, len(tc.train_references)) * max(1, len(tc.initial_poses))
+        limits.check(cfg, members=n, log=False, repeats=3 * tc.steps + 1)
+    else:
+        record = args.command == "jacobians" or getattr(args, "jacobians", False)
+        limits.check(cfg, recorded=3 if record else 0)
+    return cfg
 
 
 def _sweep(args):
@@ -216,9 +229,11 @@ def _study(args):
 
     for s in args.set:
         parse_override(s)
+    from . import limits
+
     st = Study(args.set)
-    st.cfg("table1")  # validate the overrides before anything runs
-    st.cfg("disturbance")
+    for name in ("table1", "disturbance"):  # validate the overrides before anything runs
+        limits.check(st.cfg(name), recorded=3)
     return st
 
 
@@ -232,7 +247,13 @@ def _only(args):
 
 
 def _stem(args) -> str:
-    return Path(args.config).stem
+    stem = Path(args.config).stem
+    if stem in ("", ".", "..") or stem.startswith("."):
+        raise ConfigError(
+            f"{args.config}: its name gives no folder under results/ (got {stem!r}); "
+            "name one with --out"
+        )
+    return stem
 
 
 # command -> (study module, spec from args, default folder from args, options from args)
@@ -273,14 +294,18 @@ def main(argv=None) -> int:
     module, spec_of, folder, options = COMMANDS[args.command]
     try:
         opts = options(args)
-        spec = spec_of(args)  # every check before any computation or file
         out = args.out if args.out is not None else Path("results") / folder(args)
+        io.check_folder(out)  # every check before any computation or file
+        if getattr(args, "figure", None) is not None:
+            io.check_figure(args.figure)
+        spec = spec_of(args)
         study = importlib.import_module(f".studies.{module}", __package__)
-        print(study.report(study.run(spec, out, **opts)))
+        res = study.run(spec, out, **opts)
+        print(study.report(res))
     except ConfigError as e:
         print(f"wmrjax: error: {e}", file=sys.stderr)
         return 2
-    return 0
+    return NOT_OK if res.get("status") in ("diverged", "stopped") else 0
 
 
 if __name__ == "__main__":

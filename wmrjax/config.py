@@ -33,6 +33,7 @@ def key(
     to: str | None = None,
     fixed: str | None = None,
     convert=None,
+    inf_ok: bool = False,
 ):
     """A config key, declared once.
 
@@ -41,6 +42,8 @@ def key(
         or it selects a variant type, see `variants`); `convert(value, cfg)` makes that value.
     fixed: why it is not a sweep axis although it lands in a traced leaf (a static field is
         never one: it changes array shapes or the compiled program).
+    inf_ok: the key takes inf (a torque limit, a step disturbance); every other number must be
+        finite, and an int must be an integer within int64.
     """
     meta = dict(
         kind=kind,
@@ -52,6 +55,7 @@ def key(
         to=to,
         fixed=fixed,
         convert=convert,
+        inf_ok=inf_ok,
     )
     return field(default=None if default is REQUIRED else default, metadata=meta)
 
@@ -77,8 +81,8 @@ def ordered(v):
     return None if v[0] <= v[1] else "[low, high] with low <= high"
 
 
-def finite_vec(v):
-    return None if all(math.isfinite(x) for x in v) else "finite values"
+def seed(v):
+    return None if 0 <= v < 2**32 else "a seed in [0, 2^32)"
 
 
 def _or_one(v, cfg):  # a reference key its kind does not use: any positive placeholder
@@ -131,6 +135,7 @@ class RobotConfig:
         "per-wheel torque limit [N m] (inf: none)",
         positive,
         to="platform.robot.tau_max",
+        inf_ok=True,
     )
 
 
@@ -171,10 +176,8 @@ class SimConfig:
         convert=lambda v, cfg: cfg.N,
         fixed="changes array shapes (N = T / T_s periods)",
     )
-    initial_pose: tuple = key(
-        "vec", (0.0, 0.0, 0.0), "(x, y, θ) of A at t = 0", finite_vec, 3, to="q0"
-    )
-    initial_velocity: tuple = key("vec", (0.0, 0.0), "(u, ω) at t = 0", finite_vec, 2, to="v0")
+    initial_pose: tuple = key("vec", (0.0, 0.0, 0.0), "(x, y, θ) of A at t = 0", length=3, to="q0")
+    initial_velocity: tuple = key("vec", (0.0, 0.0), "(u, ω) at t = 0", length=2, to="v0")
     integrator: str = key(
         "str", "rk4", "plant integrator", choices=("rk4", "euler"), to="integrator"
     )
@@ -211,9 +214,7 @@ class ReferenceConfig:
         fixed="is swept as whole references: key = 'reference' and values = config files, "
         "so that each kind brings its own keys",
     )
-    origin: tuple = key(
-        "vec", (0.0, 0.0), "p0, start point or offset [m]", finite_vec, 2, to="ref.p0"
-    )
+    origin: tuple = key("vec", (0.0, 0.0), "p0, start point or offset [m]", length=2, to="ref.p0")
     speed: float = key("float", None, "v [m/s]", positive, to="ref.speed", convert=_or_one)
     heading: float = key("float", 0.0, "φ [rad] (linear)", to="ref.heading")
     amplitude: float = key(
@@ -360,7 +361,7 @@ class NetworkConfig:
         "float", 0.001, "learning rate of the online training", nonneg, to="gains.source.lr"
     )
     seed: int = key(
-        "int", 0, "seed of the initial weights and the excitation", nonneg, to="seed", convert=_seed
+        "int", 0, "seed of the initial weights and the excitation", seed, to="seed", convert=_seed
     )
     warmup: int = key(
         "int",
@@ -395,9 +396,14 @@ class DisturbanceConfig:
 
     start: float = key("float", 0.0, "window start [s]", nonneg, to="platform.disturbance.start")
     end: float = key(
-        "float", 0.0, "window end [s] (inf: a step)", nonneg, to="platform.disturbance.end"
+        "float",
+        0.0,
+        "window end [s] (inf: a step)",
+        nonneg,
+        to="platform.disturbance.end",
+        inf_ok=True,
     )
-    torque: tuple = key("vec", (0.0, 0.0), "(d_u, d_ω)", finite_vec, 2, to="platform.disturbance.d")
+    torque: tuple = key("vec", (0.0, 0.0), "(d_u, d_ω)", length=2, to="platform.disturbance.d")
 
 
 def _tunable(v):
@@ -467,21 +473,33 @@ _SECTION_CLASSES = {
 }
 
 
+INT_MAX = 2**63 - 1
+
+
+def _number(x, inf_ok: bool) -> bool:
+    """A real number that is finite (or ±inf where the key takes it), not a bool."""
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        return False
+    return math.isfinite(x) or (inf_ok and not math.isnan(x))
+
+
 def _value(src: str, where: str, meta: dict, v: Any):
     kind = meta["kind"]
+    inf_ok = meta.get("inf_ok", False)
+    finite = "a number" if inf_ok else "a finite number"
 
     def bad(expected):
         return ConfigError(f"{src}: {where}: expected {expected}, got {v!r}")
 
     if kind == "float":
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise bad("a number")
+        if not _number(v, inf_ok):
+            raise bad(finite)
         v = float(v)
-        if math.isnan(v):
-            raise bad("a number")
     elif kind == "int":
         if isinstance(v, bool) or not isinstance(v, int):
             raise bad("an integer")
+        if abs(v) > INT_MAX:
+            raise bad(f"an integer of magnitude at most {INT_MAX}")
     elif kind == "bool":
         if not isinstance(v, bool):
             raise bad("true or false")
@@ -497,12 +515,9 @@ def _value(src: str, where: str, meta: dict, v: Any):
     elif kind == "vecs":
         n = meta["length"]
         if not isinstance(v, list) or not all(
-            isinstance(r, list)
-            and len(r) == n
-            and all(not isinstance(x, bool) and isinstance(x, (int, float)) for x in r)
-            for r in v
+            isinstance(r, list) and len(r) == n and all(_number(x, inf_ok) for x in r) for r in v
         ):
-            raise bad(f"a list of lists of {n} numbers")
+            raise bad(f"a list of lists of {n} {finite[2:]}s")
         v = tuple(tuple(float(x) for x in r) for r in v)
     elif kind == "list":  # values of any kind, checked where they are used
         if not isinstance(v, list) or not v:
@@ -510,10 +525,8 @@ def _value(src: str, where: str, meta: dict, v: Any):
         v = tuple(v)
     elif kind == "vec":
         n = meta["length"]
-        if not isinstance(v, list) or len(v) != n:
-            raise bad(f"a list of {n} numbers")
-        if any(isinstance(x, bool) or not isinstance(x, (int, float)) or math.isnan(x) for x in v):
-            raise bad(f"a list of {n} numbers")
+        if not isinstance(v, list) or len(v) != n or not all(_number(x, inf_ok) for x in v):
+            raise bad(f"a list of {n} {finite[2:]}s")
         v = tuple(float(x) for x in v)
     if meta["check"] is not None:
         err = meta["check"](v)
@@ -583,6 +596,11 @@ def from_dict(raw: dict, source: str = "<dict>") -> Config:
         raise ConfigError(
             f"{source}: [sim] duration: expected a whole number (≥ 1) of control "
             f"periods of {sim.control_period} s, got {sim.duration}"
+        )
+    d = cfg.disturbance
+    if d.start > d.end:
+        raise ConfigError(
+            f"{source}: [disturbance] end: expected a window end ≥ start = {d.start} s, got {d.end}"
         )
     ad = cfg.adaptation
     if cfg.controller.type == "dynamic_nn" and ad.enabled:

@@ -13,11 +13,16 @@ would bound the prediction; the targets here are scaled instead).  Two input/out
 The Jacobian is by autodiff (`jax.jacfwd`), which is Eq. 59–62 for this network.  Training is one
 optax step per control period (Adam, or SGD as an option) on the squared error of the
 latest sample.  `Network` is the source of J that `rollout` trains and reads.
+
+`adam` is Adam (Kingma & Ba 2015, Algorithm 1) with the numbers of `optax.adam`, except that the
+derivative of √ν̂ is taken as 0 where ν̂ = 0: ν̂ = 0 only when every gradient so far was 0 (an
+input feature exactly 0, the robot at rest), where √ν̂ ∝ |g| has the subgradient 0, and
+`optax.adam`'s ∞ · 0 made a NaN of every gradient through the training (`wmrjax tune`).
 """
 
 from __future__ import annotations
 
-from typing import ClassVar, NamedTuple
+from typing import Any, ClassVar, NamedTuple
 
 import equinox as eqx
 import jax
@@ -51,6 +56,45 @@ def jacobian(model: eqx.nn.MLP, inputs: str, v_c: Array, s: Array, Ts: Array) ->
     if inputs == "increment":
         return T_e(s[2]).T @ (Ts * J)
     return J
+
+
+@jax.custom_jvp
+def _sqrt(v):
+    return jnp.sqrt(v)
+
+
+@_sqrt.defjvp
+def _sqrt_jvp(primals, tangents):
+    (v,), (dv,) = primals, tangents
+    r = jnp.sqrt(v)
+    pos = v > 0
+    return r, jnp.where(pos, dv / (2 * jnp.where(pos, r, 1)), 0)
+
+
+class AdamState(NamedTuple):
+    count: Array
+    mu: Any
+    nu: Any
+
+
+def adam(lr, b1: float = 0.9, b2: float = 0.999, eps: float = 1e-8):
+    """Adam as `optax.adam(lr)` computes it, with √ν̂ differentiable at 0 (module docstring)."""
+
+    def init(params):
+        zeros = jax.tree.map(jnp.zeros_like, params)
+        return AdamState(jnp.zeros([], jnp.int32), zeros, zeros)
+
+    def update(g, state, params=None):
+        mu = jax.tree.map(lambda g, m: (1 - b1) * g + b1 * m, g, state.mu)
+        nu = jax.tree.map(lambda g, v: (1 - b2) * g**2 + b2 * v, g, state.nu)
+        count = state.count + 1
+        c1, c2 = 1 - b1**count, 1 - b2**count
+        u = jax.tree.map(
+            lambda m, v: (m / c1.astype(m.dtype)) / (_sqrt(v / c2.astype(v.dtype)) + eps), mu, nu
+        )
+        return jax.tree.map(lambda x: -lr * x, u), AdamState(count, mu, nu)
+
+    return optax.GradientTransformation(init, update)
 
 
 def loss(model: eqx.nn.MLP, x: Array, y: Array) -> Array:
@@ -91,7 +135,7 @@ class Network(AbstractJacobian):
     hold: int = eqx.field(static=True, default=1)  # periods each excitation command is held
 
     def opt(self) -> optax.GradientTransformation:
-        return optax.adam(self.lr) if self.optimizer == "adam" else optax.sgd(self.lr)
+        return adam(self.lr) if self.optimizer == "adam" else optax.sgd(self.lr)
 
     def static(self, dtype):
         """The network's non-array part (activation, sizes), built without computing."""

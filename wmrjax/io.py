@@ -1,14 +1,74 @@
-"""Writing results: atomic files (temp file, then rename) and the provenance of a run."""
+"""Writing results: the checks an output path gets before anything runs, atomic files (temp
+file, then rename, with the umask's permissions) and the provenance of a run."""
 
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from .config import ConfigError
+
+FIGURE_FORMATS = ("png", "pdf", "svg", "svgz", "eps", "ps", "jpg", "jpeg", "tif", "tiff", "webp")
+NAME_MAX = 255 - 32  # room for the temporary name `.NAME.XXXXXXXX.tmp` beside each file
+
+
+def _resolved(path: Path, flag: str) -> Path:
+    """The absolute path with links resolved; refused if a name in it is too long or a link
+    loops."""
+    p = Path(os.path.abspath(path))
+    if len(str(p)) > 4000 or any(len(part.encode()) > NAME_MAX for part in p.parts):
+        raise ConfigError(f"{flag} {path}: a name in it is too long (at most {NAME_MAX} bytes)")
+    try:
+        return p.resolve()
+    except (OSError, RuntimeError) as e:  # a symlink loop, an unreadable link
+        raise ConfigError(f"{flag} {path}: cannot resolve it ({e.__class__.__name__})") from None
+
+
+def _creatable(path: Path, flag: str, shown: Path):
+    """Refuse a path whose nearest existing ancestor is a file or is not writable; nothing is
+    created."""
+    up = path
+    while not up.exists():
+        up = up.parent
+    if not up.is_dir():
+        raise ConfigError(f"{flag} {shown}: lies under {up}, which is a file")
+    if not os.access(up, os.W_OK | os.X_OK):
+        raise ConfigError(f"{flag} {shown}: {up} is not writable")
+
+
+def check_folder(path: Path, flag: str = "--out") -> None:
+    """Refuse (ConfigError, one line) an output folder that could not be written: an existing
+    file, one under a file, an unwritable place, a name too long, a symlink loop."""
+    p = _resolved(path, flag)
+    if p.exists() and not p.is_dir():
+        raise ConfigError(f"{flag} {path}: is a file (expected a folder)")
+    _creatable(p, flag, path)
+
+
+def check_figure(path: Path, flag: str = "--figure") -> None:
+    """Refuse a figure path with an unsupported extension or that could not be written."""
+    fmt = Path(path).suffix[1:].lower()
+    if fmt not in FIGURE_FORMATS:
+        raise ConfigError(
+            f"{flag} {path}: unsupported figure format {fmt or '(none)'!r} "
+            f"(expected one of: {', '.join(FIGURE_FORMATS)})"
+        )
+    p = _resolved(path, flag)
+    if p.is_dir():
+        raise ConfigError(f"{flag} {path}: is a folder (expected a file name)")
+    _creatable(p, flag, path)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def atomic_write(path: Path, write) -> None:
@@ -19,6 +79,7 @@ def atomic_write(path: Path, write) -> None:
     os.close(fd)
     try:
         write(tmp)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600 whatever the umask
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
@@ -26,12 +87,10 @@ def atomic_write(path: Path, write) -> None:
 
 
 def write_json(path: Path, obj) -> None:
-    def w(tmp):
-        with open(tmp, "w") as f:
-            json.dump(obj, f, indent=2, default=_jsonable)
-            f.write("\n")
-
-    atomic_write(path, w)
+    """Strict JSON: a non-finite number is written as null (the writer says why, e.g. a
+    `status` field), never as the bare NaN that JSON does not have."""
+    text = json.dumps(strict(obj), indent=2, allow_nan=False) + "\n"
+    atomic_write(path, lambda tmp: Path(tmp).write_text(text))
 
 
 def write_text(path: Path, text: str) -> None:
@@ -50,11 +109,20 @@ def write_figure(path: Path, fig) -> None:
     atomic_write(path, lambda tmp: fig.savefig(tmp, format=Path(path).suffix[1:], dpi=110))
 
 
-def _jsonable(x):
-    if isinstance(x, (np.ndarray, np.generic)):
-        return x.tolist()
-    if hasattr(x, "__array__"):
-        return np.asarray(x).tolist()
+def strict(x):
+    """x with arrays as lists and every non-finite float as None."""
+    if isinstance(x, dict):
+        return {k: strict(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [strict(v) for v in x]
+    if isinstance(x, (np.ndarray, np.generic)) or hasattr(x, "__array__"):
+        return strict(np.asarray(x).tolist())
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if x is None or isinstance(x, (str, int, float, bool)):
+        return x
+    if isinstance(x, Path):
+        return str(x)
     raise TypeError(f"not JSON serialisable: {type(x)}")
 
 

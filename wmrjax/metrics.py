@@ -20,8 +20,10 @@ def e_tr(log: dict) -> np.ndarray:
     return np.hypot(s[:, 0] - q_r[:, 0], s[:, 1] - q_r[:, 1])
 
 
-def summary(log: dict) -> dict:
-    """MSE, RMSE, max error, SMC of the commanded and measured velocities, final gains."""
+def summary(log: dict, final_K=None) -> dict:
+    """MSE, RMSE, max error, SMC of the commanded and measured velocities, and the final gains:
+    K(N), those after the last period (`rollout.Final.K`), when given; the log holds K(0) …
+    K(N−1), so without it they are K(N−1)."""
     e = e_tr(log)
     v_c, s = np.asarray(log["v_c"]), np.asarray(log["s"])
     mse = float(np.mean(e**2))
@@ -34,8 +36,22 @@ def summary(log: dict) -> dict:
         smc_w=float(np.sum(np.abs(v_c[:, 1]))),
         smc_u_measured=float(np.sum(np.abs(s[:, 3]))),
         smc_w_measured=float(np.sum(np.abs(s[:, 4]))),
-        final_gains=np.asarray(log["K"])[-1].tolist(),
+        final_gains=np.asarray(log["K"][-1] if final_K is None else final_K).tolist(),
     )
+
+
+def diverged_at(log: dict, final_s) -> float | None:
+    """t [s] of the first sample whose state, command or gains are non-finite (t_N = N T_s for
+    the state after the last period), or None if the run stayed finite."""
+    bad = ~np.isfinite(np.asarray(log["s"])).all(1)
+    for k in ("v_c", "K"):
+        bad |= ~np.isfinite(np.asarray(log[k])).all(1)
+    t = np.asarray(log["t"])
+    if bad.any():
+        return float(t[np.argmax(bad)])
+    if not np.isfinite(np.asarray(final_s)).all():
+        return float(t[-1] + (t[1] - t[0] if len(t) > 1 else t[-1]))
+    return None
 
 
 def PI(fixed: float, adaptive: float) -> float:
@@ -48,7 +64,7 @@ def welch(x: np.ndarray, fs: float, nperseg: int = 256) -> tuple[np.ndarray, np.
     density scaling (as scipy.signal.welch's defaults)."""
     x = np.asarray(x, float)
     nperseg = min(nperseg, len(x))
-    step = nperseg // 2
+    step = nperseg - nperseg // 2  # scipy's default overlap is nperseg // 2
     w = 0.5 - 0.5 * np.cos(2 * np.pi * np.arange(nperseg) / nperseg)  # periodic Hann
     starts = range(0, len(x) - nperseg + 1, step)
     segs = np.stack([x[i : i + nperseg] for i in starts])

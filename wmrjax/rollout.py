@@ -189,7 +189,9 @@ def run(pb: Problem, log: bool = True, record: tuple = (), checkpoint: bool = Fa
         carry, logs = _scan_checkpointed(body, carry, pb.N)
     else:
         carry, logs = lax.scan(body, carry, jnp.arange(pb.N))
-    return Rollout(metrics(carry.acc, pb.N), Final(carry.s, carry.gains.K), logs if log else {})
+    m = metrics(carry.acc, pb.N)  # finite: every sample and the state after the last period
+    m = m._replace(finite=m.finite & jnp.all(jnp.isfinite(carry.s)))
+    return Rollout(m, Final(carry.s, carry.gains.K), logs if log else {})
 
 
 def _scan_checkpointed(body, carry, N: int):

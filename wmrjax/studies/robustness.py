@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import config as C
-from .. import io
+from .. import io, limits
 from ..config import ConfigError
 from . import sweep
 
@@ -89,10 +89,10 @@ def _range(doc, check=_low_high):
 class UncertaintySection:
     """[uncertainty]: the ranges drawn (Latin hypercube), each optional."""
 
-    mass: tuple = _range("× the nominal mass")
-    inertia: tuple = _range("× the nominal inertia")
+    mass: tuple = _range("× the nominal mass", _positive_low)
+    inertia: tuple = _range("× the nominal inertia", _positive_low)
     com_offset: tuple = _range("× the nominal CoM offset")
-    wheel_radius: tuple = _range("× the nominal wheel radius")
+    wheel_radius: tuple = _range("× the nominal wheel radius", _positive_low)
     velocity_noise: tuple = _range("std of the velocity noise")
     torque_limit: tuple = _range("per-wheel torque limit [N m]", _positive_low)
     delay_share: float = C.key(
@@ -130,8 +130,14 @@ def load(path, samples: int | None = None) -> Robustness:
         delay_share=u.delay_share,
         raw=raw,
     )
+    C.load(study.base)  # an error in the base config names the base config
     for name in CONTROLLERS:  # validate every controller's config before anything runs
-        _controller_cfg(study, name, gains=(1.0, 1.0, 1.0))
+        try:
+            cfg = _controller_cfg(study, name, gains=(1.0, 1.0, 1.0))
+        except ConfigError as e:
+            raise ConfigError(f"{src}: [robustness] set (for {name}): {e}") from None
+    limits.check_members(src, study.samples * len(CONTROLLERS), "[robustness] samples")
+    limits.check(cfg, members=study.samples, log=False, repeats=len(CONTROLLERS), where=src)
     return study
 
 

@@ -27,7 +27,14 @@ def simulate(cfg: Config, record_jacobians: bool = False) -> dict:
     """The host copy of a run's log (θ_r unwrapped) and its metrics."""
     out = _run_log(to_problem(cfg), recorded(cfg) if record_jacobians else ())
     log = metrics.unwrap_log(out.log)
-    return dict(log=log, metrics=metrics.summary(log), finite=bool(out.metrics.finite))
+    at = metrics.diverged_at(log, out.final.s)
+    return dict(
+        log=log,
+        metrics=metrics.summary(log, out.final.K),
+        finite=bool(out.metrics.finite),
+        status="ok" if at is None else "diverged",
+        diverged_at=at,
+    )
 
 
 def run_and_write(
@@ -37,7 +44,15 @@ def run_and_write(
     log = result["log"]
     out = Path(out)
     io.write_npz(out / "log.npz", log)
-    io.write_json(out / "metrics.json", dict(result["metrics"], finite=result["finite"]))
+    io.write_json(
+        out / "metrics.json",
+        dict(
+            result["metrics"],
+            finite=result["finite"],
+            status=result["status"],
+            diverged_at=result["diverged_at"],
+        ),
+    )
     io.write_json(
         out / "config.json",
         dict(config=cfg.to_dict(), source=cfg.source, provenance=io.provenance()),
@@ -76,4 +91,10 @@ def run(cfg: Config, workdir: Path, figure: bool = True, extra_figure=None, reco
 
 
 def report(res: dict) -> str:
-    return metrics_table(res["metrics"], res["cfg"]) + f"\nwrote {res['workdir']}/"
+    lines = [metrics_table(res["metrics"], res["cfg"])]
+    if res["status"] == "diverged":
+        lines.append(
+            f"  diverged at t = {res['diverged_at']:g} s (the first non-finite sample): the "
+            "metrics are not defined; metrics.json says status = diverged"
+        )
+    return "\n".join(lines + [f"wrote {res['workdir']}/"])

@@ -119,14 +119,17 @@ def tune(cfg: C.Config, log_every: int = 0) -> dict:
     refs, s0s = members(cfg, tc.train_references, tc.initial_poses)
     opt = optax.adam(tc.learning_rate)
     state = opt.init(theta)
-    history = []
+    history, stopped = [], None
     for i in range(tc.steps):
         (loss, mse), g = _value_and_grad(theta, pb, refs, s0s, tc, tc.checkpoint)
         history.append(dict(step=i, loss=float(loss), mse=float(mse)))
         if log_every and i % log_every == 0:
             print(f"  step {i:4d}  loss {float(loss):.6g}  MSE {float(mse):.6g}")
-        if not np.isfinite(float(loss)):
-            break
+        bad = [k for k, v in g.items() if not bool(jnp.all(jnp.isfinite(v)))]
+        if not np.isfinite(float(loss)) or bad:
+            what = "loss" if not np.isfinite(float(loss)) else f"gradient of {', '.join(bad)}"
+            stopped = dict(step=i, reason=f"non-finite {what}")
+            break  # theta stays the last finite step's
         updates, state = opt.update(g, state, theta)
         theta = optax.apply_updates(theta, updates)
     final, final_mse = _loss(theta, pb, refs, s0s, tc)
@@ -139,6 +142,9 @@ def tune(cfg: C.Config, log_every: int = 0) -> dict:
         tuned=tuned,
         history=history,
         train_members=int(s0s.shape[0]),
+        status="ok" if stopped is None else "stopped",
+        stopped=stopped,
+        tuned_after_steps=len(history) if stopped is None else stopped["step"],
     )
     if tc.held_out_references:
         h_refs, h_s0s = members(cfg, tc.held_out_references, tc.initial_poses)
@@ -182,10 +188,17 @@ def run(cfg: C.Config, workdir: Path) -> dict:
 
 def report(res: dict) -> str:
     h = res["history"]
-    lines = [
+    lines = []
+    if res["status"] == "stopped":
+        st = res["stopped"]
+        lines.append(
+            f"  stopped at step {st['step']}: {st['reason']}; the tuned values below are those "
+            f"after {res['tuned_after_steps']} finite steps (tune.json: status = stopped)"
+        )
+    lines.append(
         f"  training loss {h[0]['loss']:.6g} -> {h[-1]['loss']:.6g} "
         f"({res['train_members']} members)"
-    ]
+    )
     for k in res["params"]:
         tuned = res["tuned"][k]
         tuned = [round(v, 6) for v in tuned] if isinstance(tuned, list) else round(tuned, 6)

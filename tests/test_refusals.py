@@ -1,0 +1,243 @@
+"""Bad input of every class (issue 10, sections 2–4 and 7): one line naming the file, the key
+and what was expected, exit 2, before any computation, with nothing written."""
+
+import math
+import os
+import re
+
+import pytest
+from helpers import CONFIGS
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from wmrjax import config as C
+from wmrjax import rollout
+from wmrjax.cli import main
+
+LINEAR = str(CONFIGS / "linear.toml")
+
+
+def _tree(root):
+    return sorted(
+        (str(p.relative_to(root)), p.stat().st_size if p.is_file() else -1) for p in root.rglob("*")
+    )
+
+
+def _refused(argv, tmp_path, monkeypatch, capsys, expect):
+    """main(argv) exits 2 with one line containing `expect`, runs nothing, writes nothing."""
+    monkeypatch.chdir(tmp_path)
+
+    def no_run(*a, **k):
+        raise AssertionError("a computation started before the input was checked")
+
+    monkeypatch.setattr(rollout, "run", no_run)
+    before = _tree(tmp_path)
+    rc = main(argv)
+    err = capsys.readouterr().err
+    assert rc == 2, err
+    assert err.startswith("wmrjax: error: ") and err.count("\n") == 1, err
+    assert expect in err, err
+    assert _tree(tmp_path) == before
+
+
+def _file(tmp_path, name="afile"):
+    p = tmp_path / name
+    p.write_text("x")
+    return p
+
+
+def _folder(p):
+    p.mkdir()
+    return p
+
+
+OUT_CASES = {
+    "out is a file": (lambda t: ["--out", str(_file(t))], "is a file"),
+    "out under a file": (lambda t: ["--out", str(_file(t) / "sub")], "which is a file"),
+    "out name too long": (lambda t: ["--out", str(t / ("n" * 300))], "too long"),
+}
+COMMANDS = {
+    "run": ["run", LINEAR],
+    "table1": ["table1"],
+    "jacobians": ["jacobians", LINEAR],
+    "sweep": ["sweep", str(CONFIGS / "sweep_eta_gamma.toml")],
+    "tune": ["tune", str(CONFIGS / "tune.toml")],
+    "robustness": ["robustness", str(CONFIGS / "robustness.toml")],
+    "figures": ["figures"],
+    "claims": ["claims"],
+}
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+@pytest.mark.parametrize("case", OUT_CASES)
+def test_bad_out_refused_before_compute(command, case, tmp_path, monkeypatch, capsys):
+    args, expect = OUT_CASES[case]
+    _refused([*COMMANDS[command], *args(tmp_path)], tmp_path, monkeypatch, capsys, expect)
+
+
+def test_symlink_loop_refused(tmp_path, monkeypatch, capsys):
+    (tmp_path / "a").symlink_to(tmp_path / "b")
+    (tmp_path / "b").symlink_to(tmp_path / "a")
+    _refused(
+        ["run", LINEAR, "--out", str(tmp_path / "a" / "x")], tmp_path, monkeypatch, capsys, "--out"
+    )
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes anywhere")
+def test_unwritable_out_refused(tmp_path, monkeypatch, capsys):
+    ro = tmp_path / "ro"
+    ro.mkdir(mode=0o555)
+    _refused(["run", LINEAR, "--out", str(ro / "x")], tmp_path, monkeypatch, capsys, "not writable")
+
+
+FIGURE_CASES = {
+    "unsupported extension": (lambda t: str(t / "f.xyz"), "unsupported figure format"),
+    "no extension": (lambda t: str(t / "f"), "unsupported figure format"),
+    "under a file": (lambda t: str(_file(t) / "f.png"), "which is a file"),
+    "a folder": (lambda t: str(_folder(t / "f.png")), "is a folder"),
+}
+
+
+@pytest.mark.parametrize("command", ["run", "sweep", "robustness"])
+@pytest.mark.parametrize("case", FIGURE_CASES)
+def test_bad_figure_refused_before_compute(command, case, tmp_path, monkeypatch, capsys):
+    path, expect = FIGURE_CASES[case]
+    argv = [*COMMANDS[command], "--out", str(tmp_path / "o"), "--figure", path(tmp_path)]
+    _refused(argv, tmp_path, monkeypatch, capsys, expect)
+
+
+def test_default_folder_cannot_escape_results(tmp_path, monkeypatch, capsys):
+    cfg = tmp_path / "...toml"
+    cfg.write_text((CONFIGS / "linear.toml").read_text())
+    _refused(["run", str(cfg)], tmp_path, monkeypatch, capsys, "name one with --out")
+
+
+SET_CASES = {
+    "mass inf": ("robot.mass=inf", "[robot] mass: expected a finite number"),
+    "mass nan": ("robot.mass=nan", "[robot] mass: expected a finite number"),
+    "kp inf": ("velocity_loop.kp=[inf, 4.4]", "[velocity_loop] kp: expected a list of 2 finite"),
+    "eta inf": ("adaptation.eta=[inf, 1.0, 1.0]", "[adaptation] eta"),
+    "heading inf": ("reference.heading=-inf", "[reference] heading"),
+    "com offset inf": ("robot.com_offset=inf", "[robot] com_offset"),
+    "nominal mass inf": ("dynamic_nn.nominal_mass=inf", "[dynamic_nn] nominal_mass"),
+    "learning rate inf": ("network.learning_rate=inf", "[network] learning_rate"),
+    "tune weight inf": ("tune.weight_smc_u=inf", "[tune] weight_smc_u"),
+    "duration inf": ("sim.duration=inf", "[sim] duration"),
+    "seed 2^32": ("network.seed=4294967296", "[network] seed: expected a seed in [0, 2^32)"),
+    "seed huge": ("network.seed=99999999999999999999", "[network] seed"),
+    "integer as float": ("tune.steps=1.0", "[tune] steps: expected an integer"),
+    "disturbance start after end": ("disturbance.start=5.0", "[disturbance] end: expected"),
+    "duration too long": ("sim.duration=1e12", "[sim] duration"),
+    "log beyond memory": ("sim.duration=1e9", "of memory"),
+}
+
+
+@pytest.mark.parametrize("case", SET_CASES)
+def test_bad_value_refused(case, tmp_path, monkeypatch, capsys):
+    s, expect = SET_CASES[case]
+    argv = ["run", LINEAR, "--out", str(tmp_path / "o"), "--set", s]
+    _refused(argv, tmp_path, monkeypatch, capsys, expect)
+
+
+def test_tuning_a_key_without_effect_refused(tmp_path, monkeypatch, capsys):
+    argv = ["tune", str(CONFIGS / "tune.toml"), "--out", str(tmp_path / "o")]
+    argv += ["--set", 'tune.params=["adaptation.eta"]', "--set", "adaptation.enabled=false"]
+    _refused(argv, tmp_path, monkeypatch, capsys, "[tune] params: adaptation.eta has no effect")
+
+
+def _study_file(tmp_path, name, text):
+    for f in CONFIGS.glob("*.toml"):
+        (tmp_path / f.name).write_text(f.read_text())
+    p = tmp_path / name
+    p.write_text(text)
+    return str(p)
+
+
+def _line(text, key, value):
+    """text with the line `key = ...` set to `key = value`."""
+    assert re.search(rf"^{key} = ", text, re.M)
+    return re.sub(rf"^{key} = .*$", f"{key} = {value}", text, count=1, flags=re.M)
+
+
+ROBUSTNESS = (CONFIGS / "robustness.toml").read_text()
+SWEEP = (CONFIGS / "sweep_eta_gamma.toml").read_text()
+FILE_CASES = {
+    "robustness samples float": (
+        "robustness",
+        _line(ROBUSTNESS, "samples", "4.0"),
+        "[robustness] samples: expected an integer",
+    ),
+    "robustness samples inf": (
+        "robustness",
+        _line(ROBUSTNESS, "samples", "inf"),
+        "[robustness] samples: expected an integer",
+    ),
+    "robustness samples beyond memory": (
+        "robustness",
+        _line(ROBUSTNESS, "samples", "1000000000000"),
+        "[robustness] samples",
+    ),
+    "robustness zero mass range": (
+        "robustness",
+        _line(ROBUSTNESS, "mass", "[0.0, 0.0]"),
+        "[uncertainty] mass: expected [low, high] with a positive low end",
+    ),
+    "robustness bad set names the study file": (
+        "robustness",
+        _line(ROBUSTNESS, "set", '["robot.mass=-1"]'),
+        "robustness_case.toml: [robustness] set",
+    ),
+    "sweep inf value": (
+        "sweep",
+        SWEEP.replace("values = [", "values = [inf, ", 1),
+        "expected a list of 3 finite numbers",
+    ),
+    "sweep seed 2^32": (
+        "sweep",
+        SWEEP + '\n[[axis]]\nkey = "network.seed"\nvalues = [4294967296, 4294967297]\n',
+        "a seed in [0, 2^32)",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", FILE_CASES)
+def test_bad_study_file_refused(case, tmp_path, monkeypatch, capsys):
+    command, text, expect = FILE_CASES[case]
+    path = _study_file(tmp_path, f"{command}_case.toml", text)
+    _refused([command, path, "--out", str(tmp_path / "o")], tmp_path, monkeypatch, capsys, expect)
+
+
+def test_huge_sweep_refused_before_the_manifest(tmp_path, monkeypatch, capsys):
+    axes = "".join(
+        f'\n[[axis]]\nkey = "{k}"\nvalues = [{", ".join(str(1.0 + i) for i in range(1000))}]\n'
+        for k in ("adaptation.eta", "robot.mass", "robot.inertia")
+    )
+    text = '[sweep]\nbase = "table1.toml"\nmode = "grid"\n' + axes
+    path = _study_file(tmp_path, "sweep_huge.toml", text)
+    argv = ["sweep", path, "--out", str(tmp_path / "o")]
+    _refused(argv, tmp_path, monkeypatch, capsys, "1e+09 members need")
+
+
+# Property: every number of every key is checked finite (unless the key takes inf) and every
+# integer is an integer, whichever key a new section adds.
+NUMERIC = [k for k, m in C.KEYS.items() if m["kind"] in ("float", "vec", "int")]
+BAD_NUMBERS = st.sampled_from([math.inf, -math.inf, math.nan])
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(name=st.sampled_from(NUMERIC), bad=BAD_NUMBERS, half=st.booleans())
+def test_every_numeric_key_refuses_non_finite_and_non_integers(name, bad, half):
+    meta = C.KEYS[name]
+    section, field = name.split(".", 1)
+    if meta["kind"] == "int":
+        value = 1.5 if half else 2**70 if math.isnan(bad) else bad
+    elif meta["kind"] == "vec":
+        value = [bad] * meta["length"]
+    else:
+        value = bad
+    if meta.get("inf_ok") and isinstance(value, float) and math.isinf(value) and value > 0:
+        return  # a torque limit or a disturbance end may be inf
+    raw = {"reference": {"kind": "circle", "speed": 1.0, "radius": 1.0}}
+    raw.setdefault(section, {})[field] = value
+    with pytest.raises(C.ConfigError, match=rf"\[{section}\] {field}: expected"):
+        C.from_dict(raw, "prop.toml")
