@@ -1,6 +1,7 @@
 """The CLI: a run writes its four files; every kind of bad input exits 2 with one clear line."""
 
 import json
+import os
 import subprocess
 import sys
 
@@ -127,3 +128,36 @@ def test_help_explains_every_option(capsys):
     h = capsys.readouterr().out
     for opt in ["--out", "--set", "--no-figure", "config"]:
         assert opt in h
+
+
+def test_a_diverging_run_says_when_and_exits_3(tmp_path, capsys):
+    """A 0.1 g robot under the PD loop blows up in the first period: the run says so, writes
+    status = diverged and diverged_at in strict JSON (null for the undefined metrics)."""
+    out = tmp_path / "out"
+    argv = ["run", str(CONFIGS / "linear.toml"), "--out", str(out), "--no-figure"]
+    assert main([*argv, "--set", "robot.mass=1e-4", "--set", "sim.duration=5"]) == 3
+    assert "diverged at t = 0.1 s" in capsys.readouterr().out
+
+    def refuse(c):
+        raise ValueError(f"not JSON: {c}")
+
+    m = json.loads((out / "metrics.json").read_text(), parse_constant=refuse)
+    assert m["status"] == "diverged" and m["diverged_at"] == 0.1 and m["mse"] is None
+    assert main([*argv, "--set", "sim.duration=5"]) == 0
+    m = json.loads((out / "metrics.json").read_text(), parse_constant=refuse)
+    assert m["status"] == "ok" and m["diverged_at"] is None and m["mse"] > 0
+
+
+@pytest.mark.parametrize("umask,mode", [(0o022, 0o644), (0o077, 0o600)])
+def test_files_follow_the_umask(tmp_path, umask, mode):
+    from wmrjax import io
+
+    old = os.umask(umask)
+    try:
+        io.write_json(tmp_path / "a.json", {"x": float("nan")})
+        io.write_npz(tmp_path / "b.npz", {"x": np.zeros(2)})
+    finally:
+        os.umask(old)
+    for f in ("a.json", "b.npz"):
+        assert (tmp_path / f).stat().st_mode & 0o777 == mode
+    assert json.loads((tmp_path / "a.json").read_text()) == {"x": None}

@@ -302,9 +302,18 @@ def robustness_figure(mse: dict, delay: dict):
                 pos.append(3 * i + j)
                 data.append(x)
                 colors.append("C0" if j == 0 else "C3")
-    parts = ax.violinplot(data, positions=pos, showmedians=True, widths=0.9)
-    for body, c in zip(parts["bodies"], colors):
-        body.set_facecolor(c)
+    spread = [k for k, x in enumerate(data) if np.ptp(x) > 0]  # a violin needs a spread
+    if spread:
+        parts = ax.violinplot(
+            [data[k] for k in spread], positions=[pos[k] for k in spread], showmedians=True,
+            widths=0.9,
+        )  # fmt: skip
+        for body, k in zip(parts["bodies"], spread):
+            body.set_facecolor(colors[k])
+    for k in set(range(len(data))) - set(spread):  # every draw gave the same MSE: a mark
+        ax.plot([pos[k]], [data[k][0]], "_", color=colors[k], markersize=30, mew=2)
+    if not data:
+        ax.text(0.5, 0.5, "every member diverged", ha="center", transform=ax.transAxes)
     ax.set_xticks([3 * i + 0.5 for i in range(len(names))], names, rotation=10)
     ax.set(
         ylabel="log10 MSE [m²]",
