@@ -1,10 +1,12 @@
 """Gain adaptation (Eq. 38–40): the optax update, bounds, η = 0, and what it buys."""
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 from helpers import problem, run_log, run_metrics
 
+from wmrjax import direct_model
 from wmrjax.adaptation import Adaptation, optimizer, update
 from wmrjax.jacobians import Analytic, Exact
 
@@ -85,3 +87,16 @@ def test_paper_inputs_network_runs_and_is_recorded():
     assert np.asarray(log["J_exact"]).shape == np.asarray(log["J_analytic"]).shape == (100, 3, 2)
     np.testing.assert_array_equal(log["J_nn"], log["J"])  # the gains' own source, not a copy
     assert pb.gains.source.inputs == "command"
+    # the paper's reading, by hand: inputs (u_c, ω_c), target the absolute pose at k+1, J the
+    # network's input Jacobian itself (no rotation, no T_s)
+    s, s1, v_c = (
+        jnp.asarray([1.0, 2.0, 0.3, 0.2, 0.1]),
+        jnp.asarray([1.1, 2.0, 0.4, 0, 0]),
+        jnp.ones(2),
+    )
+    np.testing.assert_array_equal(direct_model.features("command", v_c, s), v_c)
+    np.testing.assert_array_equal(direct_model.target("command", s, s1, pb.Ts), s1[:3])
+    model = direct_model.init(jax.random.key(0), "command", 8, jnp.float64)
+    np.testing.assert_allclose(
+        direct_model.jacobian(model, "command", v_c, s, pb.Ts), jax.jacfwd(model)(v_c), rtol=1e-15
+    )

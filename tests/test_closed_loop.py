@@ -75,14 +75,19 @@ def test_vmap_equals_loop():
 
 
 def test_metrics_only_mode_equals_log_metrics():
-    pb = problem("figure8", "sim.duration=20")
+    """The in-scan sums equal the host's metrics of the log, and both report the gains after
+    the last period, K(N), on an adaptive run where K(N) ≠ K(N−1)."""
+    pb = problem(
+        "table1", "sim.duration=20", "network.warmup=500", "adaptation.eta=[9.0, 9.0, 9.0]"
+    )
     full = run_log(pb)
     short = run_metrics(pb)
     assert short.log == {}
-    m = metrics.summary(full.log)
+    m = metrics.summary(full.log, full.final.K)
     for k in ["mse", "rmse", "max_error", "smc_u", "smc_w", "smc_u_measured", "smc_w_measured"]:
         np.testing.assert_allclose(float(getattr(short.metrics, k)), m[k], rtol=1e-12)
-    np.testing.assert_allclose(short.final.K, m["final_gains"])
+    np.testing.assert_allclose(short.final.K, m["final_gains"], rtol=1e-12)
+    assert np.any(np.asarray(full.log["K"][-1]) != np.asarray(short.final.K))
 
 
 def test_torque_limit_is_respected():

@@ -58,9 +58,14 @@ def test_nn_jacobian_matches_central_differences_of_the_network(inputs):
         s, _, v_c = random_case(pb)
         J = direct_model.jacobian(model, inputs, v_c, s, pb.Ts)
 
-        def q_hat(vc):
-            y = model(direct_model.features(inputs, vc, s))
-            return T_e(s[2]).T @ (pb.Ts * y) if inputs == "increment" else y
+        c, sn = np.cos(float(s[2])), np.sin(float(s[2]))
+        robot_to_world = jnp.asarray([[c, -sn, 0.0], [sn, c, 0.0], [0.0, 0.0, 1.0]])
+
+        def q_hat(vc):  # the predicted pose at k+1 in the world frame, written out here
+            if inputs == "increment":  # y: the pose change over T_s in the robot frame, / T_s
+                y = model(jnp.concatenate([vc, s[3:]]))
+                return s[:3] + robot_to_world @ (pb.Ts * y)
+            return model(vc)  # the paper's: (u_c, ω_c) → the absolute pose
 
         h = 1e-6
         fd = np.stack(

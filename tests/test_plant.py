@@ -1,15 +1,15 @@
-"""Sec. 2: RK4 against scipy, RK4's order, and the identities of Eq. 7 and Eq. 14."""
+"""Sec. 2: RK4 against scipy, RK4's order, and the identities of Eq. 7 and Eq. 14.  (The
+simulated motion's no-slip constraint, by differences of the trajectory itself, and the
+dynamics_cs path every run takes are checked in `test_equations.py`.)"""
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import problem, run_log
 from scipy.integrate import solve_ivp
 
 from wmrjax import robot
 from wmrjax.integrators import euler, rk4
-from wmrjax.references import KINDS
 
 P = robot.Robot(
     m=jnp.array(14.0),
@@ -80,23 +80,6 @@ def test_S_T_A_T_is_zero_at_random_poses():
     # and the identity is not trivially zero: A q̇ ≠ 0 for a sliding motion
     q = jnp.zeros(5)
     assert abs(float((robot.A(q, P) @ jnp.array([0.0, 1.0, 0, 0, 0]))[0])) > 0.5
-
-
-@pytest.mark.parametrize("kind", KINDS)
-def test_constraint_residual_on_closed_loop_runs(kind):
-    name = kind
-    pb = problem(name, "sim.duration=10", "robot.com_offset=0.08")
-    log = run_log(pb).log
-    s = log["s"]
-    res = jax.vmap(
-        lambda z: (
-            robot.A(robot.q_dot(z, pb.platform.robot)[0], pb.platform.robot)
-            @ robot.q_dot(z, pb.platform.robot)[1]
-        )
-    )(s)
-    assert np.max(np.abs(np.asarray(res))) < 1e-9
-    # the run actually moved and turned, so the check is not on a resting robot
-    assert np.ptp(np.asarray(s[:, 2])) > 0.1 and np.max(np.abs(np.asarray(s[:, 3]))) > 0.1
 
 
 def test_dynamics_matches_eq25_by_hand():

@@ -16,13 +16,15 @@ DYN = [
     "controller.gains=[4.0, 120.0, 6.0]",
 ]
 SHORT = ["sim.duration=26.0", "network.warmup=1000"]
+NOMINAL = ["dynamic_nn.nominal_mass=14.0", "dynamic_nn.nominal_inertia=0.4"]  # a stated model
 
 
 def test_e_modification_keeps_the_weights_bounded():
-    """300 s under a persistent disturbance and a 30 % model error: with κ = 0.1 the weight norm
-    stays bounded and does not grow (measured: max 30.2 in the first half, 15.4 in the second);
-    without the e-modification (κ = 0) the same run diverges."""
-    sets = [*DYN, "sim.duration=300", "disturbance.end=inf", "robot.mass=18.0", "robot.inertia=0.6"]
+    """300 s under a persistent disturbance and a model error (the robot 18 kg and 0.6 kg m²,
+    its model 14 kg and 0.4 kg m²: 22 % and 33 % light): with κ = 0.1 the weight norm stays
+    bounded and does not grow; without the e-modification (κ = 0) the same run diverges."""
+    sets = [*DYN, "sim.duration=300", "disturbance.end=inf", "robot.mass=18.0", "robot.inertia=0.6",
+            *NOMINAL]  # fmt: skip
     W = np.asarray(run_log(to_problem(cfg("disturbance", *sets))).log["W_norm"])
     half = len(W) // 2
     assert np.all(np.isfinite(W)) and W.max() < 100
@@ -66,7 +68,9 @@ def test_network_off_is_computed_torque_backstepping():
 
 
 def test_network_helps_under_model_error():
-    sets = [*DYN, "sim.duration=30", "robot.mass=20.0", "robot.inertia=0.7"]
+    """The robot 20 kg and 0.7 kg m², the controller's model 14 kg and 0.4 kg m² (30 % and 43 %
+    light): the network's torque lowers the MSE of computed torque alone."""
+    sets = [*DYN, "sim.duration=30", "robot.mass=20.0", "robot.inertia=0.7", *NOMINAL]
     on = run_log(to_problem(cfg("disturbance", *sets))).metrics.mse
     off = run_log(to_problem(cfg("disturbance", *sets, "dynamic_nn.network=false"))).metrics
     assert float(on) < float(off.mse)

@@ -1,0 +1,170 @@
+"""Mutation testing of the core modules: plausible slips applied one at a time, each run
+against the test suite, to measure whether the tests would catch a wrong implementation.
+
+    python benchmarks/mutation.py                  # every mutant; writes benchmarks/MUTATION.md
+    python benchmarks/mutation.py --only 3 17      # some of them (numbers as listed)
+
+Each mutant replaces one exact snippet of one module (a sign, a missing factor, a swapped index,
+a dropped wrap or term) in a copy of the repository.  It is run first against the test files
+that cover its module (`-x`, stop at the first failure), and if those pass, against the whole
+default test command.  `tests/test_golden.py` is left out of both: the golden record fails for
+any change of any number, so it would "kill" every mutant without saying whether a test of
+the equations would have caught it.  A mutant that no test fails survives.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# (module, the exact snippet, its replacement, the slip it stands for)
+MUTANTS = [
+    ("robot", "u_dot = p.a * w**2 +", "u_dot = -p.a * w**2 +", "sign of the centripetal term"),
+    ("robot", "/ (p.I_c + p.m * p.a**2)", "/ p.I_c", "inertia about A without m a²"),
+    ("robot", "(tau_bar[1] - p.m * p.a * w * u)", "(tau_bar[1] + p.m * p.a * w * u)", "sign of the Coriolis term"),
+    ("robot", "jnp.stack([jnp.stack([o, o]), jnp.stack([p.L, -p.L])]) / p.R", "jnp.stack([jnp.stack([o, o]), jnp.stack([-p.L, p.L])]) / p.R", "wheels swapped in B̄"),
+    ("robot", "jnp.stack([o, o / p.L]), jnp.stack([o, -o / p.L])", "jnp.stack([o, o * p.L]), jnp.stack([o, -o * p.L])", "B̄⁻¹ multiplies by L"),
+    ("robot", "jnp.stack([-s * w, c * w])", "jnp.stack([s * w, c * w])", "sign of ċ in dynamics_cs"),
+    ("robot", "[jnp.stack([u * c, u * s, w]), v_dot(z[3:5]", "[jnp.stack([u * s, u * c, w]), v_dot(z[3:5]", "cos and sin swapped in dynamics_cs"),
+    ("controllers", "jnp.stack([-s, c, z])", "jnp.stack([s, c, z])", "sign in T_e"),
+    ("controllers", "e.at[2].set(wrap(q_r[2] - q[2]))", "e.at[2].set(q_r[2] - q[2])", "heading error not wrapped"),
+    ("controllers", "v_r * jnp.cos(e_th) + K[0] * e_x", "v_r * jnp.cos(e_th) + K[0] * e_y", "e_x and e_y swapped in u_c"),
+    ("controllers", "w_r + K[1] * v_r * e_y", "w_r + K[1] * e_y", "v_r missing in ω_c"),
+    ("controllers", "K[2] * v_r * jnp.sin(e_th)\n", "K[2] * v_r * e_th\n", "sin e_θ read as e_θ in ω_c"),
+    ("controllers", "jnp.stack([z, v_r * e_p[1], v_r * jnp.sin(e_p[2])])", "jnp.stack([z, e_p[1], v_r * jnp.sin(e_p[2])])", "v_r missing in ∂v_c/∂K"),
+    ("controllers", "loop.kd * (e_c - e_c_prev) / dt", "loop.kd * (e_c_prev - e_c) / dt", "sign of the D term"),
+    ("controllers", "return jnp.clip(tau, -robot.tau_max, robot.tau_max)", "return tau", "torque limit dropped"),
+    ("controllers", "return jnp.pi - jnp.mod(jnp.pi - angle, 2 * jnp.pi)", "return jnp.mod(angle, 2 * jnp.pi)", "wrap to [0, 2π)"),
+    ("integrators", "(k1 + 2.0 * k2 + 2.0 * k3 + k4)", "(k1 + 2.0 * k2 + k3 + k4)", "RK4 weight of k3"),
+    ("integrators", "k4 = f(s + dt * k3, t + dt)", "k4 = f(s + dt * k2, t + dt)", "RK4 stage 4 from k2"),
+    ("references", "jnp.stack([jnp.cos(r.heading), jnp.sin(r.heading)])", "jnp.stack([jnp.sin(r.heading), jnp.cos(r.heading)])", "linear heading: cos and sin swapped"),
+    ("references", "r.amplitude * jnp.sin(2 * jnp.pi * t / r.period)", "r.amplitude * jnp.sin(jnp.pi * t / r.period)", "sinusoid period halved"),
+    ("references", "r.radius * jnp.stack([jnp.sin(phi), 1 - jnp.cos(phi)])", "r.radius * jnp.stack([jnp.cos(phi), 1 - jnp.sin(phi)])", "circle: cos and sin swapped"),
+    ("references", "(p_dot[0] * p_ddot[1] - p_dot[1] * p_ddot[0]) / speed2", "(p_dot[1] * p_ddot[0] - p_dot[0] * p_ddot[1]) / speed2", "sign of ω_r"),
+    ("references", "jnp.arctan2(p_dot[1], p_dot[0])", "jnp.arctan2(p_dot[0], p_dot[1])", "atan2 arguments swapped"),
+    ("references", "return start + _rot(i * 0.5 * jnp.pi) @ local", "return start + _rot(-i * 0.5 * jnp.pi) @ local", "square turns clockwise"),
+    ("platform", "return jnp.where(on, dist.d, jnp.zeros_like(dist.d))", "return jnp.where(on, -dist.d, jnp.zeros_like(dist.d))", "sign of the disturbance"),
+    ("platform", "on = (t >= dist.start) & (t < dist.end)", "on = (t >= dist.start) & (t < dist.start)", "disturbance window never on"),
+    ("platform", "return v_c_prev - s[3:]  #", "return jnp.zeros_like(v_c_prev)  #", "derivative kick at start"),
+    ("platform", "z[3:5] + noise[j.astype(jnp.int32)]", "z[3:5] + noise[0]", "one noise sample for every substep"),
+    ("platform", "key = jax.random.fold_in(jax.random.fold_in(key, 3), k)", "key = jax.random.fold_in(key, 3)", "the same noise every period"),
+    ("adaptation", "g = gain_gradient(e_p1, theta1, J, e_p, v_r, self.law.gamma)", "g = gain_gradient(e_p, theta1, J, e_p, v_r, self.law.gamma)", "gain gradient at e_p(k) instead of e_p(k+1)"),
+    ("adaptation", "return -(gamma * e_p_next) @ T_e(theta_next)", "return (gamma * e_p_next) @ T_e(theta_next)", "sign of ∂F/∂K"),
+    ("adaptation", "@ T_e(theta_next) @ J @", "@ T_e(theta_next).T @ J @", "T_e transposed in Eq. 37"),
+    ("adaptation", "K = optax.projections.projection_box(K + dK, ad.K_min, ad.K_max)", "K = K + dK", "projection dropped"),
+    ("adaptation", "optax.trace(decay=ad.beta)", "optax.trace(decay=0.0 * ad.beta)", "momentum dropped"),
+    ("jacobians", "dv_dtau = jnp.diag(Ts / M_bar_diag(platform.robot))", "dv_dtau = jnp.diag(1 / M_bar_diag(platform.robot))", "Eq. 52 without one T_s"),
+    ("jacobians", "return (Ts * S_A(theta)) @ dv_dtau @ jnp.diag(platform.loop.kp)", "return (Ts * S_A(theta)) @ dv_dtau @ jnp.diag(platform.loop.kd)", "K_D in place of K_P"),
+    ("direct_model", "return T_e(s[2]) @ (s_next[:3] - s[:3]) / Ts", "return T_e(s[2]) @ (s_next[:3] - s[:3])", "target not divided by T_s"),
+    ("direct_model", "return T_e(s[2]).T @ (Ts * J)", "return T_e(s[2]) @ (Ts * J)", "Ĵ rotated the wrong way"),
+    ("direct_model", "return jnp.concatenate([v_c, s[3:]]) if", "return jnp.concatenate([s[3:], v_c]) if", "features in the wrong order"),
+    ("direct_model", "mu = jax.tree.map(lambda g, m: (1 - b1) * g + b1 * m", "mu = jax.tree.map(lambda g, m: (1 - b1) * g + b2 * m", "Adam's first moment decays by β₂"),
+    ("dynamic_nn", " - c.kappa * c.F * norm * W\n", "\n", "e-modification dropped from Ŵ"),
+    ("dynamic_nn", "c.m0 * vc_dot[0] - c.m0 * c.a0 * w * v_c[1]", "c.m0 * vc_dot[0] + c.m0 * c.a0 * w * v_c[1]", "sign in the nominal model"),
+    ("dynamic_nn", "c.G * jnp.outer(x, dsig * (W @ e_c))", "c.G * jnp.outer(x, W @ e_c)", "σ' dropped from V̂"),
+    ("dynamic_nn", "tau_bar = tau_bar + W.T @ sig", "tau_bar = tau_bar - W.T @ sig", "sign of the network's torque"),
+    ("metrics", "return (fixed - adaptive) / fixed * 100.0", "return (fixed - adaptive) / adaptive * 100.0", "PI over the adaptive value"),
+    ("metrics", "    P[:, 1:] *= 2.0\n", "", "one-sided PSD not doubled"),
+    ("metrics", "smc_w=float(np.sum(np.abs(v_c[:, 1]))),", "smc_w=float(np.sum(np.abs(v_c[:, 0]))),", "SMC_ω from u_c"),
+    ("rollout", "ref1 = evaluate(t + pb.Ts, pb.ref)", "ref1 = evaluate(t, pb.ref)", "next sample's reference at t_k"),
+    ("rollout", "v_c = v_made + pb.delay * (carry.acc.v_prev - v_made)", "v_c = v_made", "control delay ignored"),
+    ("rollout", "mse = acc.e2 / N", "mse = acc.e2 / (N - 1)", "MSE over N − 1"),
+    ("rollout", "e_tr = jnp.hypot(e_p[0], e_p[1])", "e_tr = jnp.hypot(e_p[0], e_p[2])", "e_tr from e_θ"),
+    ("rollout", "smc_u=acc.smc_u + jnp.abs(v_c[0]),", "smc_u=acc.smc_u + jnp.abs(v_made[0]),", "SMC_u of the command made, not sent"),
+]
+
+# the test files that cover each module (run first, to kill a mutant quickly)
+COVERS = {
+    "robot": ["test_plant.py", "test_closed_loop.py"],
+    "controllers": ["test_closed_loop.py", "test_jacobians.py", "test_plant.py"],
+    "integrators": ["test_plant.py"],
+    "references": ["test_references.py"],
+    "platform": ["test_plant.py", "test_closed_loop.py"],
+    "adaptation": ["test_adaptation.py", "test_jacobians.py"],
+    "jacobians": ["test_jacobians.py"],
+    "direct_model": ["test_adaptation.py", "test_jacobians.py"],
+    "dynamic_nn": ["test_dynamic_nn.py", "test_study.py"],
+    "metrics": ["test_metrics.py"],
+    "rollout": ["test_closed_loop.py"],
+}
+SKIP = ["--ignore=tests/test_golden.py"]
+
+
+def _pytest(work: Path, args: list, timeout: float) -> tuple[bool, str]:
+    env = dict(os.environ, PYTHONPATH=str(work))
+    cmd = [sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", *SKIP, *args]
+    try:
+        p = subprocess.run(cmd, cwd=work, env=env, capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return False, "timeout"
+    failed = [ln for ln in p.stdout.splitlines() if ln.startswith(("FAILED", "ERROR"))]
+    return p.returncode == 0, (failed[0].split(" ")[1] if failed else p.stdout.splitlines()[-1])
+
+
+def run(numbers=None, timeout: float = 1800.0) -> list[dict]:
+    work = Path(tempfile.mkdtemp(prefix="wmrjax-mutation-"))
+    for d in ("wmrjax", "tests", "configs"):
+        shutil.copytree(ROOT / d, work / d, ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copy(ROOT / "pyproject.toml", work)
+    results = []
+    for i, (module, old, new, why) in enumerate(MUTANTS, 1):
+        if numbers and i not in numbers:
+            continue
+        path = work / "wmrjax" / f"{module}.py"
+        original = path.read_text()
+        assert original.count(old) == 1, f"mutant {i}: snippet not found once in {module}.py"
+        path.write_text(original.replace(old, new))
+        t0 = time.perf_counter()
+        try:
+            covers = [f"tests/{f}" for f in COVERS[module] if (work / "tests" / f).exists()]
+            passed, by = _pytest(work, covers, timeout)
+            if passed:
+                passed, by = _pytest(work, [], timeout)
+        finally:
+            path.write_text(original)
+        r = dict(n=i, module=module, slip=why, killed=not passed, by=by if not passed else "")
+        r["seconds"] = round(time.perf_counter() - t0)
+        print(f"{i:3d} {module:13s} {'killed' if r['killed'] else 'SURVIVED':8s} {why}  {by}",
+              flush=True)  # fmt: skip
+        results.append(r)
+    shutil.rmtree(work, ignore_errors=True)
+    return results
+
+
+def report(results: list[dict]) -> str:
+    killed = sum(r["killed"] for r in results)
+    lines = [
+        "# Mutation testing of the core modules",
+        "",
+        "Made by `python benchmarks/mutation.py` (see its docstring: each mutant against the",
+        "default test command without the golden record, `tests/test_golden.py`).",
+        "",
+        f"**{killed} of {len(results)} mutants killed ({100 * killed / len(results):.0f} %).**",
+        "",
+        "| # | module | slip | result | first failing test |",
+        "|---|---|---|---|---|",
+    ]
+    for r in results:
+        res = "killed" if r["killed"] else "**survived**"
+        lines.append(f"| {r['n']} | {r['module']} | {r['slip']} | {res} | {r['by']} |")
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--only", type=int, nargs="*", help="mutant numbers to run")
+    ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "MUTATION.md")
+    a = ap.parse_args()
+    res = run(a.only)
+    text = report(res)
+    if not a.only:
+        a.out.write_text(text)
+    print(text)

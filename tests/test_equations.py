@@ -1,0 +1,209 @@
+"""Tests that would catch a wrong equation (issue 10, section 8): each checks the code against a
+value computed here by hand or by an independent integrator, not against the code's own
+rotations and scalings.  Each one kills a mutant of `benchmarks/mutation.py` that the rest of
+the suite let through."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import scipy.signal
+from helpers import problem, run_log
+from scipy.integrate import solve_ivp
+
+from wmrjax import metrics, robot
+from wmrjax.controllers import T_e, dvc_dK
+from wmrjax.dynamic_nn import tune as tune_weights
+from wmrjax.platform import Disturbance, period
+from wmrjax.references import evaluate
+
+
+def test_linear_reference_moves_along_its_heading():
+    pb = problem(
+        "linear", "reference.heading=0.3", "reference.speed=0.5", "reference.origin=[1, 2]"
+    )
+    q, v, w = evaluate(jnp.asarray(4.0), pb.ref)
+    np.testing.assert_allclose(q, [1 + 2 * np.cos(0.3), 2 + 2 * np.sin(0.3), 0.3], rtol=1e-14)
+    np.testing.assert_allclose([v, w], [0.5, 0.0], atol=1e-14)
+
+
+def _open_loop(pb, d, start=0.0, end=np.inf):
+    """The PD platform with its loop gains at 0 (τ = 0): the disturbance is the only input."""
+    plat = pb.platform
+    zero = jnp.zeros(2)
+    plat = jax.tree_util.tree_map(lambda x: x, plat)
+    import equinox as eqx
+
+    plat = eqx.tree_at(lambda p: (p.loop.kp, p.loop.kd), plat, (zero, zero))
+    return eqx.tree_at(
+        lambda p: p.disturbance,
+        plat,
+        Disturbance(jnp.asarray(start), jnp.asarray(end), jnp.asarray(d, float)),
+    )
+
+
+def test_disturbance_drives_eq25_with_its_sign_inside_its_window_only():
+    """d = (d_u, d_ω) on Eq. 25 with τ = 0, integrated by `platform.period` (the dynamics_cs
+    path every run takes) against scipy's DOP853 of `robot.dynamics` (the sin/cos form)."""
+    pb = problem("linear", "robot.com_offset=0.08")
+    rob = pb.platform.robot
+    d = np.array([3.0, -0.4])
+    s0 = jnp.asarray([0.3, -0.2, 0.5, 0.2, 0.1])
+    plat = _open_loop(pb, d)
+    s = s0
+    for k in range(10):  # 1 s in periods of 0.1 s, 10 substeps each
+        s = period(plat, s, jnp.zeros(2), jnp.zeros(2), jnp.asarray(0.1 * k), pb.Ts, pb.n)[0]
+    ref = solve_ivp(
+        lambda t, z: np.asarray(robot.dynamics(jnp.asarray(z), jnp.zeros(2), jnp.asarray(d), rob)),
+        (0.0, 1.0),
+        np.asarray(s0),
+        method="DOP853",
+        rtol=1e-12,
+        atol=1e-12,
+    ).y[:, -1]
+    np.testing.assert_allclose(np.asarray(s), ref, atol=1e-8)
+    # by hand, in the first instant: u̇ = a ω² + d_u / m,  ω̇ = (d_ω − m a ω u) / (I_c + m a²)
+    m, I, a = 14.0, 0.4, 0.08
+    vd = robot.v_dot(s0[3:], jnp.zeros(2), jnp.asarray(d), rob)
+    np.testing.assert_allclose(
+        vd, [a * 0.01 + 3.0 / m, (-0.4 - m * a * 0.1 * 0.2) / (I + m * a**2)]
+    )
+    # outside [start, end) the disturbance does nothing; inside it acts from its start
+    off = _open_loop(pb, d, start=2.0, end=3.0)
+    quiet = _open_loop(pb, [0.0, 0.0])
+    for t0, acts in ((0.0, False), (1.95, True), (3.0, False)):
+        a_, b_ = (
+            period(p, s0, jnp.zeros(2), jnp.zeros(2), jnp.asarray(t0), pb.Ts, pb.n)[0]
+            for p in (off, quiet)
+        )
+        assert bool(jnp.any(a_ != b_)) == acts, t0
+
+
+def test_simulated_motion_has_no_lateral_slip_at_the_centre_of_mass():
+    """Eq. 7's first row, −ẋ_c sin θ + ẏ_c cos θ − a θ̇ = 0, with q̇ by central differences of
+    the trajectory `platform.period` simulates (driven by d, turning and speeding up), not from
+    the model's own kinematics: the residual is the differences' O(h²) error."""
+    pb = problem("linear", "robot.com_offset=0.08")
+    plat = _open_loop(pb, [2.0, 0.3])
+    a = 0.08
+
+    def lateral(h):
+        def body(s, k):
+            s1 = period(plat, s, jnp.zeros(2), jnp.zeros(2), k * h, jnp.asarray(h), 2)[0]
+            return s1, s1
+
+        s0 = jnp.asarray([0.0, 0.0, 0.2, 0.1, 0.0])
+        s = np.asarray(jax.lax.scan(body, s0, jnp.arange(int(2.0 / h), dtype=float))[1])
+        c = s[:, :2] + a * np.stack([np.cos(s[:, 2]), np.sin(s[:, 2])], 1)
+        cd, thd = (c[2:] - c[:-2]) / (2 * h), (s[2:, 2] - s[:-2, 2]) / (2 * h)
+        th = s[1:-1, 2]
+        assert np.hypot(*cd.T).max() > 0.2 and np.ptp(th) > 0.5  # it moved and turned
+        return np.max(np.abs(-cd[:, 0] * np.sin(th) + cd[:, 1] * np.cos(th) - a * thd)), (cd, th)
+
+    r1, (cd, th) = lateral(0.01)
+    r2, _ = lateral(0.005)
+    assert r1 < 1e-4 and 3.5 < r1 / r2 < 4.5  # → 0 as h², as a central difference does
+    skid = -cd[:, 0] * np.sin(th + 0.01) + cd[:, 1] * np.cos(th + 0.01)  # slipping sideways
+    assert np.max(np.abs(skid)) > 100 * r1
+
+
+def test_dynamics_cs_is_dynamics_on_the_lifted_state():
+    rng = np.random.default_rng(1)
+    rob = problem("linear", "robot.com_offset=0.08").platform.robot
+    for _ in range(10):
+        s = jnp.asarray(rng.normal(size=5))
+        tau, d = jnp.asarray(rng.normal(size=2)), jnp.asarray(rng.normal(size=2))
+        z = jnp.concatenate([s, jnp.stack([jnp.cos(s[2]), jnp.sin(s[2])])])
+        f = robot.dynamics_cs(z, tau, d, rob)
+        np.testing.assert_allclose(f[:5], robot.dynamics(s, tau, d, rob), rtol=1e-14)
+        np.testing.assert_allclose(f[5:], [-np.sin(s[2]) * s[4], np.cos(s[2]) * s[4]], rtol=1e-14)
+
+
+def test_gain_update_uses_the_next_samples_error():
+    """Eq. 37 inside Adaptive.adapt, by hand: −(Γ e_p(k+1))ᵀ T_e(θ(k+1)) J ∂v_c/∂K(e_p(k))."""
+    pb = problem("table1", "adaptation.beta=[0.0, 0.0, 0.0]")
+    gains = pb.gains
+    rng = np.random.default_rng(2)
+    J = jnp.asarray(rng.normal(size=(3, 2)))
+    e_p, e_p1 = jnp.asarray([0.1, -0.2, 0.05]), jnp.asarray([-0.3, 0.15, 0.2])
+    th1, v_r = jnp.asarray(0.7), jnp.asarray(0.4)
+    state = gains.init()
+    new, log = gains.adapt(state, (J,), e_p1, th1, e_p, v_r)
+    gamma = np.asarray(gains.law.gamma)
+    c, s = np.cos(0.7), np.sin(0.7)
+    Te = np.array([[c, s, 0], [-s, c, 0], [0, 0, 1]])
+    dK = np.array([[0.1, 0, 0], [0, 0.4 * -0.2, 0.4 * np.sin(0.05)]])
+    g = -(gamma * np.asarray(e_p1)) @ Te @ np.asarray(J) @ dK
+    np.testing.assert_allclose(log["grad"], g, rtol=1e-13)
+    eta = np.asarray(gains.law.eta)
+    np.testing.assert_allclose(
+        new.K, np.clip(np.asarray(state.K) - eta * g, 0.01, 1000), rtol=1e-13
+    )
+    np.testing.assert_allclose(dvc_dK(e_p, v_r), dK, rtol=1e-14)
+    np.testing.assert_allclose(T_e(th1), Te, rtol=1e-14)
+
+
+def test_weight_tuning_is_fierro_lewis_with_e_modification():
+    """One Euler step of Ŵ̇ = F σ̂ e_cᵀ − F σ̂' V̂ᵀ x̄ e_cᵀ − κ F ‖e_c‖ Ŵ and
+    V̂̇ = G x̄ (σ̂'ᵀ Ŵ e_c)ᵀ − κ G ‖e_c‖ V̂, by hand."""
+    pb = problem("table1", "controller.type=dynamic_nn", "adaptation.enabled=false",
+                 "dynamic_nn.kappa=0.3")  # fmt: skip
+    c = pb.platform
+    rng = np.random.default_rng(3)
+    W, V = rng.normal(size=(10, 2)), rng.normal(size=(7, 10)) * 0.3
+    x, e = rng.normal(size=7), np.array([0.3, -0.5])
+    sig = np.tanh(x @ V)
+    dsig = 1 - sig**2
+    F, G, kappa, dt = 10.0, 1.0, 0.3, 0.01
+    n = np.linalg.norm(e)
+    W_dot = F * np.outer(sig, e) - F * np.outer(dsig * (x @ V), e) - kappa * F * n * W
+    V_dot = G * np.outer(x, dsig * (W @ e)) - kappa * G * n * V
+    W1, V1 = tune_weights(c, *(jnp.asarray(v) for v in (W, V, x, sig, e)), jnp.asarray(dt))
+    np.testing.assert_allclose(W1, W + dt * W_dot, rtol=1e-13)
+    np.testing.assert_allclose(V1, V + dt * V_dot, rtol=1e-13)
+
+
+def test_final_gains_are_those_after_the_last_period():
+    """metrics.summary(log, final.K) reports K(N), as rollout's Final does; the log's last K is
+    K(N−1), one adaptation step earlier."""
+    pb = problem("table1", "sim.duration=3", "network.warmup=200",
+                 "adaptation.eta=[90.0, 90.0, 90.0]")  # fmt: skip
+    out = run_log(pb)
+    m = metrics.summary(out.log, out.final.K)
+    np.testing.assert_array_equal(m["final_gains"], np.asarray(out.final.K))
+    assert np.any(np.asarray(out.log["K"][-1]) != np.asarray(out.final.K))
+
+
+def test_finite_includes_the_state_after_the_last_period():
+    """A disturbance of 1e300 N in the last period only: every logged sample is finite, the
+    state after it is not, and the run says non-finite."""
+    pb = problem("linear", "sim.duration=1", "disturbance.start=0.95", "disturbance.end=2.0",
+                 "disturbance.torque=[1e300, 1e300]")  # fmt: skip
+    out = run_log(pb)
+    assert np.all(np.isfinite(np.asarray(out.log["s"])))
+    assert not np.all(np.isfinite(np.asarray(out.final.s)))
+    assert not bool(out.metrics.finite)
+    assert metrics.diverged_at(out.log, out.final.s) == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("nperseg", [64, 65, 101])
+def test_welch_matches_scipy_for_odd_and_even_segments(nperseg):
+    x = np.random.default_rng(4).normal(size=700)
+    f, P = metrics.welch(x, 10.0, nperseg)
+    fs, Ps = scipy.signal.welch(x, 10.0, nperseg=nperseg)
+    np.testing.assert_allclose(f, fs, rtol=1e-14)
+    np.testing.assert_allclose(P, Ps, rtol=1e-12)
+
+
+def test_float32_run_agrees_with_float64():
+    """The speed dtype: every array float32, the metrics within float32's reach of float64."""
+    sets = ("sim.duration=10", "network.warmup=500")
+    r64 = run_log(problem("table1", *sets))
+    r32 = run_log(problem("table1", *sets, "sim.dtype=float32"))
+    assert r32.log["s"].dtype == jnp.float32 and r32.final.K.dtype == jnp.float32
+    assert r64.log["s"].dtype == jnp.float64
+    np.testing.assert_allclose(float(r32.metrics.mse), float(r64.metrics.mse), rtol=2e-3)
+    # positions within 2 mm; the heading within 0.01 rad (K_y = 120's limit cycle amplifies
+    # float32's rounding: measured 7e-3 rad at most)
+    np.testing.assert_allclose(r32.log["s"][:, :2], r64.log["s"][:, :2], atol=2e-3)
+    np.testing.assert_allclose(r32.log["s"][:, 2], r64.log["s"][:, 2], atol=1e-2)
