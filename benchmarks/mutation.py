@@ -83,17 +83,17 @@ MUTANTS = [
 
 # the test files that cover each module (run first, to kill a mutant quickly)
 COVERS = {
-    "robot": ["test_plant.py", "test_closed_loop.py"],
-    "controllers": ["test_closed_loop.py", "test_jacobians.py", "test_plant.py"],
+    "robot": ["test_plant.py", "test_equations.py", "test_closed_loop.py"],
+    "controllers": ["test_closed_loop.py", "test_jacobians.py", "test_equations.py"],
     "integrators": ["test_plant.py"],
-    "references": ["test_references.py"],
-    "platform": ["test_plant.py", "test_closed_loop.py"],
-    "adaptation": ["test_adaptation.py", "test_jacobians.py"],
+    "references": ["test_references.py", "test_equations.py"],
+    "platform": ["test_equations.py", "test_plant.py", "test_closed_loop.py"],
+    "adaptation": ["test_adaptation.py", "test_equations.py", "test_jacobians.py"],
     "jacobians": ["test_jacobians.py"],
     "direct_model": ["test_adaptation.py", "test_jacobians.py"],
-    "dynamic_nn": ["test_dynamic_nn.py", "test_study.py"],
-    "metrics": ["test_metrics.py"],
-    "rollout": ["test_closed_loop.py"],
+    "dynamic_nn": ["test_equations.py", "test_study.py"],
+    "metrics": ["test_metrics.py", "test_equations.py"],
+    "rollout": ["test_closed_loop.py", "test_equations.py"],
 }
 SKIP = ["--ignore=tests/test_golden.py"]
 

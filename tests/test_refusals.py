@@ -192,6 +192,16 @@ FILE_CASES = {
         SWEEP.replace("values = [", "values = [inf, ", 1),
         "expected a list of 3 finite numbers",
     ),
+    "sweep member with start > end": (
+        "sweep",
+        SWEEP + '\n[[axis]]\nkey = "disturbance.start"\nvalues = [0.0, 1.0]\n',
+        "member 1 breaks the config's check: expected disturbance start ≤ end",
+    ),
+    "sweep member with gains out of bounds": (
+        "sweep",
+        SWEEP + '\n[[axis]]\nkey = "controller.gains[1]"\nvalues = [120.0, 2000.0]\n',
+        "expected gains within [gain_min, gain_max], got [1.0, 2000.0, 3.0]",
+    ),
     "sweep seed 2^32": (
         "sweep",
         SWEEP + '\n[[axis]]\nkey = "network.seed"\nvalues = [4294967296, 4294967297]\n',

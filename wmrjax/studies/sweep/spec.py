@@ -193,7 +193,7 @@ def load_sweep(path: str | Path) -> Sweep:
     where = "[sweep] samples" if sw.mode == "random" else "[[axis]] values"
     limits.check_members(src, count, where)  # before anything is drawn or written
     limits.check(base, members=count, log=False, where=src)
-    return Sweep(
+    sweep = Sweep(
         src,
         base,
         axes,
@@ -207,6 +207,8 @@ def load_sweep(path: str | Path) -> Sweep:
         sw.profile,
         raw,
     )
+    _cross_check(sweep, members(sweep))
+    return sweep
 
 
 def _axis(src, i, t, mode, base: C.Config, base_pb, folder: Path) -> Axis:
@@ -301,6 +303,50 @@ def _reference_axis(src, where, ax: AxisSection, mode, folder: Path) -> Axis:
         references=tuple(C.to_problem(c).ref for c in cfgs),
         resolved=tuple(dataclasses.asdict(c.reference) for c in cfgs),
     )
+
+
+def effective(sw: Sweep, values: dict, name: str) -> np.ndarray:
+    """The value of config key `name` for every member, (M,) or (M, k): the base config's,
+    with every axis on that key applied as the engine applies it."""
+    M = len(next(iter(values.values())))
+    section, field = name.split(".", 1)
+    base = np.asarray(getattr(getattr(sw.base, section), field), float)
+    out = np.broadcast_to(base, (M, *base.shape)).copy()
+    for a in sw.axes:
+        if a.key != name:
+            continue
+        v = np.asarray(values[a.name], float)
+        if a.index is not None:
+            out[:, a.index] = v * base[a.index] if a.relative else v
+        elif base.ndim == 1 and v.ndim == 1:  # a scalar for every element
+            out[:] = v[:, None] * base if a.relative else v[:, None]
+        else:
+            out[:] = v * base if a.relative else v
+    return out
+
+
+def _cross_check(sw: Sweep, values: dict):
+    """The config's checks across keys (`config.from_dict`), for every member: the first member
+    that breaks one is named, before anything runs."""
+    keys = {a.key for a in sw.axes}
+
+    def first_bad(ok, what):
+        if not ok.all():
+            k = int(np.argmin(ok))
+            raise _err(sw.source, "[[axis]]", f"member {k} breaks the config's check: {what(k)}")
+
+    if keys & {"disturbance.start", "disturbance.end"}:
+        start, end = (effective(sw, values, f"disturbance.{k}") for k in ("start", "end"))
+        first_bad(start <= end, lambda k: f"expected disturbance start ≤ end, got {start[k]} > "
+                  f"{end[k]}")  # fmt: skip
+    if keys & {"adaptation.gain_min", "adaptation.gain_max", "controller.gains"}:
+        lo, hi = (effective(sw, values, f"adaptation.gain_{k}") for k in ("min", "max"))
+        first_bad((lo <= hi).all(1), lambda k: f"expected gain_max ≥ gain_min, got {hi[k].tolist()}"
+                  f" < {lo[k].tolist()}")  # fmt: skip
+        if sw.base.adaptation.enabled:
+            K = effective(sw, values, "controller.gains")
+            first_bad(((lo <= K) & (K <= hi)).all(1), lambda k: f"expected gains within "
+                      f"[gain_min, gain_max], got {K[k].tolist()}")  # fmt: skip
 
 
 def lhs(rng: np.random.Generator, n: int, d: int) -> np.ndarray:
