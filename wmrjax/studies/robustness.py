@@ -243,7 +243,13 @@ def run_study(st: Robustness, out: Path, quiet: bool = False, figure: Path | Non
     io.write_text(out / "robustness.csv", "\n".join(rows) + "\n")
     io.write_json(
         out / "robustness.json",
-        dict(source=st.source, gains=g, summary=summary, provenance=io.provenance()),
+        dict(
+            source=st.source,
+            gains=g,
+            summary=summary,
+            null="a p10/median/p90 of null falls on a diverged draw (counted as infinite MSE)",
+            provenance=io.provenance(),
+        ),
     )
     from .. import plots
 

@@ -50,7 +50,12 @@ def claim(out: Path, manifest: dict, sw: Sweep):
     mf = out / "manifest.json"
     if mf.exists():
         old = _manifest(mf, sw.source)
-        if old.get("digest") != manifest["digest"] or old.get("format") != FORMAT:
+        if old.get("format") != FORMAT:
+            raise ConfigError(
+                f"{sw.source}: --out {out}: holds a sweep in an older format (chunks without "
+                "member digests); refusing to mix it with this one (choose another --out)"
+            )
+        if old.get("digest") != manifest["digest"]:
             raise ConfigError(
                 f"{sw.source}: --out {out}: holds the results of a different sweep "
                 f"({old.get('source')}, digest {old.get('digest')}, this one "
