@@ -251,3 +251,20 @@ def test_every_numeric_key_refuses_non_finite_and_non_integers(name, bad, half):
     raw.setdefault(section, {})[field] = value
     with pytest.raises(C.ConfigError, match=rf"\[{section}\] {field}: expected"):
         C.from_dict(raw, "prop.toml")
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    start=st.floats(0, 100, allow_nan=False),
+    end=st.one_of(st.floats(0, 100, allow_nan=False), st.just(math.inf)),
+)
+def test_a_disturbance_window_is_accepted_exactly_when_start_le_end(start, end):
+    raw = {
+        "reference": {"kind": "circle", "speed": 1.0, "radius": 1.0},
+        "disturbance": {"start": start, "end": end},
+    }
+    if start <= end:
+        assert C.from_dict(raw, "prop.toml").disturbance.end == end
+    else:
+        with pytest.raises(C.ConfigError, match=r"\[disturbance\] end: expected"):
+            C.from_dict(raw, "prop.toml")
