@@ -111,9 +111,12 @@ def _pytest(work: Path, args: list, timeout: float) -> tuple[bool, str]:
 
 def run(numbers=None, timeout: float = 1800.0) -> list[dict]:
     work = Path(tempfile.mkdtemp(prefix="wmrjax-mutation-"))
-    for d in ("wmrjax", "tests", "configs"):
+    for d in ("wmrjax", "tests", "configs", "benchmarks"):  # all the tests read
         shutil.copytree(ROOT / d, work / d, ignore=shutil.ignore_patterns("__pycache__"))
-    shutil.copy(ROOT / "pyproject.toml", work)
+    for f in ("pyproject.toml", "README.md"):
+        shutil.copy(ROOT / f, work)
+    ok, why = _pytest(work, ["tests/test_registry.py", "tests/test_equations.py"], timeout)
+    assert ok, f"the unmutated copy fails its tests: {why}"
     results = []
     for i, (module, old, new, why) in enumerate(MUTANTS, 1):
         if numbers and i not in numbers:

@@ -6,15 +6,16 @@ the suite let through."""
 import jax
 import jax.numpy as jnp
 import numpy as np
+import optax
 import pytest
 import scipy.signal
 from helpers import problem, run_log
 from scipy.integrate import solve_ivp
 
-from wmrjax import metrics, robot
-from wmrjax.controllers import T_e, dvc_dK
+from wmrjax import direct_model, metrics, robot
+from wmrjax.controllers import T_e, backstepping, dvc_dK, pd_torque
 from wmrjax.dynamic_nn import tune as tune_weights
-from wmrjax.platform import Disturbance, period
+from wmrjax.platform import Disturbance, measured, period
 from wmrjax.references import evaluate
 
 
@@ -207,3 +208,68 @@ def test_float32_run_agrees_with_float64():
     # float32's rounding: measured 7e-3 rad at most)
     np.testing.assert_allclose(r32.log["s"][:, :2], r64.log["s"][:, :2], atol=2e-3)
     np.testing.assert_allclose(r32.log["s"][:, 2], r64.log["s"][:, 2], atol=1e-2)
+
+
+def test_pd_torque_by_hand():
+    """Eq. 28–29: τ = clip(B̄⁻¹ (K_P e_c + K_D (e_c − e_c,prev)/dt)), B̄⁻¹ = (R/2)[[1, 1/L],
+    [1, −1/L]]."""
+    pb = problem("linear", "robot.torque_limit=2.0")
+    e, e_prev, dt = jnp.asarray([0.2, -0.3]), jnp.asarray([0.1, 0.1]), jnp.asarray(0.01)
+    kp, kd, R, L = np.array([140.0, 4.4]), np.array([0.2, 0.006]), 0.075, 0.19
+    tb = kp * np.asarray(e) + kd * (np.asarray(e) - np.asarray(e_prev)) / 0.01
+    tau = 0.5 * R * np.array([tb[0] + tb[1] / L, tb[0] - tb[1] / L])
+    got = pd_torque(e, e_prev, dt, pb.platform.loop, pb.platform.robot)
+    np.testing.assert_allclose(got, np.clip(tau, -2.0, 2.0), rtol=1e-14)
+
+
+def test_the_first_period_has_no_derivative_kick():
+    """e_c(−1) = v_c(0) − v(0), so the first substep's torque is the P term alone."""
+    pb = problem("linear", "sim.duration=1", "sim.initial_velocity=[0.1, 0.2]")
+    log = run_log(pb).log
+    e0 = np.asarray(log["v_c"][0]) - np.array([0.1, 0.2])
+    tb = np.array([140.0, 4.4]) * e0
+    R, L = 0.075, 0.19
+    expected = 0.5 * R * np.array([tb[0] + tb[1] / L, tb[0] - tb[1] / L])
+    np.testing.assert_allclose(log["tau"][0, 0], expected, rtol=1e-12)
+
+
+def test_velocity_noise_is_new_at_every_substep_and_period():
+    pb = problem("linear", "sim.velocity_noise=[0.1, 0.2]")
+    key = jax.random.key(0)
+    a, b = (np.asarray(pb.sensor.draw(key, jnp.asarray(k), 10, jnp.float64)) for k in (0, 1))
+    assert a.shape == (10, 2) and len({tuple(r) for r in a}) == 10 and not np.allclose(a, b)
+    z = jnp.arange(7.0)
+    for j in (0, 3, 9):
+        np.testing.assert_array_equal(measured(z, jnp.asarray(a), jnp.asarray(j)), z[3:5] + a[j])
+    big = np.asarray(pb.sensor.draw(key, jnp.asarray(2), 20000, jnp.float64))
+    np.testing.assert_allclose(big.std(0), [0.1, 0.2], rtol=0.03)
+
+
+def test_a_control_delay_sends_the_previous_command():
+    """Under a one-period delay, v_c(k) sent is the command made at sample k−1 (Eq. 27 from the
+    logged e_p, v_r, ω_r and K of k−1), and SMC_u counts the commands sent."""
+    pb = problem("table1", "sim.duration=3", "network.warmup=200", "sim.control_delay=1")
+    out = run_log(pb)
+    log = {k: np.asarray(v) for k, v in out.log.items()}
+    made = jax.vmap(backstepping)(log["e_p"], log["v_r"], log["w_r"], log["K"])
+    np.testing.assert_allclose(log["v_c"][1:], np.asarray(made)[:-1], rtol=1e-13)
+    m = metrics.summary(out.log, out.final.K)
+    np.testing.assert_allclose(float(out.metrics.smc_u), m["smc_u"], rtol=1e-12)
+    np.testing.assert_allclose(float(out.metrics.smc_w), m["smc_w"], rtol=1e-12)
+
+
+def test_network_features_and_adam_by_hand():
+    """The increment network's inputs are (u_c, ω_c, u, ω); its Adam gives optax.adam's
+    numbers (bit for bit under jit, as the golden record shows; to 1e-14 here, run eagerly)."""
+    s, v_c = jnp.asarray([1.0, 2.0, 0.3, 0.4, 0.5]), jnp.asarray([0.6, 0.7])
+    np.testing.assert_array_equal(direct_model.features("increment", v_c, s), [0.6, 0.7, 0.4, 0.5])
+    lr = jnp.asarray(1e-2)
+    ours, ref = direct_model.adam(lr), optax.adam(lr)
+    p = jnp.ones(4)
+    so, sr = ours.init(p), ref.init(p)
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        g = jnp.asarray(rng.normal(size=4))
+        uo, so = ours.update(g, so, p)
+        ur, sr = ref.update(g, sr, p)
+        np.testing.assert_allclose(uo, ur, rtol=1e-14)
