@@ -156,6 +156,33 @@ class VelocityLoopConfig:
     )
 
 
+def _theta(v):
+    return None if v[0] > 0 and v[1] > 0 else "θ1 > 0 and θ2 > 0 (they divide u_ref and ω_ref)"
+
+
+@dataclass(frozen=True)
+class PlatformConfig:
+    """What turns the command into motion (MODEL.md, "Platforms"); see `platform`."""
+
+    kind: str = key(
+        "str",
+        "pd",
+        "pd: Eq. 25 under the PD velocity loop of [robot] and [velocity_loop]; velocity_input: "
+        "the identified model u̇ = (θ3/θ1) ω² − (θ4/θ1) u + u_ref/θ1, "
+        "ω̇ = −(θ5/θ2) u ω − (θ6/θ2) ω + ω_ref/θ2 (De La Cruz & Carelli 2006)",
+        choices=("pd", "velocity_input"),
+    )
+    theta: tuple = key(
+        "vec",
+        (0.2604, 0.2509, -0.0005, 0.9965, 0.0026, 1.0768),
+        "(θ1 … θ6) of velocity_input [s, s, s/m, 1, s, 1] (default: a Pioneer 3-DX with a laser, "
+        "Martins et al. 2008)",
+        _theta,
+        6,
+        to="platform.theta",
+    )
+
+
 @dataclass(frozen=True)
 class SimConfig:
     control_period: float = key(
@@ -439,6 +466,7 @@ class TuneConfig:
 class Config:
     robot: RobotConfig = RobotConfig()
     velocity_loop: VelocityLoopConfig = VelocityLoopConfig()
+    platform: PlatformConfig = PlatformConfig()
     sim: SimConfig = SimConfig()
     reference: ReferenceConfig = None
     controller: ControllerConfig = ControllerConfig()
@@ -462,6 +490,7 @@ class Config:
 _SECTION_CLASSES = {
     "robot": RobotConfig,
     "velocity_loop": VelocityLoopConfig,
+    "platform": PlatformConfig,
     "sim": SimConfig,
     "reference": ReferenceConfig,
     "controller": ControllerConfig,
@@ -603,6 +632,11 @@ def from_dict(raw: dict, source: str = "<dict>") -> Config:
             f"{source}: [disturbance] end: expected a window end ≥ start = {d.start} s, got {d.end}"
         )
     ad = cfg.adaptation
+    if cfg.controller.type == "dynamic_nn" and cfg.platform.kind != "pd":
+        raise ConfigError(
+            f"{source}: [platform] kind: expected 'pd' with [controller] type = 'dynamic_nn' "
+            f"(it drives the robot's torques itself), got {cfg.platform.kind!r}"
+        )
     if cfg.controller.type == "dynamic_nn" and ad.enabled:
         raise ConfigError(
             f"{source}: [adaptation] enabled: expected false with [controller] "
@@ -691,11 +725,14 @@ def variants(cfg: Config) -> dict:
     from .direct_model import Excitation, Network
     from .dynamic_nn import DynamicNN
     from .jacobians import Analytic, Exact
-    from .platform import Disturbance, PDLoop, Quiet, VelocityNoise
+    from .platform import Disturbance, PDLoop, Quiet, VelocityInput, VelocityNoise
     from .references import Reference
     from .robot import Robot
 
-    platform = {"backstepping": PDLoop, "dynamic_nn": DynamicNN}[cfg.controller.type]
+    platform = {
+        "backstepping": {"pd": PDLoop, "velocity_input": VelocityInput}[cfg.platform.kind],
+        "dynamic_nn": DynamicNN,
+    }[cfg.controller.type]
     source = {"exact": Exact, "analytic": Analytic, "nn": Network}[cfg.adaptation.jacobian]
     noisy = any(v > 0 for v in cfg.sim.velocity_noise)
     return {
@@ -840,6 +877,7 @@ def tunable() -> tuple:
 
 SELECTS = {
     "sim.dtype": "the dtype of every array leaf",
+    "platform.kind": "selects the `platform` type (with `controller.type`)",
     "controller.type": "selects the `platform` type",
     "adaptation.enabled": "selects the `gains` type (`Fixed` / `Adaptive`)",
     "adaptation.jacobian": "selects the `gains.source` type",

@@ -10,7 +10,8 @@ for the period just run (and its next state).  `Problem.gains` uses one (`adapta
   any source can give.  Asking for it makes the period itself run in forward mode
   (`linearise`), so the step and its Jacobian cost one pass.
 - `Analytic`: Eq. 52 read over one period, J ≈ (T_s S_A(θ)) diag(T_s/m, T_s/(I_c + m a²)) K_P
-  (Eq. 44, 48, 50 with ∫ dt = T_s), from the true parameters of the PD platform.
+  (Eq. 44, 48, 50 with ∫ dt = T_s), from the true parameters of the PD platform; on the
+  velocity-input model the same first-order reading gives (T_s S_A(θ)) diag(T_s/θ1, T_s/θ2).
 - `direct_model.Network`: the input Jacobian of the direct-model network (Eq. 56–62), learnt
   online.
 """
@@ -25,7 +26,7 @@ import jax
 import jax.numpy as jnp
 from jax import Array
 
-from .platform import PDLoop
+from .platform import PDLoop, VelocityInput
 from .robot import S_A, M_bar_diag
 
 
@@ -68,13 +69,15 @@ class Exact(AbstractJacobian):
 
 
 class Analytic(AbstractJacobian):
-    """Eq. 52 needs the PD loop's K_P and the robot's M̄: it is defined for `PDLoop` only."""
+    """Eq. 52 needs the first-order response of v to v_c: M̄⁻¹ K_P for the PD loop,
+    diag(1/θ1, 1/θ2) for the velocity-input model; it is not defined for the dynamic-level
+    controller."""
 
     name: ClassVar[str] = "analytic"
 
     @classmethod
     def applies_to(cls, platform_type) -> bool:
-        return issubclass(platform_type, PDLoop)
+        return issubclass(platform_type, (PDLoop, VelocityInput))
 
     def observe(self, pb, state, obs, J_forward):
         return analytic(pb.platform, obs.s[2], obs.Ts), state
@@ -102,8 +105,12 @@ def exact(platform: PDLoop, s, e_c_prev, v_c, t0, Ts, n: int, integrator: str, n
     return J, out
 
 
-def analytic(platform: PDLoop, theta: Array, Ts: Array) -> Array:
-    """Eq. 52 over one period."""
+def analytic(platform: PDLoop | VelocityInput, theta: Array, Ts: Array) -> Array:
+    """Eq. 52 over one period, J ≈ (T_s S_A(θ)) T_s ∂v̇/∂v_c: the PD loop's
+    diag(T_s/m, T_s/(I_c + m a²)) K_P, or, on the velocity-input model, whose u̇ and ω̇ take
+    u_ref/θ1 and ω_ref/θ2, diag(T_s/θ1, T_s/θ2)."""
+    if isinstance(platform, VelocityInput):
+        return (Ts * S_A(theta)) @ jnp.diag(Ts / platform.theta[:2])
     dv_dtau = jnp.diag(Ts / M_bar_diag(platform.robot))
     return (Ts * S_A(theta)) @ dv_dtau @ jnp.diag(platform.loop.kp)
 

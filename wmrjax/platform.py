@@ -10,10 +10,17 @@ plus its config keys (`config.py`).
 - `PDLoop` (MODEL.md "pd", the paper's Sec. 2): the dynamics of Eq. 25 driven by the built-in
   digital PD velocity loop (Eq. 28–29): τ once per substep, held over its integration step.
   Its state is the loop's last velocity error e_c.
+- `VelocityInput` (MODEL.md "velocity_input"): a robot with its own velocity controller,
+  identified as a whole (De La Cruz & Carelli 2006; Martins, Sarcinelli-Filho & Carelli 2008):
+  its inputs are the velocity references v_c = (u_ref, ω_ref),
+      u̇ = (θ3/θ1) ω² − (θ4/θ1) u + u_ref/θ1,    ω̇ = −(θ5/θ2) u ω − (θ6/θ2) ω + ω_ref/θ2,
+  on the unicycle posture of A.  It has no state of its own and no torques.
 - `dynamic_nn.DynamicNN`: the dynamic-level NN torque controller of Fig. 5 on Eq. 25.
 
-A bounded generalised disturbance d(t) enters Eq. 25 over a time window.  Velocity measurement
-noise (`VelocityNoise`) is added to the velocity the platform's loop measures at each substep.
+A bounded generalised disturbance d(t) enters Eq. 25 over a time window (on `VelocityInput`, as
+the accelerations d_u/m and d_ω/(I_c + m a²) it would give the [robot]).  Velocity measurement
+noise (`VelocityNoise`) is added to the velocity the platform's loop measures at each substep
+(a `VelocityInput` robot's loop is inside its identified model: only the network sees noise).
 """
 
 from __future__ import annotations
@@ -27,7 +34,7 @@ from jax import Array, lax
 
 from .controllers import VelocityLoop, pd_torque
 from .integrators import INTEGRATORS
-from .robot import Robot, dynamics_cs
+from .robot import M_bar_diag, Robot, dynamics_cs
 
 
 class Disturbance(eqx.Module):
@@ -118,6 +125,37 @@ def period(
 
     (z_next, e_last), taus = lax.scan(substep, (_lift(s), e_c_prev), jnp.arange(n, dtype=s.dtype))
     return z_next[:5], e_last, taus
+
+
+class VelocityInput(AbstractPlatform):
+    """The identified velocity-input model (module docstring); θ = (θ1 … θ6)."""
+
+    robot: Robot  # its mass and inertia scale the disturbance; its geometry is drawn
+    theta: Array  # (6,)
+    disturbance: Disturbance
+
+    def init(self, key, s, v_c_prev):
+        return ()
+
+    def period(self, state, s, v_c, t0, Ts, n, integrator="rk4", noise=None):
+        dt = Ts / n
+        th = self.theta
+        scale = 1.0 / M_bar_diag(self.robot)
+
+        def field(z, t):
+            u, w, c, sn = z[3], z[4], z[5], z[6]
+            d = scale * disturbance_at(t, self.disturbance)
+            u_dot = (th[2] * w**2 - th[3] * u + v_c[0]) / th[0] + d[0]
+            w_dot = (-th[4] * u * w - th[5] * w + v_c[1]) / th[1] + d[1]
+            return jnp.stack([u * c, u * sn, w, u_dot, w_dot, -sn * w, c * w])
+
+        step = INTEGRATORS[integrator](field)
+
+        def substep(z, j):
+            return step(z, t0 + j * dt, dt), None
+
+        z, _ = lax.scan(substep, _lift(s), jnp.arange(n, dtype=s.dtype))
+        return z[:5], (), jnp.zeros((n, 2), s.dtype)  # no torques: its inputs are velocities
 
 
 class Quiet(eqx.Module):
