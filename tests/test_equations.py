@@ -273,3 +273,18 @@ def test_network_features_and_adam_by_hand():
         uo, so = ours.update(g, so, p)
         ur, sr = ref.update(g, sr, p)
         np.testing.assert_allclose(uo, ur, rtol=1e-14)
+
+
+def test_the_square_runs_counter_clockwise():
+    """The square's corners turn left (ω_r ≥ 0 everywhere) and its signed area by the shoelace
+    formula is +((ℓ + 2ρ)² − (4 − π) ρ²): counter-clockwise, as the reference's docstring says."""
+    pb = problem("square", "reference.side=2.0", "reference.corner_radius=0.5")
+    lap = 4 * (2.0 + 0.5 * np.pi * 0.5) / float(pb.ref.speed)
+    t = jnp.linspace(0.0, lap, 2001)[:-1]
+    q, v, w = jax.vmap(lambda tt: evaluate(tt, pb.ref))(t)
+    x, y = np.asarray(q[:, 0]), np.asarray(q[:, 1])
+    area = 0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)
+    side = 2.0 + 2 * 0.5
+    expected = side**2 - (4 - np.pi) * 0.5**2  # a square of side ℓ + 2ρ with rounded corners
+    np.testing.assert_allclose(area, expected, rtol=1e-3)
+    assert np.all(np.asarray(w) >= -1e-12) and np.max(np.asarray(w)) > 0

@@ -39,7 +39,8 @@ SPECIAL = {  # two values that make a difference where a ±25 % change need not
 # keys that select a variant, set a shape or the program, or are no part of a run
 NOT_AXES = {
     "sim.control_period", "sim.substeps", "sim.duration", "sim.integrator", "sim.dtype",
-    "reference.kind", "controller.type", "platform.kind", "adaptation.enabled", "adaptation.jacobian",
+    "reference.kind", "controller.type", "platform.kind", "adaptation.enabled",
+    "adaptation.jacobian",
     "network.inputs", "network.hidden", "network.optimizer", "network.warmup",
     "network.excitation_hold", "dynamic_nn.network", "dynamic_nn.hidden",
     *(k for k in C.KEYS if k.startswith("tune.")),

@@ -95,6 +95,8 @@ def table1(cfg: Config, study: bool = True) -> dict:
         caveat=CAVEAT,
         fixed_gains=list(cfg.controller.gains),
         adaptive_final_gains=adaptive["metrics"]["final_gains"],
+        diverged_at=dict(fixed=fixed["diverged_at"], adaptive=adaptive["diverged_at"]),
+        status="ok" if fixed["status"] == adaptive["status"] == "ok" else "diverged",
         jacobian=cfg.adaptation.jacobian,
         eta=list(cfg.adaptation.eta),
         logs=dict(fixed=fixed["log"], adaptive=adaptive["log"]),
@@ -115,19 +117,28 @@ def markdown(res: dict) -> str:
         "| sim PI |",
         "|---|---|---|---|---|---|---|",
     ]
+    at = res["diverged_at"]
+
+    def cell(run, x):
+        return "diverged" if at[run] is not None else f"{x:.6g}"
+
     for k, r in res["rows"].items():
+        pi = "—" if any(v is not None for v in at.values()) else f"{r['PI']:.2f} %"
         lines.append(
             f"| {INDEX_NAMES[k]} | {r['paper_fixed']:g} | {r['paper_adaptive']:g} | "
-            f"{r['paper_PI']:.2f} % | {r['fixed']:.6g} | {r['adaptive']:.6g} | "
-            f"{r['PI']:.2f} % |"
+            f"{r['paper_PI']:.2f} % | {cell('fixed', r['fixed'])} | "
+            f"{cell('adaptive', r['adaptive'])} | {pi} |"
         )
     g = ", ".join(f"{x:.4g}" for x in res["adaptive_final_gains"])
-    lines += [
-        "",
-        f"Fixed gains {tuple(res['fixed_gains'])}; adaptive gains at the end: ({g}).",
-        "",
-        f"_{CAVEAT}_",
-    ]
+    lines += ["", f"Fixed gains {tuple(res['fixed_gains'])}; adaptive gains at the end: ({g})."]
+    for run, t in at.items():
+        if t is not None:
+            lines.append(
+                f"**The {dict(fixed='fixed-gain', adaptive='adaptive')[run]} run diverged at "
+                f"t = {t:g} s** (its state went non-finite): "
+                "its indices and every PI against it are undefined."
+            )
+    lines += ["", f"_{CAVEAT}_"]
     if "eta_study" in res:
         lines += [
             "",
