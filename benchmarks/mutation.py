@@ -1,8 +1,11 @@
 """Mutation testing of the core modules: plausible slips applied one at a time, each run
 against the test suite, to measure whether the tests would catch a wrong implementation.
 
-    python benchmarks/mutation.py                  # every mutant; writes benchmarks/MUTATION.md
+    python benchmarks/mutation.py                  # every mutant
     python benchmarks/mutation.py --only 3 17      # some of them (numbers as listed)
+
+Each result is kept in benchmarks/mutation.json (by mutant number, replacing an older result
+of the same mutant) and benchmarks/MUTATION.md is written from it once every mutant has one.
 
 Each mutant replaces one exact snippet of one module (a sign, a missing factor, a swapped index,
 a dropped wrap or term) in a copy of the repository.  It is run first against the test files
@@ -15,6 +18,7 @@ the equations would have caught it.  A mutant that no test fails survives.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import shutil
 import subprocess
@@ -109,7 +113,8 @@ def _pytest(work: Path, args: list, timeout: float) -> tuple[bool, str]:
     return p.returncode == 0, (failed[0].split(" ")[1] if failed else p.stdout.splitlines()[-1])
 
 
-def run(numbers=None, timeout: float = 1800.0) -> list[dict]:
+def run(numbers=None, timeout: float = 1800.0):
+    """Yield each mutant's result as it is known."""
     work = Path(tempfile.mkdtemp(prefix="wmrjax-mutation-"))
     for d in ("wmrjax", "tests", "configs", "benchmarks"):  # all the tests read
         shutil.copytree(ROOT / d, work / d, ignore=shutil.ignore_patterns("__pycache__"))
@@ -117,7 +122,6 @@ def run(numbers=None, timeout: float = 1800.0) -> list[dict]:
         shutil.copy(ROOT / f, work)
     ok, why = _pytest(work, ["tests/test_registry.py", "tests/test_equations.py"], timeout)
     assert ok, f"the unmutated copy fails its tests: {why}"
-    results = []
     for i, (module, old, new, why) in enumerate(MUTANTS, 1):
         if numbers and i not in numbers:
             continue
@@ -137,9 +141,8 @@ def run(numbers=None, timeout: float = 1800.0) -> list[dict]:
         r["seconds"] = round(time.perf_counter() - t0)
         print(f"{i:3d} {module:13s} {'killed' if r['killed'] else 'SURVIVED':8s} {why}  {by}",
               flush=True)  # fmt: skip
-        results.append(r)
+        yield r
     shutil.rmtree(work, ignore_errors=True)
-    return results
 
 
 def report(results: list[dict]) -> str:
@@ -161,13 +164,16 @@ def report(results: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+RESULTS = ROOT / "benchmarks" / "mutation.json"
+
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", type=int, nargs="*", help="mutant numbers to run")
-    ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "MUTATION.md")
     a = ap.parse_args()
-    res = run(a.only)
-    text = report(res)
-    if not a.only:
-        a.out.write_text(text)
-    print(text)
+    kept = {r["n"]: r for r in json.loads(RESULTS.read_text())} if RESULTS.exists() else {}
+    for r in run(a.only):
+        kept[r["n"]] = r
+        RESULTS.write_text(json.dumps([kept[n] for n in sorted(kept)], indent=1) + "\n")
+    if len(kept) == len(MUTANTS):
+        (ROOT / "benchmarks" / "MUTATION.md").write_text(report([kept[n] for n in sorted(kept)]))
+        print(report([kept[n] for n in sorted(kept)]))

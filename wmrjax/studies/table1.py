@@ -14,6 +14,7 @@ results, not the digits.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 from pathlib import Path
 
 import equinox as eqx
@@ -38,6 +39,12 @@ CAVEAT = (
     "of the results, not the digits."
 )
 ETA_SCALES = (1.0, 10.0, 100.0, 1000.0, 10000.0)
+TUNE_GRID = dict(  # 6 × 7 × 6 = 252 fixed-gain runs around the paper's (1, 120, 3)
+    K_x=(0.25, 0.5, 1.0, 2.0, 4.0, 8.0),
+    K_y=(5.0, 10.0, 20.0, 40.0, 80.0, 120.0, 240.0),
+    K_theta=(0.5, 1.0, 2.0, 3.0, 6.0, 12.0),
+)
+TUNE_STEPS = 30
 
 
 def fixed_variant(cfg: Config) -> Config:
@@ -80,26 +87,82 @@ def eta_study(cfg: Config, scales=ETA_SCALES) -> list[dict]:
     return rows
 
 
+@eqx.filter_jit
+def _grid_mse(pb, K):
+    return jax.vmap(lambda k: rollout.run(eqx.tree_at(lambda p: p.gains.K0, pb, k), log=False))(K)
+
+
+def tuned_gains(cfg: Config) -> dict:
+    """The best fixed gains for this very run (the Table 1 sinusoid on this platform): the best
+    MSE of `TUNE_GRID`, then `TUNE_STEPS` Adam steps of `wmrjax tune` (log space) from there.
+    Tuned on the run it is judged on: the strongest fixed baseline, an oracle for this protocol."""
+    from .tune import tune
+
+    fixed = fixed_variant(cfg)
+    pb = to_problem(fixed)
+    grid = np.array(list(itertools.product(*TUNE_GRID.values())))
+    out = _grid_mse(pb, jnp.asarray(grid, pb.Ts.dtype))
+    mse = np.where(np.asarray(out.metrics.finite), np.asarray(out.metrics.mse), np.inf)
+    best = grid[int(np.argmin(mse))]
+    start = dataclasses.replace(
+        fixed, controller=dataclasses.replace(fixed.controller, gains=tuple(map(float, best)))
+    )
+    start = dataclasses.replace(
+        start,
+        tune=dataclasses.replace(
+            start.tune,
+            params=("controller.gains",),
+            steps=TUNE_STEPS,
+            learning_rate=0.05,
+            weight_smc_u=0.0,
+            weight_smc_w=0.0,
+            weight_smoothness=0.0,
+            train_references=(),
+            held_out_references=(),
+            initial_poses=(),
+        ),
+    )
+    t = tune(start)
+    K = tuple(float(k) for k in t["tuned"]["controller.gains"])
+    if t["status"] != "ok" or t["history"][-1]["mse"] > float(mse.min()):
+        K = tuple(float(k) for k in best)  # the gradient steps did not improve on the grid
+    edge = [n for n, v, b in zip(TUNE_GRID, TUNE_GRID.values(), best) if b in (v[0], v[-1])]
+    return dict(
+        grid=list(TUNE_GRID), grid_size=len(grid), grid_best=best.tolist(),
+        grid_mse=float(mse.min()), on_edge=edge, steps=TUNE_STEPS, gains=list(K),
+    )  # fmt: skip
+
+
 def table1(cfg: Config, study: bool = True) -> dict:
     fixed = simulate(fixed_variant(cfg))
     adaptive = simulate(cfg)
+    tg = tuned_gains(cfg)
+    tuned_cfg = fixed_variant(cfg)
+    tuned_cfg = dataclasses.replace(
+        tuned_cfg, controller=dataclasses.replace(tuned_cfg.controller, gains=tuple(tg["gains"]))
+    )
+    tuned = simulate(tuned_cfg)
     rows = {}
     for k, (pf, pa, ppi) in PAPER_TABLE1.items():
-        f, a = fixed["metrics"][k], adaptive["metrics"][k]
+        f, a, t = fixed["metrics"][k], adaptive["metrics"][k], tuned["metrics"][k]
         rows[k] = dict(
-            paper_fixed=pf, paper_adaptive=pa, paper_PI=ppi, fixed=f, adaptive=a, PI=PI(f, a)
-        )
+            paper_fixed=pf, paper_adaptive=pa, paper_PI=ppi, fixed=f, adaptive=a, PI=PI(f, a),
+            tuned_fixed=t, PI_tuned=PI(t, a),
+        )  # fmt: skip
     result = dict(
         config=cfg.source,
         rows=rows,
         caveat=CAVEAT,
         fixed_gains=list(cfg.controller.gains),
         adaptive_final_gains=adaptive["metrics"]["final_gains"],
-        diverged_at=dict(fixed=fixed["diverged_at"], adaptive=adaptive["diverged_at"]),
+        tuned_gains=tg,
+        diverged_at=dict(
+            fixed=fixed["diverged_at"], adaptive=adaptive["diverged_at"], tuned=tuned["diverged_at"]
+        ),
         status="ok" if fixed["status"] == adaptive["status"] == "ok" else "diverged",
         jacobian=cfg.adaptation.jacobian,
         eta=list(cfg.adaptation.eta),
-        logs=dict(fixed=fixed["log"], adaptive=adaptive["log"]),
+        logs=dict(fixed=fixed["log"], adaptive=adaptive["log"], tuned=tuned["log"]),
     )
     if study:
         result["eta_study"] = eta_study(cfg)
@@ -131,10 +194,34 @@ def markdown(res: dict) -> str:
         )
     g = ", ".join(f"{x:.4g}" for x in res["adaptive_final_gains"])
     lines += ["", f"Fixed gains {tuple(res['fixed_gains'])}; adaptive gains at the end: ({g})."]
+    tg = res["tuned_gains"]
+    K = ", ".join(f"{x:.4g}" for x in tg["gains"])
+    lines += [
+        "",
+        f"Against the best fixed gains for this run, K = ({K}): the best MSE of a "
+        f"{tg['grid_size']}-point grid, ("
+        + ", ".join(f"{x:g}" for x in tg["grid_best"])
+        + ")"
+        + (f", on the grid's edge in {', '.join(tg['on_edge'])}" if tg["on_edge"] else "")
+        + f", then {tg['steps']} steps of `wmrjax tune` (tuned on the run it is judged on: "
+        "the strongest fixed baseline)",
+        "",
+        "| index | sim fixed, paper K | sim fixed, tuned K | sim adaptive | PI vs paper K "
+        "| PI vs tuned K |",
+        "|---|---|---|---|---|---|",
+    ]
+    for k, r in res["rows"].items():
+        if any(v is not None for v in at.values()):
+            break
+        lines.append(
+            f"| {INDEX_NAMES[k]} | {r['fixed']:.6g} | {r['tuned_fixed']:.6g} | "
+            f"{r['adaptive']:.6g} | {r['PI']:.2f} % | {r['PI_tuned']:.2f} % |"
+        )
     for run, t in at.items():
         if t is not None:
             lines.append(
-                f"**The {dict(fixed='fixed-gain', adaptive='adaptive')[run]} run diverged at "
+                f"**The {dict(fixed='fixed-gain', adaptive='adaptive', tuned='tuned')[run]} run "
+                "diverged at "
                 f"t = {t:g} s** (its state went non-finite): "
                 "its indices and every PI against it are undefined."
             )
