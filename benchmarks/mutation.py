@@ -15,6 +15,7 @@ any change of any number, so it would "kill" every mutant without saying whether
 the equations would have caught it.  A mutant that no test fails survives.
 """
 
+# ruff: noqa: E501  (the mutant table reads best one mutant a line)
 from __future__ import annotations
 
 import argparse
