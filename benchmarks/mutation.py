@@ -146,6 +146,15 @@ def run(numbers=None, timeout: float = 1800.0):
     shutil.rmtree(work, ignore_errors=True)
 
 
+HISTORY = """How it got there: the issue's first mutation run (27 slips, before this suite's
+`tests/test_equations.py`) killed 23 (85 %); its survivors (the linear heading's cos and sin
+swapped, the disturbance's sign, the gain gradient at e_p(k), the e-modification dropped) are
+mutants 19, 25, 30 and 41 here.  Runs of this script on the way found two more that no test
+caught (14, the D term's sign; 24, the square turning clockwise).  Each got a test in
+`tests/test_equations.py` that checks the equation by hand, as did the other slips that only
+`test_equations.py` now kills (the table's last column)."""
+
+
 def report(results: list[dict]) -> str:
     killed = sum(r["killed"] for r in results)
     lines = [
@@ -155,6 +164,8 @@ def report(results: list[dict]) -> str:
         "default test command without the golden record, `tests/test_golden.py`).",
         "",
         f"**{killed} of {len(results)} mutants killed ({100 * killed / len(results):.0f} %).**",
+        "",
+        HISTORY,
         "",
         "| # | module | slip | result | first failing test |",
         "|---|---|---|---|---|",

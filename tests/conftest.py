@@ -14,3 +14,13 @@ sys.path.insert(0, str(Path(__file__).parent))
 @pytest.fixture
 def configs():
     return ROOT / "configs"
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _release_compiled_programs():
+    """Drop each test module's compiled programs when it ends: one process compiles hundreds
+    of programs over the suite, and the memory they hold only grows otherwise."""
+    yield
+    import jax
+
+    jax.clear_caches()
