@@ -151,8 +151,9 @@ HISTORY = """How it got there: the issue's first mutation run (27 slips, before 
 swapped, the disturbance's sign, the gain gradient at e_p(k), the e-modification dropped) are
 mutants 19, 25, 30 and 41 here.  Runs of this script on the way found two more that no test
 caught (14, the D term's sign; 24, the square turning clockwise).  Each got a test in
-`tests/test_equations.py` that checks the equation by hand, as did the other slips that only
-`test_equations.py` now kills (the table's last column)."""
+`tests/test_equations.py` that checks the equation by hand or against an independent
+integrator.  The last column names the first test that failed (a mutant runs its module's own
+test files first, then the whole suite)."""
 
 
 def report(results: list[dict]) -> str:
