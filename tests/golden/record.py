@@ -29,7 +29,10 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[2]
 GOLDEN = Path(__file__).with_name("golden.json")
-RUN_CONFIGS = ("linear", "sinusoid", "circle", "square", "figure8", "table1", "disturbance")
+RUN_CONFIGS = (
+    "linear", "sinusoid", "circle", "square", "figure8", "table1", "disturbance",
+    "table1_pioneer3dx",
+)  # fmt: skip
 PARTS = ("runs", "table1", "jacobians", "claims", "sweep", "tune", "robustness")
 
 
