@@ -31,6 +31,11 @@ VARIANTS = {
         "disturbance.end=0.5",
         "disturbance.torque=[1.0, 0.1]",
     ),
+    "velocity-input platform, NN J": ('platform.kind="velocity_input"',),
+    "velocity-input platform, analytic J": (
+        'platform.kind="velocity_input"',
+        "adaptation.jacobian=analytic",
+    ),
     "dynamic-level NN": ("controller.type=dynamic_nn", "adaptation.enabled=false"),
     "computed torque (network off)": (
         "controller.type=dynamic_nn",
