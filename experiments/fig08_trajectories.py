@@ -1,6 +1,7 @@
 """The paper's Fig. 8 (trajectories): a thin entry to `wmrjax figures --only fig08`.
 
-The figure is `wmrjax.studies.figures.FIGURES["fig08"]`; extra arguments (--out, --set) are passed on.
+The figure is `wmrjax.studies.figures.FIGURES["fig08"]`;
+extra arguments (--out, --set) are passed on.
 """
 
 import sys

@@ -1,6 +1,7 @@
 """The paper's Fig. 11 (linear tuning): a thin entry to `wmrjax figures --only fig11`.
 
-The figure is `wmrjax.studies.figures.FIGURES["fig11"]`; extra arguments (--out, --set) are passed on.
+The figure is `wmrjax.studies.figures.FIGURES["fig11"]`;
+extra arguments (--out, --set) are passed on.
 """
 
 import sys

@@ -1,6 +1,7 @@
 """The paper's Fig. 14 (sinusoid paths): a thin entry to `wmrjax figures --only fig14`.
 
-The figure is `wmrjax.studies.figures.FIGURES["fig14"]`; extra arguments (--out, --set) are passed on.
+The figure is `wmrjax.studies.figures.FIGURES["fig14"]`;
+extra arguments (--out, --set) are passed on.
 """
 
 import sys
