@@ -31,6 +31,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 # (module, the exact snippet, its replacement, the slip it stands for)
+# fmt: off
 MUTANTS = [
     ("robot", "u_dot = p.a * w**2 +", "u_dot = -p.a * w**2 +", "sign of the centripetal term"),
     ("robot", "/ (p.I_c + p.m * p.a**2)", "/ p.I_c", "inertia about A without m a²"),
@@ -85,6 +86,7 @@ MUTANTS = [
     ("rollout", "e_tr = jnp.hypot(e_p[0], e_p[1])", "e_tr = jnp.hypot(e_p[0], e_p[2])", "e_tr from e_θ"),
     ("rollout", "smc_u=acc.smc_u + jnp.abs(v_c[0]),", "smc_u=acc.smc_u + jnp.abs(v_made[0]),", "SMC_u of the command made, not sent"),
 ]
+# fmt: on
 
 # the test files that cover each module (run first, to kill a mutant quickly)
 COVERS = {
