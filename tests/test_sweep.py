@@ -247,3 +247,24 @@ def test_random_latin_hypercube(tmp_path):
         f"adaptation.eta=[0.9, {v['adaptation.eta[1]'][2]}, 0.9]",
     )
     np.testing.assert_allclose(t["mse"][2], float(run_metrics(pb).metrics.mse), rtol=1e-10)
+
+
+def test_an_eta_axis_with_zero_gives_each_member_its_fixed_gain_pi(tmp_path):
+    """η = 0 is the fixed-gain run of the same member, so PI_<metric> of a member is Eq. 67
+    against it; checked against two single runs."""
+    body = (
+        '[[axis]]\nkey = "robot.mass"\nvalues = [12.0, 16.0]\n\n'
+        '[[axis]]\nkey = "adaptation.eta"\nvalues = [0.0, 90.0]\n'
+    )
+    t = sweep.run_sweep(sweep.load_sweep(write_sweep(tmp_path, body)), tmp_path / "o", quiet=True)
+    sets = ("sim.duration=4.0", "network.warmup=300", "robot.mass=16.0")
+    fixed = run_metrics(problem("table1", *sets, "adaptation.enabled=false")).metrics
+    adaptive = run_metrics(problem("table1", *sets, "adaptation.eta=[90.0, 90.0, 90.0]")).metrics
+    i = int(np.flatnonzero((t["robot.mass"] == 16.0) & (t["adaptation.eta"] == 90.0))[0])
+    for k in ("mse", "smc_u", "smc_w"):
+        f, a = float(getattr(fixed, k)), float(getattr(adaptive, k))
+        np.testing.assert_allclose(t[f"PI_{k}"][i], (f - a) / f * 100, rtol=1e-9)
+    assert np.all(t["PI_mse"][t["adaptation.eta"] == 0.0] == 0.0)
+    assert "PI against the same member with η = 0" in sweep.report(
+        dict(table=t, source="s", workdir=tmp_path)
+    )

@@ -24,10 +24,14 @@ def run(sw: Sweep, workdir, quiet: bool = False, figure=None) -> dict:
     workdir = Path(workdir)
     table = run_sweep(sw, workdir, quiet=quiet)
     if sw.heatmap or sw.profile:
+
+        def column(name):  # a relative vector axis' column holds its multiplier
+            return name if name in table else f"{name} (x base)"
+
+        heatmap = tuple(column(n) for n in sw.heatmap) if sw.heatmap else None
+        profile = column(sw.profile) if sw.profile else None
         for path in [workdir / "sweep.png"] + ([figure] if figure else []):
-            io.write_figure(
-                path, plots.sweep_figure(table, sw.heatmap, sw.profile, Path(sw.source).name)
-            )
+            io.write_figure(path, plots.sweep_figure(table, heatmap, profile, Path(sw.source).name))
     return dict(table=table, source=sw.source, workdir=workdir)
 
 
@@ -46,8 +50,29 @@ def report(res: dict) -> str:
         vals = ", ".join(
             f"{k}={table[k][best]}"
             for k in table
-            if k not in ("member", "status", "seconds", *METRICS) and not k.startswith("final_")
+            if k not in ("member", "status", "seconds", *METRICS)
+            and not k.startswith(("final_", "PI_"))
         )
         lines.append(f"  best MSE {table['mse'][best]:.6g} m² at {vals}")
+    if "PI_mse" in table:
+        lines += ["", _pi_table(table)]
     lines.append(f"wrote {res['workdir']}/")
+    return "\n".join(lines)
+
+
+def _pi_table(table: dict, most: int = 60) -> str:
+    """The adaptive members' PI against their η = 0 (fixed-gain) twins, as a markdown table."""
+    import numpy as np
+
+    skip = {"member", "status", "seconds", *METRICS, "PI_mse", "PI_smc_u", "PI_smc_w"}
+    axes = [k for k in table if k not in skip and not k.startswith("final_")]
+    rows = np.flatnonzero(np.asarray(table["adaptation.eta"], float) != 0.0)[:most]
+    head = "| " + " | ".join([*axes, "MSE", "PI MSE", "PI SMC_u", "PI SMC_ω"]) + " |"
+    lines = ["PI against the same member with η = 0 (fixed gains):", "", head,
+             "|" + "---|" * (len(axes) + 4)]  # fmt: skip
+    for i in rows:
+        vals = [f"{table[k][i]:.4g}" if not isinstance(table[k][i], str) else table[k][i]
+                for k in axes]  # fmt: skip
+        pis = [f"{table[k][i]:.1f} %" for k in ("PI_mse", "PI_smc_u", "PI_smc_w")]
+        lines.append("| " + " | ".join([*vals, f"{table['mse'][i]:.4g}", *pis]) + " |")
     return "\n".join(lines)

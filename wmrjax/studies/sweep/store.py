@@ -140,7 +140,29 @@ def collect(sw: Sweep, values: dict, parts: list) -> dict:
     for i, g in enumerate(("K_x", "K_y", "K_theta")):
         cols[f"final_{g}"] = res["final_gains"][:, i]
     cols["status"] = np.asarray([STATUS[int(s)] for s in res["status"]])
+    cols.update(paired_pi(sw, values, cols))
     return cols
+
+
+PI_METRICS = ("mse", "smc_u", "smc_w")
+
+
+def paired_pi(sw: Sweep, values: dict, cols: dict) -> dict:
+    """PI (Eq. 67) of each member against its fixed-gain twin, when a grid sweep has an
+    `adaptation.eta` axis holding 0: η = 0 is fixed gains bit for bit (`tests/test_adaptation`),
+    so the twin with η = 0 and every other axis equal is the fixed-gain run of that member.
+    {`PI_<metric>`: (M,)}; empty otherwise."""
+    eta = [a for a in sw.axes if a.key == "adaptation.eta" and a.index is None]
+    if sw.mode != "grid" or not eta or not all(isinstance(v, (int, float)) for v in eta[0].values):
+        return {}
+    if 0.0 not in [float(v) for v in eta[0].values]:
+        return {}
+    e = np.asarray(values[eta[0].name], float)
+    others = [np.asarray(values[a.name]).reshape(len(e), -1) for a in sw.axes if a is not eta[0]]
+    key = np.concatenate(others, 1) if others else np.zeros((len(e), 0))
+    fixed = {tuple(key[i]): i for i in np.flatnonzero(e == 0.0)}
+    twin = np.asarray([fixed[tuple(key[i])] for i in range(len(e))])
+    return {f"PI_{k}": (cols[k][twin] - cols[k]) / cols[k][twin] * 100.0 for k in PI_METRICS}
 
 
 def write_results(out: Path, sw: Sweep, table: dict):
