@@ -61,18 +61,42 @@ def report(res: dict) -> str:
 
 
 def _pi_table(table: dict, most: int = 60) -> str:
-    """The adaptive members' PI against their η = 0 (fixed-gain) twins, as a markdown table."""
+    """The adaptive members' PI against their η = 0 (fixed-gain) twins, as a markdown table;
+    with a `network.seed` axis, one row per setting of the other axes: seed 0's PI and the
+    range over the seeds."""
     import numpy as np
 
     skip = {"member", "status", "seconds", *METRICS, "PI_mse", "PI_smc_u", "PI_smc_w"}
     axes = [k for k in table if k not in skip and not k.startswith("final_")]
-    rows = np.flatnonzero(np.asarray(table["adaptation.eta"], float) != 0.0)[:most]
-    head = "| " + " | ".join([*axes, "MSE", "PI MSE", "PI SMC_u", "PI SMC_ω"]) + " |"
-    lines = ["PI against the same member with η = 0 (fixed gains):", "", head,
-             "|" + "---|" * (len(axes) + 4)]  # fmt: skip
-    for i in rows:
-        vals = [f"{table[k][i]:.4g}" if not isinstance(table[k][i], str) else table[k][i]
-                for k in axes]  # fmt: skip
-        pis = [f"{table[k][i]:.1f} %" for k in ("PI_mse", "PI_smc_u", "PI_smc_w")]
-        lines.append("| " + " | ".join([*vals, f"{table['mse'][i]:.4g}", *pis]) + " |")
+    pis = ("PI_mse", "PI_smc_u", "PI_smc_w")
+    adaptive = np.flatnonzero(np.asarray(table["adaptation.eta"], float) != 0.0)
+    seeded = "network.seed" in axes
+    shown = [k for k in axes if k != "network.seed"]
+    groups: dict = {}
+    for i in adaptive:
+        groups.setdefault(tuple(str(table[k][i]) for k in shown), []).append(i)
+
+    def fmt(k, i):
+        return table[k][i] if isinstance(table[k][i], str) else f"{table[k][i]:.4g}"
+
+    def pi(k, rows):
+        first = (
+            rows[0]
+            if not seeded
+            else next((i for i in rows if table["network.seed"][i] == 0), rows[0])
+        )
+        v = np.asarray(table[k])[rows]
+        text = f"{table[k][first]:.1f} %"
+        return text if len(rows) == 1 else f"{text} ({v.min():.1f} … {v.max():.1f})"
+
+    names = ["PI MSE", "PI SMC_u", "PI SMC_ω"]
+    note = ""
+    if seeded:
+        note = f", seed 0 and (min … max) over {len(set(table['network.seed']))} network seeds"
+    head = "| " + " | ".join([*shown, *names]) + " |"
+    lines = [f"PI against the same member with η = 0 (fixed gains){note}:", "", head]
+    lines.append("|" + "---|" * (len(shown) + 3))
+    for rows in list(groups.values())[:most]:
+        cells = [*(fmt(k, rows[0]) for k in shown), *(pi(k, rows) for k in pis)]
+        lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
