@@ -1,0 +1,22 @@
+"""Every shipped file in configs/ loads and validates as what it is: a run config, a sweep or a
+robustness study (a file that no command can read would be found here, not by a user)."""
+
+import pytest
+from helpers import CONFIGS
+
+from wmrjax import config as C
+from wmrjax.studies import robustness, sweep
+
+FILES = sorted(CONFIGS.glob("*.toml"))
+
+
+@pytest.mark.parametrize("path", FILES, ids=[p.name for p in FILES])
+def test_shipped_file_validates(path):
+    raw = C.read_toml(path)
+    if "sweep" in raw:
+        sw = sweep.load_sweep(path)
+        assert len(next(iter(sweep.members(sw).values()))) >= 1
+    elif "robustness" in raw:
+        assert robustness.load(path).samples >= 1
+    else:
+        assert C.to_problem(C.load(path)).N >= 1
