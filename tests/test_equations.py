@@ -3,6 +3,7 @@ value computed here by hand or by an independent integrator, not against the cod
 rotations and scalings.  Each one kills a mutant of `benchmarks/mutation.py` that the rest of
 the suite let through."""
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -30,12 +31,8 @@ def test_linear_reference_moves_along_its_heading():
 
 def _open_loop(pb, d, start=0.0, end=np.inf):
     """The PD platform with its loop gains at 0 (τ = 0): the disturbance is the only input."""
-    plat = pb.platform
     zero = jnp.zeros(2)
-    plat = jax.tree_util.tree_map(lambda x: x, plat)
-    import equinox as eqx
-
-    plat = eqx.tree_at(lambda p: (p.loop.kp, p.loop.kd), plat, (zero, zero))
+    plat = eqx.tree_at(lambda p: (p.loop.kp, p.loop.kd), pb.platform, (zero, zero))
     return eqx.tree_at(
         lambda p: p.disturbance,
         plat,

@@ -87,22 +87,18 @@ def eta_study(cfg: Config, scales=ETA_SCALES) -> list[dict]:
     return rows
 
 
-@eqx.filter_jit
-def _grid_mse(pb, K):
-    return jax.vmap(lambda k: rollout.run(eqx.tree_at(lambda p: p.gains.K0, pb, k), log=False))(K)
-
-
 def tuned_gains(cfg: Config) -> dict:
     """The best fixed gains for this very run (the Table 1 sinusoid on this platform): the best
     MSE of `TUNE_GRID`, then `TUNE_STEPS` Adam steps of `wmrjax tune` (log space) from there.
     Tuned on the run it is judged on: the strongest fixed baseline, an oracle for this protocol."""
+    from .study import _grid_mse
     from .tune import tune
 
     fixed = fixed_variant(cfg)
     pb = to_problem(fixed)
     grid = np.array(list(itertools.product(*TUNE_GRID.values())))
-    out = _grid_mse(pb, jnp.asarray(grid, pb.Ts.dtype))
-    mse = np.where(np.asarray(out.metrics.finite), np.asarray(out.metrics.mse), np.inf)
+    mse = np.asarray(_grid_mse(pb, jnp.asarray(grid, pb.gains.K0.dtype)))
+    mse = np.where(np.isfinite(mse), mse, np.inf)
     best = grid[int(np.argmin(mse))]
     start = dataclasses.replace(
         fixed, controller=dataclasses.replace(fixed.controller, gains=tuple(map(float, best)))
