@@ -62,15 +62,41 @@ def test_checkpoint_gives_the_same_gradient():
         np.testing.assert_array_equal(x, y)
 
 
-def test_tuning_beats_poor_gains_on_held_out_references():
+def test_tuning_beats_poor_gains_on_held_out_references_and_poses():
     c = cfg("tune", "sim.duration=10.0", "tune.steps=15")
     res = tune.tune(c)
     h = res["history"]
     assert h[-1]["loss"] < 0.5 * h[0]["loss"]
-    ho = res["held_out"]
-    assert ho["tuned"]["mse"] < 0.7 * ho["initial"]["mse"]
     assert res["train_members"] == 4  # two references × two initial poses
     assert all(v > 0 for v in res["tuned"]["controller.gains"])
+    ev = res["evaluation"]
+    sets = {g["role"]: g for g in ev["groups"]}
+    assert list(sets) == ["training", "held-out poses", "held-out references", "held-out both"]
+    assert ev["transient_periods"] == 100  # 5 s of 0.05 s periods
+    # the training set is the one the loss was computed on
+    assert sets["training"]["tuned"]["mse"] == pytest.approx(h[-1]["mse"], rel=1e-12)
+    assert sets["training"]["initial"]["mse"] == pytest.approx(h[0]["mse"], rel=1e-12)
+    # no held-out set shares a pose or a reference with training where it claims not to
+    train_poses = {tuple(p) for p in sets["training"]["poses"]}
+    assert not train_poses & {tuple(p) for p in sets["held-out poses"]["poses"]}
+    assert not set(sets["training"]["references"]) & set(sets["held-out both"]["references"])
+    for g in sets.values():
+        assert g["members"] == 4
+        assert g["tuned"]["mse"] < 0.7 * g["initial"]["mse"]
+        for when in ("initial", "tuned"):  # the two parts make up the whole, weighted by periods
+            m = g[when]
+            whole = (100 * m["transient_mse"] + 100 * m["steady_mse"]) / 200
+            assert m["mse"] == pytest.approx(whole, rel=1e-12)
+
+
+def test_split_of_the_error_into_transient_and_steady():
+    e = np.array([[3.0, 1.0, 1.0, 1.0], [1.0, 1.0, 2.0, 2.0]])
+    s = tune.split(e, 1)
+    assert s["transient_mse"] == pytest.approx((9 + 1) / 2)
+    assert s["steady_mse"] == pytest.approx((1 + (1 + 4 + 4) / 3) / 2)
+    assert s["mse"] == pytest.approx((12 / 4 + 10 / 4) / 2)
+    assert tune.split(e, 4)["steady_mse"] is None
+    assert tune.split(e, 0)["transient_mse"] is None
 
 
 def test_tune_refuses_values_that_cannot_be_tuned_in_log_space():

@@ -218,6 +218,10 @@ def _load(args):
         tc = cfg.tune
         n = max(1, len(tc.train_references)) * max(1, len(tc.initial_poses))
         limits.check(cfg, members=n, log=False, repeats=3 * tc.steps + 1)
+        from .studies.tune import groups
+
+        for _, refs, poses in groups(tc):  # each evaluated set is one logged, vmapped run
+            limits.check(cfg, members=max(1, len(refs)) * max(1, len(poses)), repeats=2)
     else:
         record = args.command == "jacobians" or getattr(args, "jacobians", False)
         limits.check(cfg, recorded=3 if record else 0)

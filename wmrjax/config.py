@@ -498,6 +498,16 @@ class TuneConfig:
     initial_poses: tuple = key(
         "vecs", (), "initial poses to tune on (default: [sim] initial_pose)", length=3
     )
+    held_out_poses: tuple = key(
+        "vecs", (), "initial poses to test on (default: none, only the training poses)", length=3
+    )
+    transient: float = key(
+        "float",
+        5.0,
+        "first seconds reported as the transient, apart from the steady error after them "
+        "(none when the run is shorter)",
+        nonneg,
+    )
 
 
 @dataclass(frozen=True)

@@ -99,7 +99,7 @@ def collect(parts=PARTS) -> dict:
             t = _json(tmp / "tune" / "tune.json")
             _flat(
                 "tune",
-                {k: t[k] for k in ("initial", "tuned", "history", "held_out") if k in t},
+                {k: t[k] for k in ("initial", "tuned", "history", "evaluation") if k in t},
                 out,
             )
         if "robustness" in parts:

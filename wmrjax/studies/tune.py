@@ -10,6 +10,12 @@ its declared domain gives (`config.transform`): log space for a positive key, so
 positive, logit space for one in [0, 1) such as β, none for a real one.  The members are the
 product of the training references and initial poses; `jax.checkpoint` on the period step keeps
 memory bounded for long horizons.
+
+Generalisation is judged on sets the tuning never saw: held-out initial poses, held-out
+references, and both (`groups`).  On each, before and after tuning, the MSE of e_tr (Eq. 63–64)
+is split into the first `transient` seconds and the steady error after them (`split`): the
+transient from a pose off the path dominates the MSE, so an MSE alone hides how well a tuned law
+tracks once it is on the path.
 """
 
 from __future__ import annotations
@@ -146,17 +152,68 @@ def tune(cfg: C.Config, log_every: int = 0) -> dict:
         stopped=stopped,
         tuned_after_steps=len(history) if stopped is None else stopped["step"],
     )
-    if tc.held_out_references:
-        h_refs, h_s0s = members(cfg, tc.held_out_references, tc.initial_poses)
-        th0 = initial_theta(cfg, tc.params)
-        l0, m0 = _loss(th0, pb, h_refs, h_s0s, tc)
-        l1, m1 = _loss(theta, pb, h_refs, h_s0s, tc)
-        out["held_out"] = dict(
-            references=list(tc.held_out_references),
-            initial=dict(loss=float(l0), mse=float(m0)),
-            tuned=dict(loss=float(l1), mse=float(m1)),
-        )
+    out["evaluation"] = evaluation(cfg, pb, initial_theta(cfg, tc.params), theta)
     return out
+
+
+def groups(tc: C.TuneConfig) -> list:
+    """(role, references, poses) of each evaluated set: the training set, then each held-out
+    combination the config names (a reference or a pose not seen in training, or both)."""
+    train_r, train_p = tc.train_references, tc.initial_poses
+    out = [("training", train_r, train_p)]
+    if tc.held_out_poses:
+        out.append(("held-out poses", train_r, tc.held_out_poses))
+    if tc.held_out_references:
+        out.append(("held-out references", tc.held_out_references, train_p))
+    if tc.held_out_references and tc.held_out_poses:
+        out.append(("held-out both", tc.held_out_references, tc.held_out_poses))
+    return out
+
+
+@eqx.filter_jit
+def _e_tr(theta, pb, refs, s0s):
+    """e_tr(k) (Eq. 63) of every member and period, (members, N)."""
+    q = with_values(pb, {k: _from_theta(k, th) for k, th in theta.items()})
+
+    def one(ref, s0):
+        return rollout.run(eqx.tree_at(lambda p: (p.ref, p.q0, p.v0), q, (ref, s0[:3], s0[3:])))
+
+    return jax.vmap(one)(refs, s0s).log["e_tr"]
+
+
+def split(e_tr: np.ndarray, n_transient: int) -> dict:
+    """MSE over all periods, over the first n_transient (the transient) and over the rest (the
+    steady error), each the mean over members of that member's mean e_tr²; None where a part
+    is empty."""
+    e2 = np.asarray(e_tr, float) ** 2
+
+    def mse(part):
+        return float(np.mean(part.mean(axis=1))) if part.shape[1] else None
+
+    return dict(
+        mse=mse(e2), transient_mse=mse(e2[:, :n_transient]), steady_mse=mse(e2[:, n_transient:])
+    )
+
+
+def evaluation(cfg: C.Config, pb, theta0: dict, theta: dict) -> dict:
+    """The MSE, its transient and its steady part, before and after tuning, on every set of
+    `groups`."""
+    tc = cfg.tune
+    n = min(pb.N, int(round(tc.transient / cfg.sim.control_period)))
+    sets = []
+    for role, refs, poses in groups(tc):
+        r, s0s = members(cfg, refs, poses)
+        sets.append(
+            dict(
+                role=role,
+                references=list(refs) or ["(this config's)"],
+                poses=[list(p) for p in poses] or [list(cfg.sim.initial_pose)],
+                members=int(s0s.shape[0]),
+                initial=split(_e_tr(theta0, pb, r, s0s), n),
+                tuned=split(_e_tr(theta, pb, r, s0s), n),
+            )
+        )
+    return dict(transient_s=n * cfg.sim.control_period, transient_periods=n, groups=sets)
 
 
 def tuned_config(cfg: C.Config, tuned: dict) -> C.Config:
@@ -186,6 +243,10 @@ def run(cfg: C.Config, workdir: Path) -> dict:
     return dict(res, workdir=workdir)
 
 
+def _g(x) -> str:
+    return "—" if x is None else f"{x:.4g}"
+
+
 def report(res: dict) -> str:
     h = res["history"]
     lines = []
@@ -203,11 +264,17 @@ def report(res: dict) -> str:
         tuned = res["tuned"][k]
         tuned = [round(v, 6) for v in tuned] if isinstance(tuned, list) else round(tuned, 6)
         lines.append(f"  {k}: {res['initial'][k]} -> {tuned}")
-    if "held_out" in res:
-        ho = res["held_out"]
-        lines.append(
-            f"  held-out {', '.join(ho['references'])}: MSE {ho['initial']['mse']:.6g} -> "
-            f"{ho['tuned']['mse']:.6g}"
-        )
+    ev = res["evaluation"]
+    t = f"{ev['transient_s']:g} s"
+    lines.append(
+        f"  MSE [m²] before -> after tuning: all periods; the first {t} (transient); "
+        "after them (steady)"
+    )
+    for g in ev["groups"]:
+        cells = [
+            f"{_g(g['initial'][k])} -> {_g(g['tuned'][k])}"
+            for k in ("mse", "transient_mse", "steady_mse")
+        ]
+        lines.append(f"  {g['role']:<20} ({g['members']} members)  " + "; ".join(cells))
     lines.append(f"wrote {res['workdir']}/tune.json, loss.png, run/")
     return "\n".join(lines)
