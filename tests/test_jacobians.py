@@ -1,5 +1,7 @@
 """The Jacobian sources (Sec. 3.1–3.2) and the gradient of Eq. 37."""
 
+import json
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -205,8 +207,8 @@ def held_out_errors(pb):
 
 def test_network_after_warmup_predicts_held_out_periods():
     """Held out: another excitation sequence (seed 99) than the warm-up's.  Measured with the
-    table1 config, network seeds 0, 1, 2: prediction 2.7, 3.3, 3.1 %; Jacobian 6.0, 8.8, 7.4 %
-    (median relative errors)."""
+    table1 config, network seeds 0–4: prediction 2.7, 3.3, 3.1, 3.4, 3.5 %; Jacobian 6.0, 8.8,
+    7.4, 8.9, 7.1 % (median relative errors)."""
     pred, jac = held_out_errors(problem("table1"))
     assert pred < 0.05
     assert jac < 0.10
@@ -279,3 +281,28 @@ def test_the_nominal_source_carries_its_stated_model_error():
         ratio = np.linalg.norm(Jn, axis=(1, 2)) / np.linalg.norm(Je, axis=(1, 2))
         assert np.all(ratio > 1.2) and np.all(ratio < 1.6), (name, ratio.min(), ratio.max())
     assert 0.1 < np.median(_J_rel("table1")) < 1.0
+
+
+def test_the_comparison_runs_every_seed_and_says_which_one_the_figure_shows(tmp_path):
+    from helpers import cfg
+
+    from wmrjax.studies import jacobians as study
+    from wmrjax.studies.run import simulate
+
+    c = cfg("table1", "sim.duration=5.0", "network.warmup=300", "network.seed=3")
+    res = study.run(c, tmp_path, seeds=3)
+    assert res["seeds"] == [3, 4, 5]
+    per = json.loads((tmp_path / "jacobians.json").read_text())["per_seed"]
+    nn = [per[str(s)]["nn"]["rel_frobenius_median"] for s in res["seeds"]]
+    assert len(set(nn)) == 3  # the network's seed matters, so one seed would not do
+    m = res["stats"]["nn"]["rel_frobenius_median"]
+    assert (m["min"], m["median"], m["max"]) == (min(nn), sorted(nn)[1], max(nn))
+    assert f"network seed 3, rank {study.rank(nn, 0)} of 3" in res["shown"]
+    assert study.rank([0.3, 0.1, 0.3, 0.2], 0) == 3 and study.rank([0.3, 0.1, 0.2], 1) == 1
+    # the vmapped seed is the seed run alone
+    alone = jacobians.compare(simulate(c, record_jacobians=True)["log"], c.adaptation.gamma)
+    for name, stats in alone.items():
+        for k, v in stats.items():
+            if not isinstance(v, dict):
+                assert per["3"][name][k] == pytest.approx(v, rel=1e-9, abs=1e-12), (name, k)
+    assert "median (min … max) over network seeds 3–5" in study.report(res)

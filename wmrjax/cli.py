@@ -87,6 +87,12 @@ def _parser() -> argparse.ArgumentParser:
         default=None,
         help="output folder (default: results/<config name>-jacobians)",
     )
+    j.add_argument(
+        "--seeds",
+        type=int,
+        default=5,
+        help="network seeds network.seed … +N−1, one vmapped run (default 5)",
+    )
     _add_set(j)
 
     w = sub.add_parser(
@@ -223,8 +229,10 @@ def _load(args):
         for _, refs, poses in groups(tc):  # each evaluated set is one logged, vmapped run
             limits.check(cfg, members=max(1, len(refs)) * max(1, len(poses)), repeats=2)
     else:
+        if getattr(args, "seeds", 1) < 1:
+            raise ConfigError(f"--seeds {args.seeds}: expected a positive integer")
         record = args.command == "jacobians" or getattr(args, "jacobians", False)
-        limits.check(cfg, recorded=3 if record else 0)
+        limits.check(cfg, members=getattr(args, "seeds", 1), recorded=3 if record else 0)
     return cfg
 
 
@@ -292,7 +300,12 @@ COMMANDS = {
         lambda a: dict(figure=not a.no_figure, extra_figure=a.figure, record_jacobians=a.jacobians),
     ),
     "table1": ("table1", _load, lambda a: "table1", lambda a: dict(study=not a.no_study)),
-    "jacobians": ("jacobians", _load, lambda a: _stem(a) + "-jacobians", lambda a: {}),
+    "jacobians": (
+        "jacobians",
+        _load,
+        lambda a: _stem(a) + "-jacobians",
+        lambda a: dict(seeds=a.seeds),
+    ),
     "sweep": ("sweep", _sweep, _stem, lambda a: dict(quiet=a.quiet, figure=a.figure)),
     "figures": ("figures", _study, None, lambda a: dict(only=_only(a))),
     "claims": ("claims", _study, None, lambda a: {}),

@@ -7,6 +7,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from . import metrics
+from .jacobians import label
 
 
 def _subplots(*args, **kw):
@@ -49,14 +50,19 @@ def jacobian_figure(log: dict, title: str = ""):
     t = log["t"]
     fig, ax = _subplots(3, 2, figsize=(12, 8), sharex=True)
     rows, cols = ("x", "y", r"\theta"), ("u_c", r"\omega_c")
-    styles = {"exact": ("k", "-"), "analytic": ("C3", "--"), "nn": ("C0", "-")}
+    styles = {
+        "exact": ("k", "-"),
+        "nominal": ("C2", ":"),
+        "analytic": ("C3", "--"),
+        "nn": ("C0", "-"),
+    }
     for i in range(3):
         for j in range(2):
             a = ax[i, j]
             for name, (c, ls) in styles.items():
                 if f"J_{name}" not in log:  # a source not defined for the run's platform
                     continue
-                a.plot(t, log[f"J_{name}"][:, i, j], color=c, ls=ls, lw=1.2, label=name)
+                a.plot(t, log[f"J_{name}"][:, i, j], color=c, ls=ls, lw=1.2, label=label(name))
             a.set_ylabel(rf"$\partial {rows[i]}/\partial {cols[j]}$")
     ax[0, 0].legend()
     ax[2, 0].set_xlabel("t [s]")

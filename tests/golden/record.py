@@ -81,7 +81,8 @@ def collect(parts=PARTS) -> dict:
             _flat("table1", _json(tmp / "t1" / "table1.json"), out)
         if "jacobians" in parts:
             _cli("jacobians", cfg / "table1.toml", "--out", tmp / "jac")
-            _flat("jacobians", _json(tmp / "jac" / "jacobians.json")["stats"], out)
+            j = _json(tmp / "jac" / "jacobians.json")
+            _flat("jacobians", {k: j[k] for k in ("stats", "per_seed")}, out)
         if "claims" in parts:
             _cli("claims", "--out", tmp / "claims")
             for c in _json(tmp / "claims" / "claims.json")["claims"]:

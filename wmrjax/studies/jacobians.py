@@ -1,37 +1,110 @@
 """`wmrjax jacobians`: the nominal-model, analytic (Eq. 52) and network sources against the exact
-one (an oracle) along a run that evaluates every source each period (`jacobians.compare`)."""
+one (an oracle) along a run that evaluates every source each period (`jacobians.compare`).
+
+The network's Jacobian depends on its initial weights and its excitation, and the run (when the
+network drives the gains) on it, so the comparison runs every seed network.seed … +seeds−1 in one
+vmapped call and reports each statistic's median and range over them; the figure shows the
+config's own seed and says where it ranks."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from .. import io, jacobians, plots
 from ..config import Config
-from .run import simulate
+from .run import simulate_seeds
 
 
-def run(cfg: Config, workdir: Path) -> dict:
+def spread(per_seed: list[dict]) -> dict:
+    """{source: {statistic: {median, min, max}}} of `jacobians.compare` over seeds (a share per
+    gain likewise)."""
+    out = {}
+    for name in per_seed[0]:
+        one = {}
+        for stat, v in per_seed[0][name].items():
+            if isinstance(v, dict):
+                one[stat] = {g: _mmm([s[name][stat][g] for s in per_seed]) for g in v}
+            else:
+                one[stat] = _mmm([s[name][stat] for s in per_seed])
+        out[name] = one
+    return out
+
+
+def _mmm(x) -> dict:
+    x = np.asarray(x, float)
+    return dict(median=float(np.median(x)), min=float(x.min()), max=float(x.max()))
+
+
+def rank(values, i: int) -> int:
+    """1-based rank of values[i] among values, smallest first (ties share the better rank)."""
+    v = np.asarray(values, float)
+    return int(np.sum(v < v[i])) + 1
+
+
+def run(cfg: Config, workdir: Path, seeds: int = 5) -> dict:
     workdir = Path(workdir)
-    log = simulate(cfg, record_jacobians=True)["log"]
-    stats = jacobians.compare(log, cfg.adaptation.gamma)
-    io.write_json(
-        workdir / "jacobians.json", dict(config=cfg.source, stats=stats, provenance=io.provenance())
+    ids = [cfg.network.seed + i for i in range(seeds)]
+    runs = simulate_seeds(cfg, ids, record_jacobians=True)
+    per_seed = [jacobians.compare(r["log"], cfg.adaptation.gamma) for r in runs]
+    stats = spread(per_seed)
+    nn = [s["nn"]["rel_frobenius_median"] for s in per_seed] if "nn" in per_seed[0] else None
+    where = (
+        f"network seed {ids[0]}, rank {rank(nn, 0)} of {len(ids)} by the network's median error"
+        if nn
+        else f"network seed {ids[0]}"
     )
-    io.write_figure(workdir / "jacobians.png", plots.jacobian_figure(log))
-    return dict(stats=stats, source=cfg.source, N=cfg.N, workdir=workdir)
+    io.write_json(
+        workdir / "jacobians.json",
+        dict(
+            config=cfg.source,
+            seeds=ids,
+            stats=stats,
+            per_seed=dict(zip(map(str, ids), per_seed)),
+            status={str(i): r["status"] for i, r in zip(ids, runs)},
+            provenance=io.provenance(),
+        ),
+    )
+    io.write_figure(
+        workdir / "jacobians.png",
+        plots.jacobian_figure(runs[0]["log"], f"J = ∂q(k+1)/∂v_c(k) by source (Eq. 34), {where}"),
+    )
+    return dict(
+        stats=stats,
+        seeds=ids,
+        shown=where,
+        diverged=[i for i, r in zip(ids, runs) if r["status"] != "ok"],
+        source=cfg.source,
+        N=cfg.N,
+        workdir=workdir,
+    )
+
+
+def _s(m: dict, fmt: str) -> str:
+    """median (min … max), or one number where the seeds agree to the digits shown."""
+    med, lo, hi = (format(m[k], fmt) for k in ("median", "min", "max"))
+    return med if lo == hi else f"{med} ({lo} … {hi})"
 
 
 def report(res: dict) -> str:
+    ids = res["seeds"]
     lines = [
-        f"{res['source']}: Jacobian sources against exact (an oracle) over {res['N']} periods",
-        f"  {'':<10} {'rel. Frobenius error':>22} {'gradient cosine':>16} "
-        f"{'same sign K_x, K_y, K_θ':>26}",
+        f"{res['source']}: Jacobian sources against exact (an oracle) over {res['N']} periods; "
+        f"median (min … max) over network seeds {ids[0]}–{ids[-1]}",
+        f"  {'source':<9} {'rel. Frobenius error (median)':<30} {'gradient cosine (median)':<26} "
+        "same sign K_x; K_y; K_θ",
     ]
     for name, s in res["stats"].items():
-        sh = ", ".join(f"{v:.0%}" for v in s["same_sign_share"].values())
+        sh = "; ".join(_s(v, ".0%") for v in s["same_sign_share"].values())
         lines.append(
-            f"  {name:<10} {s['rel_frobenius_median']:>13.3g} (median) "
-            f"{s['gradient_cosine_median']:>9.3f} (med.) {sh:>26}"
+            f"  {name:<9} {_s(s['rel_frobenius_median'], '.3g'):<30} "
+            f"{_s(s['gradient_cosine_median'], '.3f'):<26} {sh}"
         )
+    if res["diverged"]:
+        lines.append(
+            f"  diverged (statistics up to the first non-finite sample): {res['diverged']}"
+        )
+    lines.append(f"  the figure shows {res['shown']}")
     lines.append(f"wrote {res['workdir']}/jacobians.json, jacobians.png")
     return "\n".join(lines)

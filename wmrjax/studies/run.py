@@ -40,15 +40,18 @@ def simulate(cfg: Config, record_jacobians: bool = False) -> dict:
 
 
 @eqx.filter_jit
-def _run_seeds(pb, seeds):
-    return jax.vmap(lambda k: rollout.run(eqx.tree_at(lambda p: p.seed, pb, k)))(seeds)
+def _run_seeds(pb, seeds, record: tuple = ()):
+    return jax.vmap(lambda k: rollout.run(eqx.tree_at(lambda p: p.seed, pb, k), record=record))(
+        seeds
+    )
 
 
-def simulate_seeds(cfg: Config, seeds) -> list[dict]:
+def simulate_seeds(cfg: Config, seeds, record_jacobians: bool = False) -> list[dict]:
     """`simulate` for every network seed (its weights, its excitation, the noise) as one
     vmapped call: [{seed, log, metrics, status, diverged_at}] in the order of `seeds`."""
     pb = to_problem(cfg)
-    out = jax.device_get(_run_seeds(pb, jnp.asarray(seeds, pb.seed.dtype)))
+    record = recorded(cfg) if record_jacobians else ()
+    out = jax.device_get(_run_seeds(pb, jnp.asarray(seeds, pb.seed.dtype), record))
     results = []
     for i, seed in enumerate(seeds):
         one = jax.tree.map(lambda x: x[i], out)
