@@ -186,6 +186,11 @@ FILE_CASES = {
         _line(ROBUSTNESS, "samples", "1000000000000"),
         "[robustness] samples",
     ),
+    "robustness no network seed": (
+        "robustness",
+        _line(ROBUSTNESS, "network_seeds", "0"),
+        "[robustness] network_seeds: expected a positive number",
+    ),
     "robustness zero mass range": (
         "robustness",
         _line(ROBUSTNESS, "mass", "[0.0, 0.0]"),

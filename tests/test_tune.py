@@ -162,4 +162,16 @@ def test_robustness_study_has_one_row_per_controller(tmp_path):
         np.testing.assert_array_equal(t[name]["robot.mass"], t["paper fixed gains"]["robot.mass"])
     assert (tmp_path / "out" / "robustness.png").stat().st_size > 10_000
     csv = (tmp_path / "out" / "robustness.csv").read_text().splitlines()
-    assert len(csv) == 1 + 5 * 8
+    assert len(csv) == 1 + 5 * 8 * 5  # controllers × draws × network seeds
+    # each draw under each network seed 0-4, and each statistic is its spread over the seeds
+    seed = np.asarray(t["paper fixed gains"]["network.seed"])
+    np.testing.assert_array_equal(seed, np.repeat(np.arange(5), 8))
+    mass = np.asarray(t["paper fixed gains"]["robot.mass"]).reshape(5, 8)
+    assert (mass == mass[0]).all()
+    for s in res["summary"].values():
+        assert s["seeds"] == 5 and len(s["per_seed"]) == 5
+        assert all(p["members"] == 8 for p in s["per_seed"])
+        surv = [p["survive_no_delay"] for p in s["per_seed"]]
+        if s["survive_no_delay"] is not None:
+            assert s["survive_no_delay"]["min"] == min(surv)
+            assert s["survive_no_delay"]["max"] == max(surv)

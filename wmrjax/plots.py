@@ -295,8 +295,9 @@ def loss_curve(history: list[dict]):
     return fig
 
 
-def robustness_figure(mse: dict, delay: dict):
-    """Distribution of log10 MSE per controller, without and with the one-period delay."""
+def robustness_figure(mse: dict, delay: dict, note: str = ""):
+    """Distribution of log10 MSE per controller, without and with the one-period delay (`note`
+    ends the title: what the members pool)."""
     fig, ax = _subplots(figsize=(11, 4.8))
     names = list(mse)
     pos, data, colors = [], [], []
@@ -320,11 +321,12 @@ def robustness_figure(mse: dict, delay: dict):
         ax.plot([pos[k]], [data[k][0]], "_", color=colors[k], markersize=30, mew=2)
     if not data:
         ax.text(0.5, 0.5, "every member diverged", ha="center", transform=ax.transAxes)
-    ax.set_xticks([3 * i + 0.5 for i in range(len(names))], names, rotation=10)
+    labels = [n.replace("exact J", "exact J: an oracle") for n in names]
+    ax.set_xticks([3 * i + 0.5 for i in range(len(names))], labels, rotation=10)
     ax.set(
         ylabel="log10 MSE [m²]",
         title="MSE under uncertainty (blue: no delay, red: one-period "
-        "delay; diverged members left out)",
+        f"delay; diverged members left out){note}",
     )
     fig.tight_layout()
     return fig

@@ -11,8 +11,11 @@ CoM offset and wheel radius relative to the nominal robot (the controllers' mode
 analytic Jacobian use the true values only where the method itself would know them: the
 dynamic-level NN's nominal model stays at the nominal robot with its stated error,
 `[dynamic_nn] model_error`), velocity measurement noise, a
-one-period control delay, a per-wheel torque limit.  The draws are the members of a sweep
-(`sweep.run_sweep`), so the study is sharded, resumable and flags divergent members.
+one-period control delay, a per-wheel torque limit.  Every draw runs with each network seed
+0 … network_seeds−1 (the seed fixes the networks' initial weights, their excitation and the
+noise sequence, the same for every controller), and each statistic is reported as its median
+and range over the seeds.  The draws × seeds are the members of a sweep (`sweep.run_sweep`), so
+the study is sharded, resumable and flags divergent members.
 """
 
 from __future__ import annotations
@@ -51,6 +54,7 @@ class Robustness:
     sets: tuple
     samples: int
     seed: int
+    network_seeds: int
     chunk: int
     error_bound: float
     eta_scale: float
@@ -76,6 +80,13 @@ class RobustnessSection:
     set: tuple = C.key("strs", (), "'section.key=value' overrides of the base for every run")
     samples: int = C.key("int", 600, "random draws of the uncertainty", C.positive)
     seed: int = C.key("int", 0, "seed of the draws", C.nonneg)
+    network_seeds: int = C.key(
+        "int",
+        5,
+        "network seeds 0 … N−1 every draw runs with (weights, excitation, noise); 1: the "
+        "base config's seed",
+        C.positive,
+    )
     chunk: int = C.key("int", 256, "members per compiled call", C.positive)
     error_bound: float = C.key("float", 5.0, "[m]: a larger e_tr counts as diverged", C.positive)
     eta_scale: float = C.key("float", 1.0, "the adaptive controllers' η × this", C.nonneg)
@@ -123,6 +134,7 @@ def load(path, samples: int | None = None) -> Robustness:
         sets=r.set,
         samples=samples or r.samples,
         seed=r.seed,
+        network_seeds=r.network_seeds,
         chunk=r.chunk,
         error_bound=r.error_bound,
         eta_scale=r.eta_scale,
@@ -137,8 +149,9 @@ def load(path, samples: int | None = None) -> Robustness:
             cfg = _controller_cfg(study, name, gains=(1.0, 1.0, 1.0))
         except ConfigError as e:
             raise ConfigError(f"{src}: [robustness] set (for {name}): {e}") from None
-    limits.check_members(src, study.samples * len(CONTROLLERS), "[robustness] samples")
-    limits.check(cfg, members=study.samples, log=False, repeats=len(CONTROLLERS), where=src)
+    members = study.samples * study.network_seeds
+    limits.check_members(src, members * len(CONTROLLERS), "[robustness] samples")
+    limits.check(cfg, members=members, log=False, repeats=len(CONTROLLERS), where=src)
     return study
 
 
@@ -157,7 +170,8 @@ def _controller_cfg(st: Robustness, name: str, gains=None) -> C.Config:
 
 
 def draws(st: Robustness) -> dict:
-    """The uncertainty of every draw: {sweep axis name: values}, shared by every controller."""
+    """The uncertainty of every member: {sweep axis name: values}, shared by every controller.
+    Member i is draw i % samples under network seed i // samples."""
     rng = np.random.default_rng(st.seed)
     n, names = st.samples, list(st.ranges)
     u = sweep.lhs(rng, n, len(names))
@@ -165,6 +179,9 @@ def draws(st: Robustness) -> dict:
         FACTORS[k][0]: lo + (hi - lo) * u[:, j] for j, (k, (lo, hi)) in enumerate(st.ranges.items())
     }
     out["sim.control_delay"] = (rng.random(n) < st.delay_share).astype(float)
+    if st.network_seeds > 1:  # one seed: the base config's, and no axis (nothing batched)
+        out = {k: np.tile(v, st.network_seeds) for k, v in out.items()}
+        out["network.seed"] = np.repeat(np.arange(st.network_seeds), n).astype(float)
     return out
 
 
@@ -173,9 +190,9 @@ def _axes(st: Robustness) -> tuple:
         sweep.Axis(key=FACTORS[k][0], index=None, values=(), range=r, relative=FACTORS[k][1])
         for k, r in st.ranges.items()
     ]
-    axes.append(
-        sweep.Axis(key="sim.control_delay", index=None, values=(), range=(0.0, 1.0), relative=False)
-    )
+    for key, hi in (("sim.control_delay", 1.0), ("network.seed", st.network_seeds - 1.0)):
+        if hi > 0:
+            axes.append(sweep.Axis(key=key, index=None, values=(), range=(0.0, hi), relative=False))
     return tuple(axes)
 
 
@@ -218,7 +235,7 @@ def run_study(st: Robustness, out: Path, quiet: bool = False, figure: Path | Non
             mode="random",
             chunk=st.chunk,
             error_bound=st.error_bound,
-            samples=st.samples,
+            samples=st.samples * st.network_seeds,
             method="lhs",
             seed=st.seed,
             heatmap=None,
@@ -226,20 +243,22 @@ def run_study(st: Robustness, out: Path, quiet: bool = False, figure: Path | Non
             raw=dict(st.raw, controller=name, gains=g),
         )
         sub = out / name.replace(" ", "_").replace("(", "").replace(")", "")
-        tables[name] = sweep.run_sweep(sw, sub, quiet=quiet, values=values)
+        t = sweep.run_sweep(sw, sub, quiet=quiet, values=values)
+        t.setdefault("network.seed", np.full(len(t["mse"]), float(cfg.network.seed)))
+        tables[name] = t
     summary = summarize(tables)
     md = markdown(st, g, summary)
     rows = [
         "controller,member,"
         + ",".join(FACTORS[k][0] for k in st.ranges)
-        + ",sim.control_delay,mse,status"
+        + ",sim.control_delay,network.seed,mse,status"
     ]
     for name, t in tables.items():
         for i in range(len(t["member"])):
             vals = ",".join(repr(float(t[FACTORS[k][0]][i])) for k in st.ranges)
             rows.append(
                 f'"{name}",{i},{vals},{int(t["sim.control_delay"][i])},'
-                f"{float(t['mse'][i])!r},{t['status'][i]}"
+                f"{int(t['network.seed'][i])},{float(t['mse'][i])!r},{t['status'][i]}"
             )
     io.write_text(out / "robustness.csv", "\n".join(rows) + "\n")
     io.write_json(
@@ -260,27 +279,28 @@ def run_study(st: Robustness, out: Path, quiet: bool = False, figure: Path | Non
             plots.robustness_figure(
                 {k: t["mse"] for k, t in tables.items()},
                 {k: t["sim.control_delay"] for k, t in tables.items()},
+                f"\n{st.samples} draws × network seeds 0–{st.network_seeds - 1}, pooled",
             ),
         )
     return dict(tables=tables, summary=summary, gains=g, markdown=md)
 
 
-def summarize(tables: dict) -> dict:
-    """Per controller: survival (no delay / delay), MSE quantiles over every draw with a diverged
-    draw counted as infinite MSE (so survivors are not cherry-picked), the median over the draws
-    that every controller survives (a paired comparison), and the factor whose rank correlates
-    most with log MSE among survivors."""
-    common = np.all([np.isfinite(np.asarray(t["mse"], float)) for t in tables.values()], axis=0)
+def _summary(tables: dict, sel: np.ndarray) -> dict:
+    """Per controller, over the members `sel`: survival (no delay / delay), MSE quantiles with a
+    diverged draw counted as infinite MSE (so survivors are not cherry-picked), the median over
+    the draws that every controller survives (a paired comparison), and the rank correlation of
+    each factor with log MSE among survivors."""
+    common = np.all([np.isfinite(np.asarray(t["mse"], float)[sel]) for t in tables.values()], 0)
     out = {}
     for name, t in tables.items():
-        mse = np.asarray(t["mse"], float)
+        mse = np.asarray(t["mse"], float)[sel]
         ok = np.isfinite(mse)
-        d = np.asarray(t["sim.control_delay"]) > 0.5
+        d = np.asarray(t["sim.control_delay"])[sel] > 0.5
         q = np.percentile(np.where(ok, mse, np.inf), [10, 50, 90], method="nearest")
         corr = {}
         for k in t:
             if k.startswith(("robot.", "sim.velocity")) and ok.sum() > 2:
-                x = np.asarray(t[k], float)[ok]
+                x = np.asarray(t[k], float)[sel][ok]
                 rx, ry = np.argsort(np.argsort(x)), np.argsort(np.argsort(np.log(mse[ok])))
                 corr[k] = float(np.corrcoef(rx, ry)[0, 1]) if np.ptp(x) > 0 else 0.0
         out[name] = dict(
@@ -298,16 +318,45 @@ def summarize(tables: dict) -> dict:
     return out
 
 
+def _mmm(x) -> dict | None:
+    """median, min and max over seeds (None where a seed has no value)."""
+    if any(v is None for v in x):
+        return None
+    x = np.asarray(x, float)
+    return dict(median=float(np.median(x)), min=float(x.min()), max=float(x.max()))
+
+
+def summarize(tables: dict) -> dict:
+    """Per controller: `_summary` for each network seed over its draws (the common draws being
+    those every controller survives under that seed), and each statistic's median, min and max
+    over the seeds."""
+    seed = np.asarray(next(iter(tables.values()))["network.seed"])
+    per = [_summary(tables, seed == s) for s in np.unique(seed)]
+    out = {}
+    for name in tables:
+        ps = [p[name] for p in per]
+        stats = {k: _mmm([p[k] for p in ps]) for k, v in ps[0].items() if k != "rank_correlation"}
+        corr = {
+            f: _mmm([p["rank_correlation"].get(f) for p in ps]) for f in ps[0]["rank_correlation"]
+        }
+        out[name] = dict(stats, rank_correlation=corr, seeds=len(ps), per_seed=ps)
+    return out
+
+
 def markdown(st: Robustness, g: dict, summary: dict) -> str:
     ranges = ", ".join(
         f"{k} {lo:g}–{hi:g}{' ×' if FACTORS[k][1] else ''}" for k, (lo, hi) in st.ranges.items()
     )
+    n = st.network_seeds
+    seeds = "network seed 0" if n == 1 else f"median (min–max) over network seeds 0–{n - 1}"
     lines = [
         f"Robustness study ({st.source}): {st.samples} draws of {ranges}; "
-        f"one-period delay in {st.delay_share:.0%} of them.",
+        f"one-period delay in {st.delay_share:.0%} of them; each draw under every network seed "
+        f"0–{n - 1}.",
         f"Tuned fixed gains {tuple(round(x, 3) for x in g['tuned fixed gains'])}; "
         f"dynamic-level NN gains {g['dynamic-level NN']}; adaptive η × {st.eta_scale:g}. "
-        f"Diverged (non-finite or e_tr > {st.error_bound:g} m) counts as infinite MSE.",
+        f"Diverged (non-finite or e_tr > {st.error_bound:g} m) counts as infinite MSE. "
+        f"Each cell: {seeds}.",
         "",
         "| controller | survives, no delay | survives, delay | median MSE [m²] | 90 % | "
         "median on the draws all survive | strongest factor (rank corr.) |",
@@ -320,13 +369,24 @@ def markdown(st: Robustness, g: dict, summary: dict) -> str:
     def pct(x):
         return "–" if x is None else f"{x:.0%}"
 
+    def cell(m, f, sep="–"):
+        if m is None:
+            return f(None)
+        med, lo, hi = f(m["median"]), f(m["min"]), f(m["max"])
+        return med if lo == hi else f"{med} ({lo}{sep}{hi})"
+
     for name, s in summary.items():
-        f = max(s["rank_correlation"].items(), key=lambda kv: abs(kv[1]), default=("", 0.0))
+        f = max(
+            ((k, v["median"]) for k, v in s["rank_correlation"].items() if v),
+            key=lambda kv: abs(kv[1]),
+            default=("", 0.0),
+        )
         lines.append(
-            f"| {name.replace('exact J', 'exact J: an oracle')} | {pct(s['survive_no_delay'])} | "
-            f"{pct(s['survive_delay'])} | "
-            f"{fmt(s['median'])} | {fmt(s['p90'])} | {fmt(s['median_common'])} "
-            f"({s['common_draws']} draws) | {f[0]} ({f[1]:+.2f}) |"
+            f"| {name.replace('exact J', 'exact J: an oracle')} | "
+            f"{cell(s['survive_no_delay'], pct)} | {cell(s['survive_delay'], pct)} | "
+            f"{cell(s['median'], fmt)} | {cell(s['p90'], fmt)} | "
+            f"{cell(s['median_common'], fmt)} on {cell(s['common_draws'], lambda x: f'{x:g}')} "
+            f"draws | {f[0]} ({f[1]:+.2f}) |"
         )
     return "\n".join(lines) + "\n"
 
