@@ -101,20 +101,31 @@ def test_claims_report_what_the_runs_measure(study):
     dyn = simulate(cfg("disturbance", *SHORT, *DYN[:2], gains))
     t = ind["log"]["t"]
     w = (t >= 20.0) & (t < 24.0)
-    rms = res["fig07"]["values"]["rms"]["(4, 120, 6)"]
+    rms = res["fig07"]["values"]["rms"]["gains (4, 120, 6), model -30%"]
     assert len(rms["indirect"]) == len(rms["dynamic"]) == 5  # every seed, not one
     for name, r in (("indirect", ind), ("dynamic", dyn)):
         e = np.hypot(*(r["log"]["s"][:, :2] - r["log"]["q_r"][:, :2]).T)[w]
         assert rms[name][0] == pytest.approx(np.sqrt(np.mean(e**2)), rel=1e-9)
     paper = cfg("disturbance", *SHORT)
     assert window_error(simulate(paper), paper)["max"] > 0.05  # the pulse does disturb the robot
+    # every gain set with the nominal model light and heavy: 4 variants × 5 seeds
+    assert len(res["fig07"]["per_condition"]) == 4 and res["fig07"]["n"] == 20
+    assert res["fig08"]["n"] == 3 * 4 * 5
     for g, r in res["fig07"]["values"]["rms"].items():
         k = sum(d < i for d, i in zip(r["dynamic"], r["indirect"]))
-        assert res["fig07"]["per_condition"][f"gains {g}"] == f"{k} of 5"
+        assert res["fig07"]["per_condition"][g] == f"{k} of 5"
+    light, heavy = (res["fig07"]["values"]["rms"][f"gains (1, 120, 3), model {e}"] for e in
+                    ("-30%", "+30%"))  # fmt: skip
+    assert light["indirect"] == heavy["indirect"]  # the indirect controller has no model
+    assert light["computed torque"] != heavy["computed torque"]
     t1 = study.table1
     pi = metrics.PI(t1["fixed"]["metrics"]["mse"], t1["adaptive"]["metrics"]["mse"])
-    assert res["table1-mse"]["values"]["mse"][0] == pytest.approx(pi, rel=1e-9)  # seed 0
-    assert res["table1-mse"]["holds"] == all(p > 0 for p in res["table1-mse"]["values"]["mse"])
+    per = res["table1-mse"]["values"]
+    assert list(per) == ["PD stand-in", "Pioneer 3-DX"]  # every Table 1 claim on both platforms
+    assert per["PD stand-in"]["mse"][0] == pytest.approx(pi, rel=1e-9)  # seed 0
+    assert res["table1-mse"]["holds"] == all(p > 0 for v in per.values() for p in v["mse"])
+    for r in res.values():
+        assert r["n"] == sum(int(v.split(" of ")[1]) for v in r["per_condition"].values())
     report = claims.report(dict(claims=list(res.values()), workdir="x")).splitlines()
     assert report.pop() == "wrote x/claims.json"
     assert len(report) == 3 * len(res) + 1
@@ -189,6 +200,10 @@ def test_every_figure_plots_the_logged_arrays(study, name, tmp_path):
     assert png.stat().st_size > 10_000
     caption = (tmp_path / f"{name}.md").read_text()
     assert f"wmrjax figures --only {name} --set sim.duration=26.0" in caption
+    assert "Every run drawn is network seed 0; among the runs of seeds 0–4" in caption
+    assert caption.count(" of 5 by ") == {"fig07": 2, "fig08": 6, "fig11": 4, "fig12": 4}.get(
+        name, 1
+    )
 
 
 def test_the_robustifying_term_adds_damping_on_the_velocity_error():

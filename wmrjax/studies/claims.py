@@ -1,10 +1,12 @@
 """The paper's claims that this simulation can test, each with its measured evidence and a
 verdict (`wmrjax claims`).  A claim that does not hold is reported as such, never tuned away.
 
-Every verdict is taken over the network seeds of `study.SEEDS` and, for the comparisons between
-controllers (Figs. 7, 8), at the same kinematic gains for both (the paper's and the
-dynamic-level NN's linear-grid set), so one thing changes at a time: **holds** (in every seed
-and condition), **does not hold** (in none) or **depends** (holds in k of n, per condition)."""
+Every verdict is taken over the network seeds of `study.SEEDS` and the protocol variants of
+`study`: for the comparisons between controllers (Figs. 7, 8), at the same kinematic gains for
+both (the paper's and the dynamic-level NN's linear-grid set), so one thing changes at a time,
+with the dynamic-level NN's nominal model light and heavy (`MODEL_ERRORS`); for the Table 1
+claims, on both platforms (`PLATFORMS`).  **holds** (in every seed and variant), **does not
+hold** (in none) or **depends** (holds in k of n, per variant)."""
 
 from __future__ import annotations
 
@@ -13,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import metrics
-from .study import CONTROLLERS, PAPER_GAINS, PATHS, SEEDS, Study
+from .study import CONTROLLERS, MODEL_ERRORS, PAPER_GAINS, PATHS, SEEDS, Study
 from .table1 import PAPER_TABLE1
 
 
@@ -43,54 +45,66 @@ def _g(gains) -> str:
     return "(" + ", ".join(f"{x:g}" for x in gains) + ")"
 
 
+def _c(gains, err) -> str:
+    """A condition of the controlled comparisons, as printed."""
+    return f"gains {_g(gains)}, model {err:+.0%}"
+
+
 def check(study: Study) -> list[dict]:
     out = []
     c = study.controlled
     seeds = f"median (min … max) over network seeds {SEEDS[0]}–{SEEDS[-1]}"
+    variants = (
+        f"at the same kinematic gains for both, the paper's {_g(PAPER_GAINS)} and the "
+        f"dynamic-level NN's {_g(study.dynamic_gains)}, with its nominal model "
+        + " and ".join(f"{e:+.0%}" for e in MODEL_ERRORS)
+        + " in mass and inertia"
+    )
 
     rms = {
-        g: {k: [w["rms"] for w in c[g][k]["disturbance"]] for k in CONTROLLERS} for g in c
-    }  # fmt: skip
-    ok = {f"gains {_g(g)}": np.less(r["dynamic"], r["indirect"]).tolist() for g, r in rms.items()}
-    G = study.dynamic_gains
+        _c(*k): {n: [w["rms"] for w in r[n]["disturbance"]] for n in CONTROLLERS}
+        for k, r in c.items()
+    }
+    ok = {k: np.less(r["dynamic"], r["indirect"]).tolist() for k, r in rms.items()}
+    G, E = study.dynamic_gains, MODEL_ERRORS[0]
     split = ""
-    if G in rms and PAPER_GAINS in rms:  # the uncontrolled comparison, split into its parts
-        ind_p, ind_g = np.median(rms[PAPER_GAINS]["indirect"]), np.median(rms[G]["indirect"])
-        dyn_g = np.median(rms[G]["dynamic"])
+    if G != PAPER_GAINS:  # the uncontrolled comparison, split into its parts
+        ind_p = np.median(rms[_c(PAPER_GAINS, E)]["indirect"])
+        ind_g, dyn_g = (np.median(rms[_c(G, E)][n]) for n in ("indirect", "dynamic"))
         gap = ind_p - dyn_g
         split = (
             f"; of the gap between the indirect controller at {_g(PAPER_GAINS)} and the "
-            f"dynamic-level NN at {_g(G)} ({gap:.4g} m), the gains make {ind_p - ind_g:.4g} m "
-            f"and the structure {ind_g - dyn_g:.4g} m"
+            f"dynamic-level NN at {_g(G)} (model {E:+.0%}) ({gap:.4g} m), the gains make "
+            f"{ind_p - ind_g:.4g} m and the structure {ind_g - dyn_g:.4g} m"
         )
     ev = "; ".join(
-        f"gains {_g(g)}: indirect {_spread(r['indirect'])}, dynamic-level NN "
+        f"{k}: indirect {_spread(r['indirect'])}, dynamic-level NN "
         f"{_spread(r['dynamic'])}, computed torque alone {_spread(r['computed torque'])}"
-        for g, r in rms.items()
+        for k, r in rms.items()
     )
     out.append(
         dict(
             id="fig07",
             claim="The dynamic-level NN controller rejects a disturbance better than the "
             "indirect adaptive controller (Fig. 7), at the same kinematic gains.",
-            evidence=f"RMS e_tr [m] from the pulse's start to 2 s after its end, {seeds}: "
-            f"{ev}{split}",
-            values=dict(rms={_g(g): r for g, r in rms.items()}),
+            evidence=f"RMS e_tr [m] from the pulse's start to 2 s after its end, {variants}, "
+            f"{seeds}: {ev}{split}",
+            values=dict(rms=rms),
             **verdict(ok),
             command=study.command("claims"),
         )
     )
 
-    mse = {g: {k: {p: c[g][k][p] for p in PATHS} for k in CONTROLLERS} for g in c}
+    mse = {_c(*k): {n: {p: r[n][p] for p in PATHS} for n in CONTROLLERS} for k, r in c.items()}
     ok = {
-        f"{p}, gains {_g(g)}": np.less(m["indirect"][p], m["dynamic"][p]).tolist()
-        for g, m in mse.items()
+        f"{p}, {k}": np.less(m["indirect"][p], m["dynamic"][p]).tolist()
+        for k, m in mse.items()
         for p in PATHS
     }
     ev = "; ".join(
-        f"{p} at {_g(g)}: indirect {_spread(m['indirect'][p])}, dynamic-level NN "
+        f"{p} at {k}: indirect {_spread(m['indirect'][p])}, dynamic-level NN "
         f"{_spread(m['dynamic'][p])}"
-        for g, m in mse.items()
+        for k, m in mse.items()
         for p in PATHS
     )
     out.append(
@@ -99,29 +113,42 @@ def check(study: Study) -> list[dict]:
             claim="The indirect adaptive controller tracks the sinusoid, the square and "
             "the circle more precisely than the dynamic-level NN (Fig. 8), at the same "
             "kinematic gains.",
-            evidence=f"MSE [m²], {seeds}: {ev}",
-            values=dict(mse={_g(g): m for g, m in mse.items()}),
+            evidence=f"MSE [m²], {variants}, {seeds}: {ev}",
+            values=dict(mse=mse),
             **verdict(ok),
             command=study.command("claims"),
         )
     )
 
-    t = study.table1
-    mf = t["fixed"]["metrics"]
-    runs = study.table1_seeds
-    pis = [{k: metrics.PI(mf[k], r["metrics"][k]) for k in ("mse", "smc_u", "smc_w")} for r in runs]
-    pi = {k: [p[k] for p in pis] for k in ("mse", "smc_u", "smc_w")}
-    on_seeds = f"seeds {SEEDS[0]}–{SEEDS[-1]}"
+    runs = study.table1_platforms
+    pis, pi, mf = {}, {}, {}
+    for plat, t in runs.items():
+        mf[plat] = t["fixed"]["metrics"]
+        pis[plat] = [
+            {k: metrics.PI(mf[plat][k], r["metrics"][k]) for k in ("mse", "smc_u", "smc_w")}
+            for r in t["seeds"]
+        ]
+        pi[plat] = {k: [p[k] for p in pis[plat]] for k in ("mse", "smc_u", "smc_w")}
+    on = f"on {' and '.join(runs)}, {seeds}"
+
+    def each(f):
+        return "; ".join(f"{plat}: {f(plat)}" for plat in runs)
+
     out.append(
         dict(
             id="table1-mse",
             claim="Adaptive gains cut the MSE against fixed gains tuned for the "
             "sinusoid (Table 1).",
-            evidence=f"MSE fixed {mf['mse']:.4g} m², adaptive "
-            f"{_spread([r['metrics']['mse'] for r in runs])} m²: PI {_spread(pi['mse'])} % "
-            f"({seeds})",
+            evidence=f"{on}: "
+            + each(
+                lambda p: (
+                    f"MSE fixed {mf[p]['mse']:.4g} m², adaptive "
+                    f"{_spread([r['metrics']['mse'] for r in runs[p]['seeds']])} m², PI "
+                    f"{_spread(pi[p]['mse'])} %"
+                )
+            ),
             values=pi,
-            **verdict({on_seeds: [p > 0 for p in pi["mse"]]}),
+            **verdict({p: [x > 0 for x in pi[p]["mse"]] for p in runs}),
             command=study.command("table1"),
         )
     )
@@ -131,9 +158,11 @@ def check(study: Study) -> list[dict]:
             id="table1-mse-size",
             claim=f"... by about as much as the paper's {paper_pi} % (within a "
             "factor of two) with the paper's learning rates.",
-            evidence=f"PI {_spread(pi['mse'])} % against the paper's {paper_pi} %",
+            evidence=f"PI {on}: "
+            + each(lambda p: f"{_spread(pi[p]['mse'])} %")
+            + f", against the paper's {paper_pi} %",
             values=pi,
-            **verdict({on_seeds: [paper_pi / 2 <= p <= paper_pi * 2 for p in pi["mse"]]}),
+            **verdict({p: [paper_pi / 2 <= x <= paper_pi * 2 for x in pi[p]["mse"]] for p in runs}),
             command=study.command("table1"),
         )
     )
@@ -141,24 +170,31 @@ def check(study: Study) -> list[dict]:
         dict(
             id="table1-smc",
             claim="Adaptive gains lower SMC_u and raise SMC_ω (Table 1: PI 8.64 % and −6.28 %).",
-            evidence=f"PI SMC_u {_spread(pi['smc_u'])} %, PI SMC_ω {_spread(pi['smc_w'])} %",
+            evidence=f"{on}: "
+            + each(
+                lambda p: (
+                    f"PI SMC_u {_spread(pi[p]['smc_u'])} %, PI SMC_ω {_spread(pi[p]['smc_w'])} %"
+                )
+            ),
             values=pi,
-            **verdict({on_seeds: [p["smc_u"] > 0 and p["smc_w"] < 0 for p in pis]}),
+            **verdict({p: [x["smc_u"] > 0 and x["smc_w"] < 0 for x in pis[p]] for p in runs}),
             command=study.command("table1"),
         )
     )
 
-    fs = 1.0 / t["config"].sim.control_period
-    ff = _flatness(metrics.e_tr(t["fixed"]["log"]), fs)
-    fa = [_flatness(metrics.e_tr(r["log"]), fs) for r in runs]
+    ff, fa = {}, {}
+    for plat, t in runs.items():
+        fs = 1.0 / t["config"].sim.control_period
+        ff[plat] = _flatness(metrics.e_tr(t["fixed"]["log"]), fs)
+        fa[plat] = [_flatness(metrics.e_tr(r["log"]), fs) for r in t["seeds"]]
     out.append(
         dict(
             id="fig19",
             claim="The fixed-gain trajectory error has the flatter spectrum (Fig. 19).",
-            evidence=f"spectral flatness of the e_tr PSD: fixed {ff:.3g}, adaptive "
-            f"{_spread(fa)} ({seeds})",
+            evidence=f"spectral flatness of the e_tr PSD {on}: "
+            + each(lambda p: f"fixed {ff[p]:.3g}, adaptive {_spread(fa[p])}"),
             values=dict(fixed=ff, adaptive=fa),
-            **verdict({on_seeds: [ff > a for a in fa]}),
+            **verdict({p: [ff[p] > a for a in fa[p]] for p in runs}),
             command=study.command("figures --only fig19"),
         )
     )

@@ -2,15 +2,18 @@
 
 Each entry names its configs, the runs of `study.Study` it draws, the plotting function of
 `plots` and the paper's claim it illustrates; `write` saves `NAME.png` and a caption `NAME.md`
-saying which config and command made it and what it shows.
+saying which config and command made it, what it shows, and which network seed each run it
+draws is, with where that run ranks among the runs of seeds `study.SEEDS` (`seeds`).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from .. import io, plots
-from .study import GAMMA_Y, Study
+from .study import GAMMA_Y, PAPER_GAINS, SEEDS, Study, rank, window_error
 
 
 def _t1(st: Study) -> dict:
@@ -44,81 +47,152 @@ def _fig08(st: Study):
     )
 
 
+def _ranked(st: Study, label: str, shown: float, per_seed, what: str) -> str:
+    """Where the run drawn (value `shown`) falls among the seeds' runs; a seed of `SEEDS` is
+    ranked by its own vmapped run, which the run drawn equals up to rounding."""
+    seed = st.cfg("table1").network.seed
+    p = np.asarray(per_seed, float)
+    r = rank(p[SEEDS.index(seed)], p) if seed in SEEDS else rank(shown, p)
+    return (
+        f"{label}: rank {r} of {len(p)} by {what} ({shown:.4g}; over the seeds "
+        f"median {np.median(p):.4g}, {p.min():.4g} … {p.max():.4g})"
+    )
+
+
+def _seeds_t1(st: Study) -> list:
+    per = [r["metrics"]["mse"] for r in st.table1_seeds]
+    return [_ranked(st, "NN-adaptive", st.table1["adaptive"]["metrics"]["mse"], per, "MSE")]
+
+
+def _seeds_fig07(st: Study) -> list:
+    d, c = st.disturbance, st.controlled
+    rms = {k: [w["rms"] for w in c[g][k]["disturbance"]] for k, g in
+           (("indirect", PAPER_GAINS), ("dynamic", st.dynamic_gains))}  # fmt: skip
+    return [
+        _ranked(
+            st, f"{name} at {g}", window_error(d[k], d["config"])["rms"], rms[k], "window RMS e_tr"
+        )
+        for name, k, g in (
+            ("indirect NN-adaptive", "indirect", PAPER_GAINS),
+            ("dynamic-level NN", "dynamic", st.dynamic_gains),
+        )
+    ]
+
+
+def _seeds_fig08(st: Study) -> list:
+    c = st.controlled
+    return [
+        _ranked(st, f"{p}, {name}", r[k]["metrics"]["mse"], c[g][k][p], "MSE")
+        for p, r in st.trajectories.items()
+        for name, k, g in (
+            ("indirect", "indirect", PAPER_GAINS),
+            ("dynamic-level NN", "dynamic", st.dynamic_gains),
+        )
+    ]
+
+
+def _seeds_linear(st: Study, gammas=GAMMA_Y) -> list:
+    per = st.linear_gamma_seeds
+    return [
+        _ranked(st, f"γ_y = {g:g}", st.linear_gamma[g]["metrics"]["mse"], per[g], "MSE")
+        for g in gammas
+    ]
+
+
 FIGURES = {
     "fig07": dict(
+        seeds=_seeds_fig07,
         make=_fig07,
         configs="configs/disturbance.toml",
         shows="the trajectory error and path of the indirect NN-adaptive controller and of the "
         "dynamic-level NN controller (kinematic gains tuned on a linear reference) under a "
-        "disturbance pulse (grey band); one run each, network seed 0, and at different "
+        "disturbance pulse (grey band); one run each, at different "
         "kinematic gains, as in the paper's figure ((1, 120, 3) for the indirect controller). "
         "`wmrjax claims` compares the two at the same gains over network seeds 0–4",
         claim="the dynamic-level NN structure rejects the disturbance much better (Sec. 4)",
     ),
     "fig08": dict(
+        seeds=_seeds_fig08,
         make=_fig08,
         configs="configs/table1.toml with the sinusoid, a 3 m square and a 1.5 m circle",
-        shows="x–y paths of both controllers on the three references; one run each, network "
-        "seed 0, and at different kinematic gains, as in the paper's figure. `wmrjax claims` "
+        shows="x–y paths of both controllers on the three references; one run each, at "
+        "different kinematic gains, as in the paper's figure. `wmrjax claims` "
         "compares the two at the same gains over network seeds 0–4",
         claim="the indirect adaptive controller tracks every shape more precisely than the "
         "dynamic-level NN with gains tuned for a line (Sec. 4)",
     ),
     "fig11": dict(
+        seeds=_seeds_linear,
         make=lambda st: plots.fig11_linear_tuning(_linear(st)),
         configs=f"configs/table1.toml on a linear reference (heading 0, 0.3 m/s), γ_y ∈ {GAMMA_Y}",
         shows="the path of the adaptive controller for several γ_y",
         claim="γ is chosen on a linear reference for fast, smooth response and small inputs",
     ),
     "fig12": dict(
+        seeds=_seeds_linear,
         make=lambda st: plots.fig12_linear_velocities(_linear(st)),
         configs="as fig11",
         shows="the commanded u_c and ω_c of those runs",
         claim="the velocities show the control effort each γ asks for",
     ),
     "fig13": dict(
+        seeds=lambda st: _seeds_linear(st, (20.0,)),
         make=lambda st: plots.fig13_linear_errors({"γ = (1, 20, 1)": st.linear_gamma[20.0]["log"]}),
         configs="as fig11, γ = (1, 20, 1)",
         shows="e_x, e_y, e_θ on the linear reference",
         claim="very good tracking on the linear reference",
     ),
     "fig14": dict(
+        seeds=_seeds_t1,
         make=lambda st: plots.fig14_sinusoid_paths(_t1(st)),
         configs="configs/table1.toml",
         shows="x–y paths of fixed gains (1, 120, 3) and NN-adaptive gains on the sinusoid",
         claim="the NN-adaptive controller tracks the sinusoid better",
     ),
     "fig15": dict(
+        seeds=_seeds_t1,
         make=lambda st: plots.fig15_sinusoid_errors(_t1(st)),
         configs="configs/table1.toml",
         shows="e_x, e_y, e_θ of both on the sinusoid",
         claim="x and y improve; θ has a longer transient (on the robot: odometry)",
     ),
     "fig16": dict(
+        seeds=_seeds_t1,
         make=lambda st: plots.fig16_sinusoid_velocities(_t1(st)),
         configs="configs/table1.toml",
         shows="the commanded u_c and ω_c of both",
         claim="adaptive: less u, more ω (Table 1)",
     ),
     "fig17": dict(
+        seeds=_seeds_t1,
         make=lambda st: plots.fig17_gains(_t1(st)),
         configs="configs/table1.toml",
         shows="K_x, K_y, K_θ over time",
         claim="the gains adapt online",
     ),
     "fig18": dict(
+        seeds=_seeds_t1,
         make=lambda st: plots.fig18_trajectory_error(_t1(st)),
         configs="configs/table1.toml",
         shows="e_tr (Eq. 63) of both",
         claim="a highly reduced trajectory error",
     ),
     "fig19": dict(
+        seeds=_seeds_t1,
         make=lambda st: plots.fig19_psd(_t1(st), 1.0 / st.table1["config"].sim.control_period),
         configs="configs/table1.toml",
         shows="Welch PSD of e_tr of both",
         claim="the fixed-gain error spectrum is flatter (more harmonics over a wide band)",
     ),
 }
+
+
+def _seed_caption(study: Study, ranked: list) -> str:
+    seed = study.cfg("table1").network.seed
+    return (
+        f"Every run drawn is network seed {seed}; among the runs of seeds {SEEDS[0]}–{SEEDS[-1]} "
+        "(1 = lowest) it ranks: " + "; ".join(ranked) + "."
+    )
 
 
 def write(names, out: Path, study: Study) -> list[Path]:
@@ -133,7 +207,8 @@ def write(names, out: Path, study: Study) -> list[Path]:
             out / f"{name}.md",
             (
                 f"# {name}\n\nMade by `wmrjax figures --only {name}{sets}` from {f['configs']}.\n\n"
-                f"Shows {f['shows']}.\n\nThe paper's claim: {f['claim']}. `wmrjax claims` says "
+                f"Shows {f['shows']}.\n\n{_seed_caption(study, f['seeds'](study))}\n\n"
+                f"The paper's claim: {f['claim']}. `wmrjax claims` says "
                 "whether this simulation bears it out.\n"
             ),
         )

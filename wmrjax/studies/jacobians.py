@@ -10,11 +10,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
 from .. import io, jacobians, plots
 from ..config import Config
 from .run import simulate_seeds
+from .study import over_seeds, rank
 
 
 def spread(per_seed: list[dict]) -> dict:
@@ -25,22 +24,11 @@ def spread(per_seed: list[dict]) -> dict:
         one = {}
         for stat, v in per_seed[0][name].items():
             if isinstance(v, dict):
-                one[stat] = {g: _mmm([s[name][stat][g] for s in per_seed]) for g in v}
+                one[stat] = {g: over_seeds([s[name][stat][g] for s in per_seed]) for g in v}
             else:
-                one[stat] = _mmm([s[name][stat] for s in per_seed])
+                one[stat] = over_seeds([s[name][stat] for s in per_seed])
         out[name] = one
     return out
-
-
-def _mmm(x) -> dict:
-    x = np.asarray(x, float)
-    return dict(median=float(np.median(x)), min=float(x.min()), max=float(x.max()))
-
-
-def rank(values, i: int) -> int:
-    """1-based rank of values[i] among values, smallest first (ties share the better rank)."""
-    v = np.asarray(values, float)
-    return int(np.sum(v < v[i])) + 1
 
 
 def run(cfg: Config, workdir: Path, seeds: int = 5) -> dict:
@@ -51,7 +39,7 @@ def run(cfg: Config, workdir: Path, seeds: int = 5) -> dict:
     stats = spread(per_seed)
     nn = [s["nn"]["rel_frobenius_median"] for s in per_seed] if "nn" in per_seed[0] else None
     where = (
-        f"network seed {ids[0]}, rank {rank(nn, 0)} of {len(ids)} by the network's median error"
+        f"network seed {ids[0]}, rank {rank(nn[0], nn)} of {len(ids)} by the network's median error"
         if nn
         else f"network seed {ids[0]}"
     )

@@ -29,6 +29,7 @@ from .. import config as C
 from .. import io, limits
 from ..config import ConfigError
 from . import sweep
+from .study import over_seeds
 
 FACTORS = {  # uncertainty key -> (config key, relative)
     "mass": ("robot.mass", True),
@@ -318,14 +319,6 @@ def _summary(tables: dict, sel: np.ndarray) -> dict:
     return out
 
 
-def _mmm(x) -> dict | None:
-    """median, min and max over seeds (None where a seed has no value)."""
-    if any(v is None for v in x):
-        return None
-    x = np.asarray(x, float)
-    return dict(median=float(np.median(x)), min=float(x.min()), max=float(x.max()))
-
-
 def summarize(tables: dict) -> dict:
     """Per controller: `_summary` for each network seed over its draws (the common draws being
     those every controller survives under that seed), and each statistic's median, min and max
@@ -335,9 +328,12 @@ def summarize(tables: dict) -> dict:
     out = {}
     for name in tables:
         ps = [p[name] for p in per]
-        stats = {k: _mmm([p[k] for p in ps]) for k, v in ps[0].items() if k != "rank_correlation"}
+        stats = {
+            k: over_seeds([p[k] for p in ps]) for k, v in ps[0].items() if k != "rank_correlation"
+        }
         corr = {
-            f: _mmm([p["rank_correlation"].get(f) for p in ps]) for f in ps[0]["rank_correlation"]
+            f: over_seeds([p["rank_correlation"].get(f) for p in ps])
+            for f in ps[0]["rank_correlation"]
         }
         out[name] = dict(stats, rank_correlation=corr, seeds=len(ps), per_seed=ps)
     return out

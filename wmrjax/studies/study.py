@@ -55,6 +55,9 @@ CONTROLLERS = {
         "dynamic_nn.network=false",
     ),
 }
+# the protocol variants every claim is checked in (issue 12: a verdict holds in every one tested)
+PLATFORMS = {"PD stand-in": "table1", "Pioneer 3-DX": "table1_pioneer3dx"}  # Table 1 claims
+MODEL_ERRORS = (-0.3, 0.3)  # the dynamic-level NN's nominal model: 30 % light, 30 % heavy
 GAIN_GRID = dict(K_x=(0.5, 1.0, 2.0, 4.0), K_y=(10.0, 30.0, 60.0, 120.0), K_theta=(1.0, 3.0, 6.0))
 
 
@@ -104,6 +107,19 @@ class Study:
         }
 
     @cached_property
+    def linear_gamma_seeds(self) -> dict:
+        """The MSE of `linear_gamma`'s runs for every seed of `SEEDS`: {γ_y: [per seed]}."""
+        return {
+            g: [
+                r["metrics"]["mse"]
+                for r in simulate_seeds(
+                    self.cfg("table1", *LINEAR, f"adaptation.gamma=[1.0, {g}, 1.0]"), SEEDS
+                )
+            ]
+            for g in GAMMA_Y
+        }
+
+    @cached_property
     def dynamic_gains(self) -> tuple:
         """Kinematic gains of the dynamic-level NN controller: the best of a grid on the linear
         reference (MSE), then held fixed."""
@@ -122,22 +138,46 @@ class Study:
             config=self.cfg("disturbance"),
         )
 
+    def _cases(self, gains, sets) -> dict:
+        """{"disturbance": [window error per seed], path: [MSE per seed]} of one controller."""
+        dcfg = self.cfg("disturbance", *sets, _gains(gains))
+        out = {"disturbance": [window_error(r, dcfg) for r in simulate_seeds(dcfg, SEEDS)]}
+        for path, psets in PATHS.items():
+            runs = simulate_seeds(self.cfg("table1", *psets, *sets, _gains(gains)), SEEDS)
+            out[path] = [r["metrics"]["mse"] for r in runs]
+        return out
+
     @cached_property
     def controlled(self) -> dict:
         """Figs. 7 and 8 as controlled comparisons: every controller of `CONTROLLERS` at the
-        same kinematic gains, the paper's and the dynamic-level NN's linear-grid set, for every
-        seed of `SEEDS` (one vmapped call each).  {gains: {controller: {case: [per seed]}}},
-        a case being "disturbance" (its window error) or a path of Fig. 8 (its MSE)."""
+        same kinematic gains, the paper's and the dynamic-level NN's linear-grid set, with the
+        dynamic-level NN's nominal model 30 % light and 30 % heavy (`MODEL_ERRORS`), for every
+        seed of `SEEDS` (one vmapped call each).  {(gains, model error): {controller: {case:
+        [per seed]}}}, a case being "disturbance" (its window error) or a path of Fig. 8 (its
+        MSE); the indirect controller has no model, so its runs are shared."""
         out = {}
         for gains in (PAPER_GAINS, self.dynamic_gains):
-            per = out.setdefault(gains, {})
-            for name, sets in CONTROLLERS.items():
-                cases = per.setdefault(name, {})
-                dcfg = self.cfg("disturbance", *sets, _gains(gains))
-                cases["disturbance"] = [window_error(r, dcfg) for r in simulate_seeds(dcfg, SEEDS)]
-                for path, psets in PATHS.items():
-                    runs = simulate_seeds(self.cfg("table1", *psets, *sets, _gains(gains)), SEEDS)
-                    cases[path] = [r["metrics"]["mse"] for r in runs]
+            indirect = self._cases(gains, CONTROLLERS["indirect"])
+            for err in MODEL_ERRORS:
+                out[gains, err] = {"indirect": indirect} | {
+                    name: self._cases(gains, (*sets, f"dynamic_nn.model_error={err}"))
+                    for name, sets in CONTROLLERS.items()
+                    if name != "indirect"
+                }
+        return out
+
+    @cached_property
+    def table1_platforms(self) -> dict:
+        """The Table 1 protocol on each platform of `PLATFORMS`: {label: dict(fixed=run,
+        seeds=[adaptive run per seed of `SEEDS`], config)}."""
+        out = {}
+        for label, name in PLATFORMS.items():
+            if name == "table1":
+                fixed, seeds = self.table1["fixed"], self.table1_seeds
+            else:
+                fixed = simulate(self.cfg(name, "adaptation.enabled=false"))
+                seeds = simulate_seeds(self.cfg(name), SEEDS)
+            out[label] = dict(fixed=fixed, seeds=seeds, config=self.cfg(name))
         return out
 
     @cached_property
@@ -155,6 +195,19 @@ class Study:
                 dynamic=simulate(self.cfg("table1", *sets, *_dynamic(self.dynamic_gains))),
             )
         return out
+
+
+def over_seeds(x) -> dict | None:
+    """{median, min, max} of one number per seed (None where a seed has none)."""
+    if any(v is None for v in x):
+        return None
+    x = np.asarray(x, float)
+    return dict(median=float(np.median(x)), min=float(x.min()), max=float(x.max()))
+
+
+def rank(x: float, among) -> int:
+    """Where x falls among the seeds' values: 1 + how many are smaller (1 = lowest)."""
+    return 1 + int(np.sum(np.asarray(among, float) < x))
 
 
 def window_error(result: dict, cfg: C.Config, after: float = 2.0) -> dict:
