@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import io, plots
-from .study import GAMMA_Y, PAPER_GAINS, SEEDS, Study, rank, window_error
+from .study import GAMMA_Y, MODEL_ERRORS, PAPER_GAINS, SEEDS, Study, rank, window_error
 
 
 def _t1(st: Study) -> dict:
@@ -52,6 +52,8 @@ def _ranked(st: Study, label: str, shown: float, per_seed, what: str) -> str:
     ranked by its own vmapped run, which the run drawn equals up to rounding."""
     seed = st.cfg("table1").network.seed
     p = np.asarray(per_seed, float)
+    if not len(p):
+        return f"{label}: not among the seeds' variants"
     r = rank(p[SEEDS.index(seed)], p) if seed in SEEDS else rank(shown, p)
     return (
         f"{label}: rank {r} of {len(p)} by {what} ({shown:.4g}; over the seeds "
@@ -64,30 +66,38 @@ def _seeds_t1(st: Study) -> list:
     return [_ranked(st, "NN-adaptive", st.table1["adaptive"]["metrics"]["mse"], per, "MSE")]
 
 
+def _controlled(st: Study, k: str) -> dict:
+    """The controlled runs over seeds that match the run a figure draws of controller k: the
+    indirect one at the paper's gains, the dynamic-level NN at its own gains and with the
+    nominal model error of its config ({} where that error is not one of the variants)."""
+    if k == "indirect":
+        return st.controlled[PAPER_GAINS, MODEL_ERRORS[0]][k]
+    err = st.cfg("disturbance").dynamic_nn.model_error
+    return st.controlled.get((st.dynamic_gains, err), {}).get(k, {})
+
+
+DRAWN = (("indirect NN-adaptive", "indirect"), ("dynamic-level NN", "dynamic"))
+
+
 def _seeds_fig07(st: Study) -> list:
-    d, c = st.disturbance, st.controlled
-    rms = {k: [w["rms"] for w in c[g][k]["disturbance"]] for k, g in
-           (("indirect", PAPER_GAINS), ("dynamic", st.dynamic_gains))}  # fmt: skip
+    d = st.disturbance
     return [
         _ranked(
-            st, f"{name} at {g}", window_error(d[k], d["config"])["rms"], rms[k], "window RMS e_tr"
+            st,
+            name,
+            window_error(d[k], d["config"])["rms"],
+            [w["rms"] for w in _controlled(st, k).get("disturbance", [])],
+            "window RMS e_tr",
         )
-        for name, k, g in (
-            ("indirect NN-adaptive", "indirect", PAPER_GAINS),
-            ("dynamic-level NN", "dynamic", st.dynamic_gains),
-        )
+        for name, k in DRAWN
     ]
 
 
 def _seeds_fig08(st: Study) -> list:
-    c = st.controlled
     return [
-        _ranked(st, f"{p}, {name}", r[k]["metrics"]["mse"], c[g][k][p], "MSE")
+        _ranked(st, f"{p}, {name}", r[k]["metrics"]["mse"], _controlled(st, k).get(p, []), "MSE")
         for p, r in st.trajectories.items()
-        for name, k, g in (
-            ("indirect", "indirect", PAPER_GAINS),
-            ("dynamic-level NN", "dynamic", st.dynamic_gains),
-        )
+        for name, k in DRAWN
     ]
 
 

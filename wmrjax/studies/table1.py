@@ -249,43 +249,38 @@ def markdown(res: dict) -> str:
             "",
             "Learning-rate study: the adaptive run with η × scale (PI against the fixed-gain "
             "run above). A learning source (nn) runs network seeds "
-            f"{SEEDS[0]}–{SEEDS[-1]}: its numbers are seed 0's, then (median, min … max over "
-            "the seeds that stayed finite, and how many diverged); the exact source (an oracle) "
-            "has no seed here.",
+            f"{SEEDS[0]}–{SEEDS[-1]}: each cell is the median (min … max) over the seeds that "
+            "stayed finite, with how many diverged, and the final gains are the first seed's; "
+            "the exact source (an oracle) has no seed here.",
             "",
-            "| source | η scale | MSE | SMC_u | SMC_ω | PI MSE | PI SMC_u | PI SMC_ω "
-            "| final gains |",
-            "|---|---|---|---|---|---|---|---|---|",
+            "| source | η scale | MSE | PI MSE | PI SMC_u | PI SMC_ω | final gains |",
+            "|---|---|---|---|---|---|---|",
         ]
         for r in res["eta_study"]:
             per = r.get("per_seed", [r])
-            if not r["finite"]:
-                spread = _seed_spread(per, "mse")
-                lines.append(
-                    f"| {label(r['source'])} | {r['eta_scale']:g} | diverged{spread} | | | | | | |"
-                )
+            ok = [q for q in per if q["finite"]]
+            if not ok:
+                every = " (every seed)" if len(per) > 1 else ""
+                lines.append(f"| {label(r['source'])} | {r['eta_scale']:g} | diverged{every} |||||")
                 continue
-            p = r["PI"]
-            g = ", ".join(f"{x:.3g}" for x in r["final_gains"])
+            g = ", ".join(f"{x:.3g}" for x in r["final_gains"]) if r["finite"] else "diverged"
+            mse = np.median([q["mse"] for q in ok])
+            cells = " | ".join(_over_seeds(per, k) for k in ("mse", "smc_u", "smc_w"))
             lines.append(
-                f"| {label(r['source'])} | {r['eta_scale']:g} | {r['mse']:.4g} | "
-                f"{r['smc_u']:.4g} | {r['smc_w']:.4g} | "
-                f"{p['mse']:.1f} %{_seed_spread(per, 'mse')} | "
-                f"{p['smc_u']:.1f} % | {p['smc_w']:.1f} % | ({g}) |"
+                f"| {label(r['source'])} | {r['eta_scale']:g} | {mse:.4g} | {cells} | ({g}) |"
             )
     return "\n".join(lines) + "\n"
 
 
-def _seed_spread(per: list, k: str) -> str:
-    """' (median m, lo … hi; d diverged)' of PI(k) over the seeds, or '' for one seed."""
-    if len(per) < 2:
-        return ""
+def _over_seeds(per: list, k: str) -> str:
+    """PI(k) as 'median % (lo … hi; d of n diverged)' over the seeds that stayed finite, or the
+    one seed's 'x %'."""
     v = np.asarray([p["PI"][k] for p in per if p["finite"]], float)
+    if len(per) == 1:
+        return f"{v[0]:.1f} %"
     d = len(per) - len(v)
     tail = f"; {d} of {len(per)} diverged" if d else ""
-    if not len(v):
-        return " (every seed diverged)"
-    return f" (median {np.median(v):.1f}, {v.min():.1f} … {v.max():.1f}{tail})"
+    return f"{np.median(v):.1f} % ({v.min():.1f} … {v.max():.1f}{tail})"
 
 
 def run(cfg: Config, workdir: Path, study: bool = True) -> dict:

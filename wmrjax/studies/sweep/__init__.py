@@ -62,8 +62,8 @@ def report(res: dict) -> str:
 
 def _pi_table(table: dict, most: int = 60) -> str:
     """The adaptive members' PI against their η = 0 (fixed-gain) twins, as a markdown table;
-    with a `network.seed` axis, one row per setting of the other axes: seed 0's PI and the
-    range over the seeds."""
+    with a `network.seed` axis, one row per setting of the other axes: the median and range of
+    the PI over the seeds, and how many seeds are not finite."""
     import numpy as np
 
     skip = {"member", "status", "seconds", *METRICS, "PI_mse", "PI_smc_u", "PI_smc_w"}
@@ -80,26 +80,21 @@ def _pi_table(table: dict, most: int = 60) -> str:
         return table[k][i] if isinstance(table[k][i], str) else f"{table[k][i]:.4g}"
 
     def pi(k, rows):
-        first = (
-            rows[0]
-            if not seeded
-            else next((i for i in rows if table["network.seed"][i] == 0), rows[0])
-        )
         v = np.asarray(table[k], float)[rows]
         ok = np.isfinite(v)
-        if not np.isfinite(table[k][first]):  # this member or its fixed-gain twin diverged
-            text = "diverged" if table["status"][first] != "ok" else "fixed-gain twin diverged"
-        else:
-            text = f"{table[k][first]:.1f} %"
-        if len(rows) == 1 or not ok.any():
-            return text
-        bad = f", {int((~ok).sum())} not finite" if not ok.all() else ""
-        return f"{text} ({v[ok].min():.1f} … {v[ok].max():.1f}{bad})"
+        if not ok.any():  # these members or their fixed-gain twins diverged
+            mine = all(table["status"][i] != "ok" for i in rows)
+            return "diverged" if mine else "fixed-gain twin diverged"
+        if len(rows) == 1:
+            return f"{v[0]:.1f} %"
+        bad = f"; {int((~ok).sum())} of {len(v)} not finite" if not ok.all() else ""
+        return f"{np.median(v[ok]):.1f} % ({v[ok].min():.1f} … {v[ok].max():.1f}{bad})"
 
     names = ["PI MSE", "PI SMC_u", "PI SMC_ω"]
     note = ""
     if seeded:
-        note = f", seed 0 and (min … max) over {len(set(table['network.seed']))} network seeds"
+        n = len(set(table["network.seed"]))
+        note = f", median (min … max) over {n} network seeds (of those whose PI is finite)"
     head = "| " + " | ".join([*shown, *names]) + " |"
     lines = [f"PI against the same member with η = 0 (fixed gains){note}:", "", head]
     lines.append("|" + "---|" * (len(shown) + 3))
