@@ -92,8 +92,8 @@ def test_unwritable_out_refused(tmp_path, monkeypatch, capsys):
 
 
 FIGURE_CASES = {
-    "unsupported extension": (lambda t: str(t / "f.xyz"), "unsupported figure format"),
-    "no extension": (lambda t: str(t / "f"), "unsupported figure format"),
+    "unsupported extension": (lambda t: str(t / "f.xyz"), "unsupported format"),
+    "no extension": (lambda t: str(t / "f"), "unsupported format"),
     "under a file": (lambda t: str(_file(t) / "f.png"), "which is a file"),
     "a folder": (lambda t: str(_folder(t / "f.png")), "is a folder"),
 }

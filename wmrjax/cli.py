@@ -201,6 +201,36 @@ def _parser() -> argparse.ArgumentParser:
     )
     _add_set(c, "override a key in every config of the study")
 
+    a = sub.add_parser(
+        "animate",
+        help="render a run folder as a GIF (or MP4): the robot to scale, its errors and gains",
+        description="Animate a run folder written by `wmrjax run` (no re-simulation): the "
+        "robot drawn to scale with its wheels, heading and centre of mass, the reference point "
+        "and path and the robot's trace, beside e_tr(t), the commanded and measured u and ω "
+        "and, when adaptive, the gains, each with a moving time cursor.",
+    )
+    a.add_argument("run_dir", type=Path, help="a run folder (wmrjax run … --out DIR)")
+    a.add_argument("--out", type=Path, default=None, help="GIF or MP4 (RUN_DIR/animation.gif)")
+    a.add_argument("--fps", type=int, default=10, help="frames per second of the movie (10)")
+    a.add_argument("--speed", type=float, default=1.0, help="playback × real time (1)")
+    a.add_argument(
+        "--window", type=float, default=4.0, help="metres of plane shown around the robot "
+        "(4; 0: the whole path)"
+    )  # fmt: skip
+
+    m = sub.add_parser(
+        "compare",
+        help="overlay run folders: paths, errors, velocities, gains and a metrics table",
+        description="Overlay run folders written by `wmrjax run` on the same reference and "
+        "horizon: x–y paths, e_tr(t), velocities and gains; print a metrics table with the PI "
+        "of each run against the first, and write it beside the figure (PNG → .md).",
+    )
+    m.add_argument("run_dirs", type=Path, nargs="+", help="run folders; the first is the baseline")
+    m.add_argument(
+        "--out", type=Path, default=Path("results/compare.png"), help="figure (results/compare.png)"
+    )
+    m.add_argument("--labels", nargs="+", default=None, help="one label per folder")
+
     sub.add_parser(
         "keys",
         help="print every config key: default, meaning, where it lands (the README's table)",
@@ -320,6 +350,35 @@ COMMANDS = {
 }
 
 
+def _prepare_file(args):
+    """animate and compare: run folders in, one file out: (module, spec, out, options), every
+    check done before any drawing."""
+    if args.command == "animate":
+        from .studies.animate import check
+
+        out = args.out if args.out is not None else args.run_dir / "animation.gif"
+        check(out, args.fps, args.speed, args.window)
+        opts = dict(fps=args.fps, speed=args.speed, window=args.window)
+        return "animate", io.read_run(args.run_dir), out, opts
+    from .studies.compare import load
+
+    io.check_figure(args.out, "--out", ("png", "pdf", "svg"))
+    io.check_figure(Path(args.out).with_suffix(".md"), "--out (its table)", ("md",))
+    return "compare", load(args.run_dirs, args.labels), args.out, {}
+
+
+def _prepare(args):
+    """Every other command: (module, spec, out folder, options), every check done before any
+    computation or file."""
+    module, spec_of, folder, options = COMMANDS[args.command]
+    opts = options(args)
+    out = args.out if args.out is not None else Path("results") / folder(args)
+    io.check_folder(out)
+    if getattr(args, "figure", None) is not None:
+        io.check_figure(args.figure)
+    return module, spec_of(args), out, opts
+
+
 def main(argv=None) -> int:
     import importlib
 
@@ -332,14 +391,9 @@ def main(argv=None) -> int:
 
         print(keys_markdown(), end="")
         return 0
-    module, spec_of, folder, options = COMMANDS[args.command]
     try:
-        opts = options(args)
-        out = args.out if args.out is not None else Path("results") / folder(args)
-        io.check_folder(out)  # every check before any computation or file
-        if getattr(args, "figure", None) is not None:
-            io.check_figure(args.figure)
-        spec = spec_of(args)
+        prepare = _prepare_file if args.command in ("animate", "compare") else _prepare
+        module, spec, out, opts = prepare(args)
         study = importlib.import_module(f".studies.{module}", __package__)
         res = study.run(spec, out, **opts)
         print(study.report(res))

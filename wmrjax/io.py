@@ -1,5 +1,6 @@
 """Writing results: the checks an output path gets before anything runs, atomic files (temp
-file, then rename, with the umask's permissions) and the provenance of a run."""
+file, then rename, with the umask's permissions) and the provenance of a run; and reading back
+a run folder that `wmrjax run` wrote (`read_run`)."""
 
 from __future__ import annotations
 
@@ -51,13 +52,13 @@ def check_folder(path: Path, flag: str = "--out") -> None:
     _creatable(p, flag, path)
 
 
-def check_figure(path: Path, flag: str = "--figure") -> None:
+def check_figure(path: Path, flag: str = "--figure", formats=FIGURE_FORMATS) -> None:
     """Refuse a figure path with an unsupported extension or that could not be written."""
     fmt = Path(path).suffix[1:].lower()
-    if fmt not in FIGURE_FORMATS:
+    if fmt not in formats:
         raise ConfigError(
-            f"{flag} {path}: unsupported figure format {fmt or '(none)'!r} "
-            f"(expected one of: {', '.join(FIGURE_FORMATS)})"
+            f"{flag} {path}: unsupported format {fmt or '(none)'!r} "
+            f"(expected one of: {', '.join(formats)})"
         )
     p = _resolved(path, flag)
     if p.is_dir():
@@ -161,3 +162,35 @@ def provenance() -> dict:
         git_dirty=dirty,
         backend=jax.default_backend(),
     )
+
+
+RUN_FILES = ("log.npz", "metrics.json", "config.json")
+
+
+def read_run(folder: Path) -> dict:
+    """A run folder written by `wmrjax run`: {log, metrics, config (the config dict), source,
+    folder}; refused in one line (ConfigError) if it is not one."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise ConfigError(f"{folder}: not a folder (expected a run folder written by wmrjax run)")
+    missing = [f for f in RUN_FILES if not (folder / f).is_file()]
+    if missing:
+        raise ConfigError(
+            f"{folder}: no {missing[0]} (expected a run folder written by wmrjax run, with "
+            f"{', '.join(RUN_FILES)})"
+        )
+    try:
+        with np.load(folder / "log.npz") as z:
+            log = {k: z[k] for k in z.files}
+        metrics = json.loads((folder / "metrics.json").read_text())
+        cfg = json.loads((folder / "config.json").read_text())
+        config, source = cfg["config"], cfg.get("source", str(folder))
+        for k in ("t", "s", "q_r", "v_c", "K", "e_tr"):
+            if k not in log:
+                raise KeyError(k)
+        config["sim"]["duration"], config["reference"]["kind"]  # noqa: B018 (must exist)
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise ConfigError(
+            f"{folder}: cannot read it as a run folder ({e.__class__.__name__}: {e})"
+        ) from None
+    return dict(log=log, metrics=metrics, config=config, source=source, folder=folder)

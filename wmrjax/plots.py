@@ -45,6 +45,35 @@ def run_figure(log: dict, title: str = ""):
     return fig
 
 
+def compare_figure(logs: list, labels: list):
+    """Runs overlaid (`wmrjax compare`): x–y paths against the reference (across the top), e_tr,
+    the gains relative to their initial values (K_x solid, K_y dashed, K_θ dotted) and the
+    commanded (solid) and measured (dotted) u and ω; one colour per run."""
+    fig = Figure(figsize=(14, 9))
+    gs = fig.add_gridspec(3, 2, height_ratios=(1.1, 1, 1))
+    path = fig.add_subplot(gs[0, :])
+    e, K, u, w = (fig.add_subplot(gs[i, j]) for i, j in ((1, 0), (1, 1), (2, 0), (2, 1)))
+    q_r = logs[0]["q_r"]
+    path.plot(q_r[:, 0], q_r[:, 1], "k--", lw=1, label="reference")
+    for i, (log, name) in enumerate(zip(logs, labels)):
+        c, t, s = f"C{i}", log["t"], log["s"]
+        path.plot(s[:, 0], s[:, 1], color=c, lw=1.3, label=name)
+        e.plot(t, log["e_tr"], color=c, lw=1, label=name)
+        for j, a in ((0, u), (1, w)):
+            a.plot(t, log["v_c"][:, j], color=c, lw=1)
+            a.plot(t, s[:, 3 + j], color=c, lw=1, ls=":")
+        for j, ls in enumerate(("-", "--", ":")):
+            K.plot(t, log["K"][:, j] / log["K"][0, j], color=c, ls=ls, lw=1)
+    path.set(xlabel="x [m]", ylabel="y [m]", title="path (point A)", aspect="equal")
+    path.legend(fontsize=8, loc="best")
+    e.set(ylabel="$e_{tr}$ [m]", title="trajectory error (Eq. 63)")
+    K.set(title=r"gains / initial ($K_x$ —, $K_y$ – –, $K_\theta$ ···)")
+    u.set(xlabel="t [s]", ylabel="u [m/s]", title="linear velocity (commanded —, measured ···)")
+    w.set(xlabel="t [s]", ylabel=r"$\omega$ [rad/s]", title="angular velocity")
+    fig.tight_layout()
+    return fig
+
+
 def jacobian_figure(log: dict, title: str = ""):
     """The six entries of J (Eq. 34) over time, one panel each, for every source."""
     t = log["t"]

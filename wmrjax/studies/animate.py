@@ -1,0 +1,230 @@
+"""`wmrjax animate RUN_DIR`: watch a run that `wmrjax run` wrote, with no re-simulation.
+
+Left, the robot drawn to scale in the plane (MODEL.md "Plant"): the axle midpoint A = (x, y)
+that the controller tracks, the body and its two wheels (radius R at ±L along the axle), the
+heading θ, and the centre of mass a ahead of A where a ≠ 0; with the reference point q_r(k) and
+path, and the robot's trace.  The view follows the robot in a window of `window` metres (0: the
+whole path).  Right, e_tr(t) (Eq. 63), the commanded against measured u and ω, and the gains
+K(t) when they adapt (Eq. 30–40), each with a moving time cursor.
+
+Frame f shows the last sample at or before t = f · speed / fps, so the movie plays at
+`speed` × real time with `fps` frames a second.  GIF through matplotlib's pillow writer, MP4
+through ffmpeg when it is on the PATH.
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from .. import io, metrics
+from ..config import ConfigError
+
+FORMATS = ("gif", "mp4")
+
+
+def check(out: Path, fps: int, speed: float, window: float) -> None:
+    """Refuse bad options in one line, before anything is read or drawn."""
+    io.check_figure(out, "--out", FORMATS)
+    if Path(out).suffix.lower() == ".mp4" and shutil.which("ffmpeg") is None:
+        raise ConfigError(f"--out {out}: MP4 needs ffmpeg on the PATH (expected a .gif instead)")
+    if not (isinstance(fps, int) and 1 <= fps <= 60):
+        raise ConfigError(f"--fps {fps}: expected an integer from 1 to 60")
+    if not (np.isfinite(speed) and speed > 0):
+        raise ConfigError(f"--speed {speed}: expected a positive number (1 = real time)")
+    if not (np.isfinite(window) and window >= 0):
+        raise ConfigError(f"--window {window}: expected metres ≥ 0 (0: the whole path)")
+
+
+def frame_samples(t: np.ndarray, fps: int, speed: float) -> np.ndarray:
+    """The log sample each frame shows: frame f is at t = f · speed / fps, and shows the last
+    sample at or before it."""
+    Ts = float(t[1] - t[0]) if len(t) > 1 else 1.0
+    n = int(np.floor((t[-1] - t[0]) * fps / speed + 1e-9)) + 1
+    times = t[0] + np.arange(n) * speed / fps
+    return np.clip(np.floor((times - t[0]) / Ts + 1e-9).astype(int), 0, len(t) - 1)
+
+
+def outline(pose, L: float, R: float) -> dict:
+    """The body and wheel polygons and the heading segment in the plane, for pose (x, y, θ):
+    body a square of side 2L centred on A, wheels 2R long at ±L along the axle."""
+    x, y, th = pose
+    c, s = np.cos(th), np.sin(th)
+    rot = np.array([[c, -s], [s, c]])
+
+    def place(pts):
+        return np.asarray(pts) @ rot.T + (x, y)
+
+    w = 0.35 * R  # wheel width
+    body = [(-L, -(L - w)), (L, -(L - w)), (L, L - w), (-L, L - w)]
+    wheels = [[(-R, side * L - w), (R, side * L - w), (R, side * L + w), (-R, side * L + w)]
+              for side in (1, -1)]  # fmt: skip
+    return dict(
+        body=place(body),
+        wheels=[place(wh) for wh in wheels],
+        heading=place([(0, 0), (1.4 * L, 0)]),
+    )
+
+
+def _figure(run: dict, window: float):
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Polygon
+
+    log, cfg = metrics.unwrap_log(run["log"]), run["config"]
+    t, s, q_r, v_c, K = (log[k] for k in ("t", "s", "q_r", "v_c", "K"))
+    e = log["e_tr"]
+    rb = cfg["robot"]
+    L, R, a = rb["half_axle"], rb["wheel_radius"], rb["com_offset"]
+    adaptive = bool(cfg["adaptation"]["enabled"]) and cfg["controller"]["type"] != "dynamic_nn"
+    rows = 4 if adaptive else 3
+    fig = Figure(figsize=(10, 5.6), dpi=72)
+    gs = fig.add_gridspec(rows, 2, width_ratios=(1.25, 1))
+    ax = fig.add_subplot(gs[:, 0])
+    side = [fig.add_subplot(gs[i, 1]) for i in range(rows)]
+    ax.plot(q_r[:, 0], q_r[:, 1], "k--", lw=1, label="reference path")
+    (trace,) = ax.plot([], [], "C0", lw=1.5, label="robot (A)")
+    (ref_pt,) = ax.plot([], [], "kx", ms=8, mew=2, label="reference point")
+    body = Polygon(np.zeros((4, 2)), closed=True, fc="C0", alpha=0.35, ec="C0")
+    wheels = [Polygon(np.zeros((4, 2)), closed=True, fc="k") for _ in range(2)]
+    for p in (body, *wheels):
+        ax.add_patch(p)
+    (head,) = ax.plot([], [], "C3", lw=2)
+    (com,) = ax.plot([], [], "o", color="C1", ms=4, label="centre of mass" if a else None)
+    ax.set(xlabel="x [m]", ylabel="y [m]", aspect="equal")
+    pad = max(0.5, 2 * L)
+    full = (
+        (min(s[:, 0].min(), q_r[:, 0].min()) - pad, max(s[:, 0].max(), q_r[:, 0].max()) + pad),
+        (min(s[:, 1].min(), q_r[:, 1].min()) - pad, max(s[:, 1].max(), q_r[:, 1].max()) + pad),
+    )
+    if not window:
+        ax.set(xlim=full[0], ylim=full[1])
+    fig.legend(*ax.get_legend_handles_labels(), loc="lower left", ncol=4, fontsize=8,
+               frameon=False)  # below the plane, where nothing moves  # fmt: skip
+    series = [
+        ("$e_{tr}$ [m]", [(e, "k", "")]),
+        ("u [m/s]", [(v_c[:, 0], "C0", "commanded"), (s[:, 3], "C1", "measured")]),
+        (r"$\omega$ [rad/s]", [(v_c[:, 1], "C0", "commanded"), (s[:, 4], "C1", "measured")]),
+    ]
+    if adaptive:
+        names = ("$K_x$", "$K_y$", r"$K_\theta$")
+        series.append(
+            ("K / K(0)", [(K[:, i] / K[0, i], f"C{i + 2}", n) for i, n in enumerate(names)])
+        )
+    cursors = []
+    for axi, (name, lines) in zip(side, series):
+        for y, color, lab in lines:
+            axi.plot(t, y, color=color, lw=1, label=lab or None)
+        axi.set_ylabel(name, fontsize=9)
+        axi.tick_params(labelsize=8)
+        if len(lines) > 1:
+            axi.legend(fontsize=7, loc="upper right", ncol=len(lines))
+        cursors.append(axi.axvline(t[0], color="C3", lw=1))
+    for axi in side[:-1]:
+        axi.tick_params(labelbottom=False)
+    side[-1].set_xlabel("t [s]")
+    title = fig.suptitle("")
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
+    moving = [trace, ref_pt, body, *wheels, head, com, *cursors, title]
+    for artist in moving:
+        artist.set_animated(True)  # drawn per frame, over the static background
+    view = {"centre": None}
+
+    def draw(k: int) -> bool:
+        """Set every moving artist to sample k; True if the view moved (the background, with
+        the plane's ticks, must then be drawn again)."""
+        o = outline(s[k, :3], L, R)
+        body.set_xy(o["body"])
+        for p, w in zip(wheels, o["wheels"]):
+            p.set_xy(w)
+        head.set_data(*o["heading"].T)
+        cx, cy = s[k, 0] + a * np.cos(s[k, 2]), s[k, 1] + a * np.sin(s[k, 2])
+        com.set_data([cx] if a else [], [cy] if a else [])
+        trace.set_data(s[: k + 1, 0], s[: k + 1, 1])
+        ref_pt.set_data([q_r[k, 0]], [q_r[k, 1]])
+        for c in cursors:
+            c.set_xdata([t[k], t[k]])
+        title.set_text(f"{Path(run['source']).name}: t = {t[k]:5.2f} s, e_tr = {e[k]:.3f} m")
+        c = view["centre"]
+        if c is not None and (not window or np.max(np.abs(s[k, :2] - c)) <= window / 4):
+            return False
+        view["centre"] = c = s[k, :2].copy()  # the view jumps to keep the robot in its middle
+        if window:
+            ax.set(xlim=(c[0] - window / 2, c[0] + window / 2),
+                   ylim=(c[1] - window / 2, c[1] + window / 2))  # fmt: skip
+        return True
+
+    return fig, draw, moving, s
+
+
+def frames(run: dict, samples, window: float):
+    """Yield (pose, RGB array) per frame.  The static parts (the side panels' curves, the
+    reference path, the axes) are drawn once per view and copied; each frame restores them and
+    draws only the moving artists (the robot, its trace, the cursors)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    fig, draw, moving, s = _figure(run, window)
+    canvas = FigureCanvasAgg(fig)
+    background = None
+    for k in samples:
+        if draw(int(k)) or background is None:
+            canvas.draw()  # animated artists are left out
+            background = canvas.copy_from_bbox(fig.bbox)
+        canvas.restore_region(background)
+        for artist in moving:
+            fig.draw_artist(artist)
+        yield (
+            tuple(float(x) for x in s[int(k), :3]),
+            np.asarray(canvas.buffer_rgba())[..., :3].copy(),
+        )
+
+
+def _gif(images, path, fps: int):
+    """GIF through pillow, every frame on the first frame's 64-colour palette (fast, and the
+    colours of a plot do not change between frames)."""
+    from PIL import Image
+
+    first = Image.fromarray(images[0]).quantize(colors=64, method=Image.Quantize.FASTOCTREE)
+    rest = [
+        Image.fromarray(im).quantize(palette=first, dither=Image.Dither.NONE) for im in images[1:]
+    ]
+    first.save(path, format="GIF", save_all=True, append_images=rest, duration=1000 / fps, loop=0)
+
+
+def _mp4(images, path, fps: int):
+    import subprocess
+
+    h, w, _ = images[0].shape
+    cmd = ["ffmpeg", "-loglevel", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgb24",
+           "-s", f"{w}x{h}", "-r", str(fps), "-i", "-", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2",
+           "-pix_fmt", "yuv420p", "-f", "mp4", str(path)]  # fmt: skip
+    subprocess.run(cmd, input=b"".join(im.tobytes() for im in images), check=True)
+
+
+def render(run: dict, out: Path, fps: int = 10, speed: float = 1.0, window: float = 4.0) -> dict:
+    """Write the movie (atomically) and return {frames, samples, poses}: the log sample and the
+    robot's pose drawn in each frame."""
+    samples = frame_samples(np.asarray(run["log"]["t"], float), fps, speed)
+    poses, images = [], []
+    for pose, im in frames(run, samples, window):
+        poses.append(pose)
+        images.append(im)
+    save = _gif if Path(out).suffix.lower() == ".gif" else _mp4
+    io.atomic_write(Path(out), lambda tmp: save(images, tmp, fps))
+    return dict(frames=len(samples), samples=samples.tolist(), poses=poses)
+
+
+def run(spec: dict, workdir: Path, fps: int = 10, speed: float = 1.0, window: float = 4.0):
+    """`wmrjax animate`: spec is the run folder read by `io.read_run`; workdir the movie file."""
+    res = render(spec, workdir, fps=fps, speed=speed, window=window)
+    t = spec["log"]["t"]
+    return dict(res, out=Path(workdir), seconds=float(t[-1] - t[0]), fps=fps, speed=speed)
+
+
+def report(res: dict) -> str:
+    play = res["frames"] / res["fps"]
+    return (
+        f"wrote {res['out']}: {res['frames']} frames at {res['fps']} fps, {play:.1f} s of "
+        f"playback for {res['seconds']:.1f} s of run ({res['speed']:g}× real time)"
+    )
