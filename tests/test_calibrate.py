@@ -10,6 +10,7 @@ from helpers import CONFIGS, cfg, run_metrics
 
 import wmrjax
 from wmrjax import cli
+from wmrjax.progress import Bar
 from wmrjax.studies import calibrate as K
 
 PLANTED = dict(speed=0.37, y0=-1.1)  # the protocol the test hides in the target
@@ -88,8 +89,10 @@ def test_planted_protocol_is_recovered_and_a_rerun_resumes(tmp_path):
 
 def test_no_fit_is_said_and_the_nearest_shown(tmp_path):
     path = _file(tmp_path, [5.0, 1.0, 1.0])  # an MSE of 5 m² no member comes near
-    res = K.calibrate(K.load(path), tmp_path / "out")
+    bar = Bar()
+    res = K.calibrate(K.load(path), tmp_path / "out", bar)
     assert res["fitting"] == 0 and res["protocols"]
+    assert bar.done == bar.total > 0  # the search and prediction chunks, the refinement steps
     assert "No protocol in this family fits" in K.markdown(res)
 
 

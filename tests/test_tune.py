@@ -9,6 +9,7 @@ from helpers import CONFIGS, cfg, run_log
 
 from wmrjax.config import to_problem
 from wmrjax.platform import period
+from wmrjax.progress import Bar
 from wmrjax.rollout import run
 from wmrjax.studies import robustness, tune
 
@@ -64,7 +65,9 @@ def test_checkpoint_gives_the_same_gradient():
 
 def test_tuning_beats_poor_gains_on_held_out_references_and_poses():
     c = cfg("tune", "sim.duration=10.0", "tune.steps=15")
-    res = tune.tune(c)
+    bar = Bar()
+    res = tune.tune(c, bar)
+    assert bar.done == bar.total == 15 + 1 + 2 * 4  # steps, final loss, 4 sets before and after
     h = res["history"]
     assert h[-1]["loss"] < 0.5 * h[0]["loss"]
     assert res["train_members"] == 4  # two references × two initial poses
@@ -152,7 +155,9 @@ def test_robustness_study_has_one_row_per_controller(tmp_path):
     p = tmp_path / "robustness.toml"
     p.write_text(text)
     st = robustness.load(p)
-    res = robustness.run_study(st, tmp_path / "out", quiet=True)
+    bar = Bar()
+    res = robustness.run_study(st, tmp_path / "out", bar=bar)
+    assert bar.done == bar.total > 5  # tuning steps, the gain grid, a chunk per controller
     assert list(res["summary"]) == list(robustness.CONTROLLERS)
     rows = [line for line in res["markdown"].splitlines() if line.startswith("| ")][1:]
     assert len(rows) == 5

@@ -1,4 +1,5 @@
-"""Watching and overlaying run folders (issue 14): `wmrjax animate` and `wmrjax compare`."""
+"""Watching and overlaying run folders (issue 14): `wmrjax animate` and `wmrjax compare`; and
+the progress bar of the long commands."""
 
 import json
 
@@ -122,3 +123,18 @@ def test_compare_refuses_runs_on_another_reference_or_horizon(runs, tmp_path, ca
              "--labels: 1 given for 2 folders", out)  # fmt: skip
     _refused(["compare", base, str(tmp_path / "none"), "--out", str(out)], capsys,
              "not a folder", out)  # fmt: skip
+
+
+def test_a_long_command_draws_one_bar_on_stderr_and_none_with_quiet(tmp_path, capsys):
+    argv = ["tune", str(CONFIGS / "tune.toml"), "--out", str(tmp_path / "t")]
+    argv += ["--set", "tune.steps=3", "--set", "sim.duration=2.0"]
+    assert main(argv) == 0
+    out, err = capsys.readouterr()
+    assert "tune: 100%" in err and "12/12" in err  # 3 steps, the final loss, 4 sets × 2
+    assert "%|" not in out  # stdout is the report only
+    assert main([*argv, "--quiet"]) == 0
+    out_quiet, err = capsys.readouterr()
+    assert err == "" and out_quiet == out
+    argv = ["table1", SINUSOID, "--out", str(tmp_path / "t1"), "--no-study", *SHORT]
+    assert main(argv) == 0
+    assert "table1: 100%" in capsys.readouterr().err

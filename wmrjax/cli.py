@@ -19,6 +19,10 @@ SET_HELP = (
 )
 
 
+def _add_quiet(p):
+    p.add_argument("--quiet", action="store_true", help="no progress bar (it goes to stderr)")
+
+
 def _add_set(p, help=SET_HELP):
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help=help)
 
@@ -70,6 +74,7 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--out", type=Path, default=None, help="output folder (default: results/table1)")
     _add_set(t)
     t.add_argument("--no-study", action="store_true", help="skip the learning-rate study")
+    _add_quiet(t)
 
     j = sub.add_parser(
         "jacobians",
@@ -112,7 +117,7 @@ def _parser() -> argparse.ArgumentParser:
         help="output folder (default: results/<sweep name>); a folder holding another "
         "sweep is refused",
     )
-    w.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_quiet(w)
     w.add_argument(
         "--distributed",
         action="store_true",
@@ -136,7 +141,7 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument(
         "--out", type=Path, default=None, help="output folder (default: results/<file name>)"
     )
-    c.add_argument("--quiet", action="store_true", help="no progress bars")
+    _add_quiet(c)
     _add_figure(c, "the PI-against-η figure")
 
     f = sub.add_parser(
@@ -154,6 +159,7 @@ def _parser() -> argparse.ArgumentParser:
         help="only this figure (repeatable): " + ", ".join(_figure_names()),
     )
     _add_set(f, "override a key in every config of the study, e.g. sim.duration=20")
+    _add_quiet(f)
 
     u = sub.add_parser(
         "tune",
@@ -166,6 +172,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     u.add_argument("config", help="TOML config with a [tune] section (e.g. configs/tune.toml)")
     u.add_argument("--out", type=Path, default=None, help="output folder (results/<name>-tune)")
+    _add_quiet(u)
     _add_set(u)
 
     b = sub.add_parser(
@@ -186,7 +193,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     b.add_argument("--out", type=Path, default=None, help="output folder (results/robustness)")
     b.add_argument("--samples", type=int, default=None, help="override the number of draws")
-    b.add_argument("--quiet", action="store_true", help="no progress bars")
+    _add_quiet(b)
     _add_figure(b, "the MSE-distribution figure")
 
     c = sub.add_parser(
@@ -200,6 +207,7 @@ def _parser() -> argparse.ArgumentParser:
         "--out", type=Path, default=Path("results/claims"), help="output folder (results/claims)"
     )
     _add_set(c, "override a key in every config of the study")
+    _add_quiet(c)
 
     a = sub.add_parser(
         "animate",
@@ -329,7 +337,12 @@ COMMANDS = {
         _stem,
         lambda a: dict(figure=not a.no_figure, extra_figure=a.figure, record_jacobians=a.jacobians),
     ),
-    "table1": ("table1", _load, lambda a: "table1", lambda a: dict(study=not a.no_study)),
+    "table1": (
+        "table1",
+        _load,
+        lambda a: "table1",
+        lambda a: dict(study=not a.no_study, quiet=a.quiet),
+    ),
     "jacobians": (
         "jacobians",
         _load,
@@ -337,9 +350,9 @@ COMMANDS = {
         lambda a: dict(seeds=a.seeds),
     ),
     "sweep": ("sweep", _sweep, _stem, lambda a: dict(quiet=a.quiet, figure=a.figure)),
-    "figures": ("figures", _study, None, lambda a: dict(only=_only(a))),
-    "claims": ("claims", _study, None, lambda a: {}),
-    "tune": ("tune", _load, lambda a: _stem(a) + "-tune", lambda a: {}),
+    "figures": ("figures", _study, None, lambda a: dict(only=_only(a), quiet=a.quiet)),
+    "claims": ("claims", _study, None, lambda a: dict(quiet=a.quiet)),
+    "tune": ("tune", _load, lambda a: _stem(a) + "-tune", lambda a: dict(quiet=a.quiet)),
     "calibrate": ("calibrate", _calibrate, _stem, lambda a: dict(quiet=a.quiet, figure=a.figure)),
     "robustness": (
         "robustness",

@@ -49,6 +49,7 @@ import optax
 from .. import config as C
 from .. import io, limits
 from ..config import ConfigError
+from ..progress import Bar
 from ..rollout import run as rollout
 from . import sweep
 from .sweep.spec import _axis
@@ -206,13 +207,13 @@ def _numbers(table) -> np.ndarray:
     return np.stack([np.asarray(table[k], float) for k in NUMBERS], -1)
 
 
-def search(cal: Calibration, out: Path, quiet: bool) -> list:
+def search(cal: Calibration, out: Path, bar: Bar) -> list:
     """Step 1: one sweep per (T_s, T) cell; [{ts, T, values, numbers, d}]."""
     found = []
     for ts, T, fixed, _ in cal.cells:
         sw = _sweep(cal, fixed, ts, T, "search")
         values = sweep.members(sw)
-        table = sweep.run_sweep(sw, out / "search" / _label(ts, T), quiet=quiet, values=values)
+        table = sweep.run_sweep(sw, out / "search" / _label(ts, T), values=values, bar=bar)
         m = _numbers(table)
         found.append(dict(ts=ts, T=T, values=values, numbers=m, d=misfit(m, cal.section.target)))
     return found
@@ -229,7 +230,7 @@ def _sigmoid_map(a: sweep.Axis):
     return to, lambda th: lo + width * jax.nn.sigmoid(th)
 
 
-def refine(cal: Calibration, cfg: C.Config, ts, T, start: dict) -> dict:
+def refine(cal: Calibration, cfg: C.Config, ts, T, start: dict, bar: Bar | None = None) -> dict:
     """Step 2: Adam on d through the rollout, for every start member at once (one compilation
     per cell); the step of least d of each member is kept."""
     cs = cal.section
@@ -258,6 +259,8 @@ def refine(cal: Calibration, cfg: C.Config, ts, T, start: dict) -> dict:
     best_d = np.full(k, np.inf)
     best_theta = jax.tree.map(np.asarray, theta)
     best_m = np.full((k, 3), np.nan)
+    bar = bar or Bar()
+    bar.expect(cs.refine_steps + 1)
     for i in range(cs.refine_steps + 1):
         (_, (d, m)), g = step(theta, pb)
         d, m = np.asarray(d), np.asarray(m)
@@ -265,6 +268,7 @@ def refine(cal: Calibration, cfg: C.Config, ts, T, start: dict) -> dict:
         best_d = np.where(better, d, best_d)
         best_m = np.where(better[:, None], m, best_m)
         best_theta = {n: np.where(better, np.asarray(theta[n]), best_theta[n]) for n in theta}
+        bar.step(misfit=f"{np.min(best_d):.3g}")
         if i == cs.refine_steps:
             break
         g = jax.tree.map(lambda x: jnp.where(jnp.isfinite(x), x, 0.0), g)
@@ -274,7 +278,7 @@ def refine(cal: Calibration, cfg: C.Config, ts, T, start: dict) -> dict:
     return dict(values=values, numbers=best_m, d=best_d)
 
 
-def predict(cal: Calibration, cfg: C.Config, ts, T, values: dict, out: Path, quiet: bool):
+def predict(cal: Calibration, cfg: C.Config, ts, T, values: dict, out: Path, bar: Bar):
     """Step 3: the adaptive law on every refined protocol for every η and network seed (one
     sweep); its numbers (k, etas, seeds, 3)."""
     cs = cal.section
@@ -289,13 +293,13 @@ def predict(cal: Calibration, cfg: C.Config, ts, T, values: dict, out: Path, qui
     vals["adaptation.eta"] = np.tile(np.repeat(etas, S), k)
     vals["network.seed"] = np.tile(seeds, k * E)
     sw = _sweep(cal, cfg, ts, T, "predict", axes=axes, samples=k * E * S)
-    table = sweep.run_sweep(sw, out / "predict" / _label(ts, T), quiet=quiet, values=vals)
+    table = sweep.run_sweep(sw, out / "predict" / _label(ts, T), values=vals, bar=bar)
     return _numbers(table).reshape(k, E, S, 3)
 
 
-def calibrate(cal: Calibration, out: Path, quiet: bool = True) -> dict:
-    cs = cal.section
-    found = search(cal, out, quiet)
+def calibrate(cal: Calibration, out: Path, bar: Bar | None = None) -> dict:
+    cs, bar = cal.section, bar or Bar()
+    found = search(cal, out, bar)
     order = sorted(range(len(found)), key=lambda c: float(np.min(found[c]["d"])))
     protocols = []
     for c in order[: cs.refine_cells]:
@@ -306,8 +310,8 @@ def calibrate(cal: Calibration, out: Path, quiet: bool = True) -> dict:
         best = best[np.isfinite(f["d"][best])]
         start = {n: v[best] for n, v in f["values"].items()}
         fixed, adaptive = cal.cells[c][2], cal.cells[c][3]
-        r = refine(cal, fixed, f["ts"], f["T"], start)
-        pred = predict(cal, adaptive, f["ts"], f["T"], r["values"], out, quiet)
+        r = refine(cal, fixed, f["ts"], f["T"], start, bar)
+        pred = predict(cal, adaptive, f["ts"], f["T"], r["values"], out, bar)
         for j in range(len(best)):
             fixed_m = r["numbers"][j]
             pi = (fixed_m - pred[j]) / fixed_m * 100.0  # Eq. 67, (etas, seeds, 3)
@@ -537,7 +541,8 @@ def run(cal: Calibration, workdir: Path, quiet: bool = False, figure: Path | Non
 
     workdir = Path(workdir)
     t0 = time.perf_counter()
-    res = calibrate(cal, workdir, quiet=quiet)
+    with Bar("calibrate", quiet) as bar:
+        res = calibrate(cal, workdir, bar)
     res["seconds"] = time.perf_counter() - t0
     md = markdown(res)
     io.write_json(workdir / "calibration.json", dict(res, provenance=io.provenance()))

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import metrics
+from ..progress import Bar
 from .study import CONTROLLERS, MODEL_ERRORS, PAPER_GAINS, PATHS, SEEDS, Study
 from .table1 import PAPER_TABLE1
 
@@ -221,11 +222,12 @@ def _table(results: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def run(study: Study, workdir: Path) -> dict:
+def run(study: Study, workdir: Path, quiet: bool = True) -> dict:
     """`wmrjax claims`: every testable claim with its evidence and verdict; DIR/claims.json."""
     from .. import io
 
-    res = check(study)
+    with Bar("claims", quiet) as study.bar:
+        res = check(study)
     io.write_json(
         Path(workdir) / "claims.json",
         dict(claims=res, sets=list(study.sets), provenance=io.provenance()),

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import io, plots
+from ..progress import Bar
 from .study import GAMMA_Y, MODEL_ERRORS, PAPER_GAINS, SEEDS, Study, rank, window_error
 
 
@@ -226,9 +227,10 @@ def write(names, out: Path, study: Study) -> list[Path]:
     return written
 
 
-def run(study: Study, workdir: Path, only=None) -> dict:
+def run(study: Study, workdir: Path, only=None, quiet: bool = True) -> dict:
     """`wmrjax figures`: every figure (or those named) with its caption, into workdir."""
-    return dict(paths=write(only or list(FIGURES), Path(workdir), study))
+    with Bar("figures", quiet) as study.bar:
+        return dict(paths=write(only or list(FIGURES), Path(workdir), study))
 
 
 def report(res: dict) -> str:

@@ -28,6 +28,7 @@ import numpy as np
 from .. import config as C
 from .. import io, limits
 from ..config import ConfigError
+from ..progress import Bar
 from . import sweep
 from .study import over_seeds
 
@@ -197,7 +198,7 @@ def _axes(st: Robustness) -> tuple:
     return tuple(axes)
 
 
-def gains(st: Robustness, quiet: bool = True) -> dict:
+def gains(st: Robustness, bar: Bar | None = None) -> dict:
     """The tuned fixed gains and the dynamic-level NN's linear-tuned gains."""
     from .study import Study
     from .tune import tune
@@ -217,14 +218,23 @@ def gains(st: Robustness, quiet: bool = True) -> dict:
             initial_poses=(),
         ),
     )
-    tuned = tuple(tune(nominal)["tuned"]["controller.gains"])
-    dyn = Study(st.sets, configs=st.base.parent).dynamic_gains
+    tuned = tuple(tune(nominal, bar)["tuned"]["controller.gains"])
+    dyn = Study(st.sets, configs=st.base.parent, bar=bar).dynamic_gains
     return {"tuned fixed gains": tuned, "dynamic-level NN": dyn}
 
 
-def run_study(st: Robustness, out: Path, quiet: bool = False, figure: Path | None = None) -> dict:
-    out = Path(out)
-    g = gains(st)
+def run_study(
+    st: Robustness, out: Path, quiet: bool = False, figure: Path | None = None, bar=None
+) -> dict:
+    """The study into `out`; its progress on `bar` if given, else on a bar of its own."""
+    if bar is not None:
+        return _study(st, Path(out), bar, figure)
+    with Bar("robustness", quiet) as bar:
+        return _study(st, Path(out), bar, figure)
+
+
+def _study(st: Robustness, out: Path, bar: Bar, figure: Path | None) -> dict:
+    g = gains(st, bar)
     values = draws(st)
     tables = {}
     for name in CONTROLLERS:
@@ -244,7 +254,7 @@ def run_study(st: Robustness, out: Path, quiet: bool = False, figure: Path | Non
             raw=dict(st.raw, controller=name, gains=g),
         )
         sub = out / name.replace(" ", "_").replace("(", "").replace(")", "")
-        t = sweep.run_sweep(sw, sub, quiet=quiet, values=values)
+        t = sweep.run_sweep(sw, sub, values=values, bar=bar)
         t.setdefault("network.seed", np.full(len(t["mse"]), float(cfg.network.seed)))
         tables[name] = t
     summary = summarize(tables)

@@ -27,6 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import config as C
+from ..progress import Bar
 from ..rollout import run
 from .run import simulate, simulate_seeds
 
@@ -77,9 +78,20 @@ def _grid_mse(pb, K):
 
 
 class Study:
-    def __init__(self, sets=(), configs: Path = CONFIGS):
+    def __init__(self, sets=(), configs: Path = CONFIGS, bar: Bar | None = None):
         self.sets = tuple(sets)
         self.configs = Path(configs)
+        self.bar = bar or Bar()
+
+    def _run(self, cfg: C.Config) -> dict:
+        out = simulate(cfg)
+        self.bar.step()
+        return out
+
+    def _runs(self, cfg: C.Config, seeds) -> list:
+        out = simulate_seeds(cfg, seeds)
+        self.bar.step()
+        return out
 
     def cfg(self, name: str, *extra) -> C.Config:
         return C.load(self.configs / f"{name}.toml", [*self.sets, *extra])
@@ -92,27 +104,30 @@ class Study:
     def table1(self) -> dict:
         """Fixed gains and NN-adaptive on the sinusoid (Figs. 14–19, Table 1)."""
         cfg = self.cfg("table1")
+        self.bar.expect(2)
         return dict(
-            fixed=simulate(self.cfg("table1", "adaptation.enabled=false")),
-            adaptive=simulate(cfg),
+            fixed=self._run(self.cfg("table1", "adaptation.enabled=false")),
+            adaptive=self._run(cfg),
             config=cfg,
         )
 
     @cached_property
     def linear_gamma(self) -> dict:
         """The adaptive run on a linear reference for several γ_y (Figs. 11–13)."""
+        self.bar.expect(len(GAMMA_Y))
         return {
-            g: simulate(self.cfg("table1", *LINEAR, f"adaptation.gamma=[1.0, {g}, 1.0]"))
+            g: self._run(self.cfg("table1", *LINEAR, f"adaptation.gamma=[1.0, {g}, 1.0]"))
             for g in GAMMA_Y
         }
 
     @cached_property
     def linear_gamma_seeds(self) -> dict:
         """The MSE of `linear_gamma`'s runs for every seed of `SEEDS`: {γ_y: [per seed]}."""
+        self.bar.expect(len(GAMMA_Y))
         return {
             g: [
                 r["metrics"]["mse"]
-                for r in simulate_seeds(
+                for r in self._runs(
                     self.cfg("table1", *LINEAR, f"adaptation.gamma=[1.0, {g}, 1.0]"), SEEDS
                 )
             ]
@@ -125,25 +140,28 @@ class Study:
         reference (MSE), then held fixed."""
         grid = np.array(list(itertools.product(*GAIN_GRID.values())))
         pb = C.to_problem(self.cfg("table1", *LINEAR, *_dynamic((1.0, 1.0, 1.0))))
+        self.bar.expect(1)
         mse = np.asarray(_grid_mse(pb, jnp.asarray(grid, pb.gains.K0.dtype)))
+        self.bar.step()
         mse = np.where(np.isfinite(mse), mse, np.inf)
         return tuple(float(k) for k in grid[int(np.argmin(mse))])
 
     @cached_property
     def disturbance(self) -> dict:
         """Fig. 7: both controllers under the disturbance pulse of configs/disturbance.toml."""
+        self.bar.expect(2)
         return dict(
-            indirect=simulate(self.cfg("disturbance")),
-            dynamic=simulate(self.cfg("disturbance", *_dynamic(self.dynamic_gains))),
+            indirect=self._run(self.cfg("disturbance")),
+            dynamic=self._run(self.cfg("disturbance", *_dynamic(self.dynamic_gains))),
             config=self.cfg("disturbance"),
         )
 
     def _cases(self, gains, sets) -> dict:
         """{"disturbance": [window error per seed], path: [MSE per seed]} of one controller."""
         dcfg = self.cfg("disturbance", *sets, _gains(gains))
-        out = {"disturbance": [window_error(r, dcfg) for r in simulate_seeds(dcfg, SEEDS)]}
+        out = {"disturbance": [window_error(r, dcfg) for r in self._runs(dcfg, SEEDS)]}
         for path, psets in PATHS.items():
-            runs = simulate_seeds(self.cfg("table1", *psets, *sets, _gains(gains)), SEEDS)
+            runs = self._runs(self.cfg("table1", *psets, *sets, _gains(gains)), SEEDS)
             out[path] = [r["metrics"]["mse"] for r in runs]
         return out
 
@@ -155,8 +173,10 @@ class Study:
         seed of `SEEDS` (one vmapped call each).  {(gains, model error): {controller: {case:
         [per seed]}}}, a case being "disturbance" (its window error) or a path of Fig. 8 (its
         MSE); the indirect controller has no model, so its runs are shared."""
-        out = {}
-        for gains in (PAPER_GAINS, self.dynamic_gains):
+        out, gain_sets = {}, (PAPER_GAINS, self.dynamic_gains)
+        runs = len(gain_sets) * (1 + len(MODEL_ERRORS) * (len(CONTROLLERS) - 1))
+        self.bar.expect(runs * (1 + len(PATHS)))
+        for gains in gain_sets:
             indirect = self._cases(gains, CONTROLLERS["indirect"])
             for err in MODEL_ERRORS:
                 out[gains, err] = {"indirect": indirect} | {
@@ -171,28 +191,31 @@ class Study:
         """The Table 1 protocol on each platform of `PLATFORMS`: {label: dict(fixed=run,
         seeds=[adaptive run per seed of `SEEDS`], config)}."""
         out = {}
+        self.bar.expect(2 * (len(PLATFORMS) - 1))
         for label, name in PLATFORMS.items():
             if name == "table1":
                 fixed, seeds = self.table1["fixed"], self.table1_seeds
             else:
-                fixed = simulate(self.cfg(name, "adaptation.enabled=false"))
-                seeds = simulate_seeds(self.cfg(name), SEEDS)
+                fixed = self._run(self.cfg(name, "adaptation.enabled=false"))
+                seeds = self._runs(self.cfg(name), SEEDS)
             out[label] = dict(fixed=fixed, seeds=seeds, config=self.cfg(name))
         return out
 
     @cached_property
     def table1_seeds(self) -> list:
         """The Table 1 adaptive run for every seed of `SEEDS` (the fixed run has no seed)."""
-        return simulate_seeds(self.cfg("table1"), SEEDS)
+        self.bar.expect(1)
+        return self._runs(self.cfg("table1"), SEEDS)
 
     @cached_property
     def trajectories(self) -> dict:
         """Fig. 8: both controllers on the sinusoid, the square and the circle."""
         out = {}
+        self.bar.expect(2 * len(PATHS))
         for name, sets in PATHS.items():
             out[name] = dict(
-                indirect=simulate(self.cfg("table1", *sets)),
-                dynamic=simulate(self.cfg("table1", *sets, *_dynamic(self.dynamic_gains))),
+                indirect=self._run(self.cfg("table1", *sets)),
+                dynamic=self._run(self.cfg("table1", *sets, *_dynamic(self.dynamic_gains))),
             )
         return out
 

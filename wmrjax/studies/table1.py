@@ -26,6 +26,7 @@ from .. import rollout
 from ..config import Config, to_problem
 from ..jacobians import label
 from ..metrics import PI
+from ..progress import Bar
 from .run import simulate
 from .study import SEEDS
 
@@ -68,12 +69,14 @@ def _eta_sweep(pb, scales, seeds):
     return jax.vmap(one)(scales, seeds)
 
 
-def eta_study(cfg: Config, scales=ETA_SCALES, seeds=SEEDS) -> list[dict]:
+def eta_study(cfg: Config, scales=ETA_SCALES, seeds=SEEDS, bar: Bar | None = None) -> list[dict]:
     """The adaptive run with η × scale, for the config's source and the exact one (an oracle).
     A source that learns (the network) runs every seed of `seeds`; its row holds seed 0's
     numbers and `per_seed`; the exact source has no seed (no network, and no noise here)."""
-    rows = []
-    for source in dict.fromkeys([cfg.adaptation.jacobian, "exact"]):
+    rows, bar = [], bar or Bar()
+    sources = dict.fromkeys([cfg.adaptation.jacobian, "exact"])
+    bar.expect(len(sources))
+    for source in sources:
         pb = to_problem(source_variant(cfg, source))
         ks = seeds if source == "nn" else (int(pb.seed),)
         S, E = np.meshgrid(np.asarray(scales, float), np.asarray(ks), indexing="ij")
@@ -82,6 +85,7 @@ def eta_study(cfg: Config, scales=ETA_SCALES, seeds=SEEDS) -> list[dict]:
         )
         met = {k: np.asarray(v).reshape(S.shape) for k, v in out.metrics._asdict().items()}
         K = np.asarray(out.final.K).reshape(*S.shape, 3)
+        bar.step()
         for i, s in enumerate(scales):
             per = [
                 dict(
@@ -101,7 +105,7 @@ def eta_study(cfg: Config, scales=ETA_SCALES, seeds=SEEDS) -> list[dict]:
     return rows
 
 
-def tuned_gains(cfg: Config) -> dict:
+def tuned_gains(cfg: Config, bar: Bar | None = None) -> dict:
     """The best fixed gains for this very run (the Table 1 sinusoid on this platform): the best
     MSE of `TUNE_GRID`, then `TUNE_STEPS` Adam steps of `wmrjax tune` (log space) from there.
     Tuned on the run it is judged on: the strongest fixed baseline, an oracle for this protocol."""
@@ -111,7 +115,10 @@ def tuned_gains(cfg: Config) -> dict:
     fixed = fixed_variant(cfg)
     pb = to_problem(fixed)
     grid = np.array(list(itertools.product(*TUNE_GRID.values())))
+    bar = bar or Bar()
+    bar.expect(1)
     mse = np.asarray(_grid_mse(pb, jnp.asarray(grid, pb.gains.K0.dtype)))
+    bar.step()
     mse = np.where(np.isfinite(mse), mse, np.inf)
     best = grid[int(np.argmin(mse))]
     start = dataclasses.replace(
@@ -132,7 +139,7 @@ def tuned_gains(cfg: Config) -> dict:
             initial_poses=(),
         ),
     )
-    t = tune(start)
+    t = tune(start, bar=bar)
     K = tuple(float(k) for k in t["tuned"]["controller.gains"])
     if t["status"] != "ok" or t["history"][-1]["mse"] > float(mse.min()):
         K = tuple(float(k) for k in best)  # the gradient steps did not improve on the grid
@@ -143,15 +150,20 @@ def tuned_gains(cfg: Config) -> dict:
     )  # fmt: skip
 
 
-def table1(cfg: Config, study: bool = True) -> dict:
+def table1(cfg: Config, study: bool = True, bar: Bar | None = None) -> dict:
+    bar = bar or Bar()
+    bar.expect(3)  # the fixed, adaptive and tuned runs (the grid, tuning and η study add theirs)
     fixed = simulate(fixed_variant(cfg))
+    bar.step()
     adaptive = simulate(cfg)
-    tg = tuned_gains(cfg)
+    bar.step()
+    tg = tuned_gains(cfg, bar)
     tuned_cfg = fixed_variant(cfg)
     tuned_cfg = dataclasses.replace(
         tuned_cfg, controller=dataclasses.replace(tuned_cfg.controller, gains=tuple(tg["gains"]))
     )
     tuned = simulate(tuned_cfg)
+    bar.step()
     rows = {}
     for k, (pf, pa, ppi) in PAPER_TABLE1.items():
         f, a, t = fixed["metrics"][k], adaptive["metrics"][k], tuned["metrics"][k]
@@ -175,7 +187,7 @@ def table1(cfg: Config, study: bool = True) -> dict:
         logs=dict(fixed=fixed["log"], adaptive=adaptive["log"], tuned=tuned["log"]),
     )
     if study:
-        result["eta_study"] = eta_study(cfg)
+        result["eta_study"] = eta_study(cfg, bar=bar)
         for r in result["eta_study"]:
             r["PI"] = {k: PI(rows[k]["fixed"], r[k]) if r["finite"] else None for k in rows}
             for p in r["per_seed"]:
@@ -283,12 +295,13 @@ def _over_seeds(per: list, k: str) -> str:
     return f"{np.median(v):.1f} % ({v.min():.1f} … {v.max():.1f}{tail})"
 
 
-def run(cfg: Config, workdir: Path, study: bool = True) -> dict:
+def run(cfg: Config, workdir: Path, study: bool = True, quiet: bool = True) -> dict:
     """`wmrjax table1`: DIR/table1.json, table1.md and the two runs' logs.npz."""
     from .. import io
 
     workdir = Path(workdir)
-    res = table1(cfg, study=study)
+    with Bar("table1", quiet) as bar:
+        res = table1(cfg, study=study, bar=bar)
     logs = res.pop("logs")
     res["markdown"] = markdown(res)
     io.write_json(workdir / "table1.json", dict(res, provenance=io.provenance()))

@@ -32,6 +32,7 @@ import optax
 
 from .. import config as C
 from .. import rollout
+from ..progress import Bar
 
 
 def _to_theta(name, x):
@@ -118,8 +119,12 @@ def _loss(theta, pb, refs, s0s, tc):
     return loss_fn(theta, pb, refs, s0s, tc, False)
 
 
-def tune(cfg: C.Config, log_every: int = 0) -> dict:
+def tune(cfg: C.Config, bar: Bar | None = None) -> dict:
+    """Adam on `loss_fn` for [tune] steps, then `evaluation`; one `bar` step per gradient step,
+    the final loss and each evaluated set."""
     tc = cfg.tune
+    bar = bar or Bar()
+    bar.expect(tc.steps + 1 + 2 * len(groups(tc)))
     pb = C.to_problem(cfg)
     theta = initial_theta(cfg, tc.params)
     refs, s0s = members(cfg, tc.train_references, tc.initial_poses)
@@ -129,16 +134,17 @@ def tune(cfg: C.Config, log_every: int = 0) -> dict:
     for i in range(tc.steps):
         (loss, mse), g = _value_and_grad(theta, pb, refs, s0s, tc, tc.checkpoint)
         history.append(dict(step=i, loss=float(loss), mse=float(mse)))
-        if log_every and i % log_every == 0:
-            print(f"  step {i:4d}  loss {float(loss):.6g}  MSE {float(mse):.6g}")
+        bar.step(loss=f"{float(loss):.4g}")
         bad = [k for k, v in g.items() if not bool(jnp.all(jnp.isfinite(v)))]
         if not np.isfinite(float(loss)) or bad:
             what = "loss" if not np.isfinite(float(loss)) else f"gradient of {', '.join(bad)}"
             stopped = dict(step=i, reason=f"non-finite {what}")
+            bar.step(tc.steps - 1 - i)  # the steps not taken
             break  # theta stays the last finite step's
         updates, state = opt.update(g, state, theta)
         theta = optax.apply_updates(theta, updates)
     final, final_mse = _loss(theta, pb, refs, s0s, tc)
+    bar.step()
     history.append(dict(step=len(history), loss=float(final), mse=float(final_mse)))
     initial = {k: np.asarray(_value(pb, k)).tolist() for k in tc.params}
     tuned = {k: np.asarray(_from_theta(k, th)).tolist() for k, th in theta.items()}
@@ -152,7 +158,7 @@ def tune(cfg: C.Config, log_every: int = 0) -> dict:
         stopped=stopped,
         tuned_after_steps=len(history) if stopped is None else stopped["step"],
     )
-    out["evaluation"] = evaluation(cfg, pb, initial_theta(cfg, tc.params), theta)
+    out["evaluation"] = evaluation(cfg, pb, initial_theta(cfg, tc.params), theta, bar)
     return out
 
 
@@ -195,10 +201,10 @@ def split(e_tr: np.ndarray, n_transient: int) -> dict:
     )
 
 
-def evaluation(cfg: C.Config, pb, theta0: dict, theta: dict) -> dict:
+def evaluation(cfg: C.Config, pb, theta0: dict, theta: dict, bar: Bar | None = None) -> dict:
     """The MSE, its transient and its steady part, before and after tuning, on every set of
     `groups`."""
-    tc = cfg.tune
+    tc, bar = cfg.tune, bar or Bar()
     n = min(pb.N, int(round(tc.transient / cfg.sim.control_period)))
     sets = []
     for role, refs, poses in groups(tc):
@@ -213,6 +219,7 @@ def evaluation(cfg: C.Config, pb, theta0: dict, theta: dict) -> dict:
                 tuned=split(_e_tr(theta, pb, r, s0s), n),
             )
         )
+        bar.step(2)
     return dict(transient_s=n * cfg.sim.control_period, transient_periods=n, groups=sets)
 
 
@@ -228,7 +235,7 @@ def tuned_config(cfg: C.Config, tuned: dict) -> C.Config:
     return cfg
 
 
-def run(cfg: C.Config, workdir: Path) -> dict:
+def run(cfg: C.Config, workdir: Path, quiet: bool = True) -> dict:
     """`wmrjax tune`: DIR/tune.json, loss.png and a run with the tuned values in DIR/run/."""
     from .. import io, plots
     from .run import run_and_write
@@ -236,7 +243,8 @@ def run(cfg: C.Config, workdir: Path) -> dict:
     initial_theta(cfg, cfg.tune.params)  # refuse starting values outside the domain early
     workdir = Path(workdir)
     print(f"{cfg.source}: tuning {', '.join(cfg.tune.params)} for {cfg.tune.steps} steps")
-    res = tune(cfg, log_every=max(1, cfg.tune.steps // 10))
+    with Bar("tune", quiet) as bar:
+        res = tune(cfg, bar)
     io.write_json(workdir / "tune.json", dict(res, config=cfg.source, provenance=io.provenance()))
     io.write_figure(workdir / "loss.png", plots.loss_curve(res["history"]))
     run_and_write(tuned_config(cfg, res["tuned"]), workdir / "run")

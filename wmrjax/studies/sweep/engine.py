@@ -124,10 +124,12 @@ def run_sweep(
     quiet: bool = False,
     stop_after: int | None = None,
     values: dict | None = None,
+    bar=None,
 ) -> dict:
     """Run (or resume) a sweep into `out`; returns the final table (None if stopped early).
     `values` ({axis name: array}) replaces the members drawn from `sw` (its `raw` must then
-    describe them, for the manifest)."""
+    describe them, for the manifest).  `bar` (a `progress.Bar`, for a command that runs several
+    sweeps) is advanced one step per chunk instead of this sweep's own bar of members."""
     out = Path(out)
     values = members(sw) if values is None else values
     M = len(next(iter(values.values())))
@@ -138,8 +140,10 @@ def run_sweep(
     chunk = min(sw.chunk, M)  # members per chunk file: the same on any number of devices
     padded = math.ceil(chunk / m.size) * m.size  # the compiled shape: shardable over them
     n_chunks = math.ceil(M / chunk)
-    bar = None
-    if not quiet and jax.process_index() == 0:
+    shared, bar = bar, None
+    if shared is not None:
+        shared.expect(n_chunks)
+    elif not quiet and jax.process_index() == 0:
         from tqdm import tqdm
 
         bar = tqdm(total=M, unit="member", desc=Path(sw.source).stem)
@@ -170,6 +174,8 @@ def run_sweep(
         parts.append(res)
         if bar:
             bar.update(len(idx))
+        if shared is not None:
+            shared.step()
     if bar:
         bar.close()
     table = collect(sw, values, parts)
