@@ -87,14 +87,10 @@ def time_sweep(dtype: str, members: int, periods: int, repeats: int = 3):
     )
 
 
-def numpy_check(periods: int):
-    """wmrjax (float64, one member) against the numpy loop: same MSE, and their times."""
+def numpy_problem(periods: int):
+    """The float64 run of `problem` as the numpy loops take it: (cfg, pb, p, net)."""
     import equinox as eqx
-    import jax
     import numpy as np
-
-    sys.path.insert(0, str(HERE))
-    import numpy_loop
 
     from wmrjax import rollout
 
@@ -131,20 +127,179 @@ def numpy_check(periods: int):
         s0=cfg.sim.initial_pose + cfg.sim.initial_velocity,
         K0=cfg.controller.gains,
     )
+    return cfg, pb, p, {k: np.asarray(v) for k, v in net.items()}
+
+
+def etas_of(eta, members: int):
+    """Every member's η: the config's × 0.5 … 2 (the workload of `time_sweep`)."""
+    import numpy as np
+
+    return np.asarray(eta) * np.linspace(0.5, 2.0, members)[:, None]
+
+
+def numpy_check(periods: int, members: int = 1024):
+    """The same `members`-member float64 workload three ways: the scalar numpy loop one member
+    at a time, the numpy loop vectorised over members, and wmrjax; their MSEs member by member
+    and their speeds (numpy on one core: its elementwise kernels are single-threaded)."""
+    import jax
+    import numpy as np
+
+    sys.path.insert(0, str(HERE))
+    import numpy_loop
+    import numpy_vectorised
+
+    cfg, pb, p, net = numpy_problem(periods)
+    etas = etas_of(cfg.adaptation.eta, members)
     t0 = time.perf_counter()
-    ref = numpy_loop.run(p, {k: np.asarray(v) for k, v in net.items()}, periods)
-    t_np = time.perf_counter() - t0
-    out = jax.jit(lambda q: rollout.run(q, log=False))(pb).metrics
+    scalar = [numpy_loop.run(dict(p, eta=e), net, periods)["mse"] for e in etas]
+    t_scalar = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    vec = numpy_vectorised.run(p, net, periods, etas)["mse"]
+    t_vec = time.perf_counter() - t0
+    wm = np.asarray(sweep_fn(pb)(jax.numpy.asarray(etas)))
+    scalar = np.asarray(scalar)
     return dict(
         periods=periods,
-        numpy_s=t_np,
-        numpy_periods_per_s=periods / t_np,
-        numpy_mse=ref["mse"],
-        wmrjax_mse=float(out.mse),
-        numpy_smc_w=ref["smc_w"],
-        wmrjax_smc_w=float(out.smc_w),
-        mse_rel_diff=abs(ref["mse"] - float(out.mse)) / ref["mse"],
+        members=members,
+        numpy_scalar_periods_per_s=members * periods / t_scalar,
+        numpy_vectorised_periods_per_s=members * periods / t_vec,
+        max_rel_diff_vectorised_vs_scalar=float(np.max(np.abs(vec - scalar) / scalar)),
+        max_rel_diff_wmrjax_vs_scalar=float(np.max(np.abs(wm - scalar) / scalar)),
+        mse_member0=float(scalar[0]),
     )
+
+
+def float32_accuracy() -> list[dict]:
+    """Every shipped run config in float32 and in float64: the relative difference of MSE,
+    SMC_u and SMC_ω; where the network is in the loop, the float64 MSE's spread over network
+    seeds 0–4, to set the difference against."""
+    import numpy as np
+
+    import wmrjax
+    from wmrjax.config import ConfigError
+    from wmrjax.studies.run import simulate, simulate_seeds
+
+    rows = []
+    for path in sorted((ROOT / "configs").glob("*.toml")):
+        try:
+            c64 = wmrjax.load(path, ["sim.dtype='float64'"])
+        except ConfigError:  # a sweep, robustness or calibration file
+            continue
+        c32 = wmrjax.load(path, ["sim.dtype='float32'"])
+        m64, m32 = simulate(c64)["metrics"], simulate(c32)["metrics"]
+        row = dict(config=path.name, **{
+            k: abs(m32[k] - m64[k]) / abs(m64[k]) for k in ("mse", "smc_u", "smc_w")
+        })  # fmt: skip
+        net = c64.adaptation.enabled and c64.adaptation.jacobian == "nn"
+        if net:
+            mse = [r["metrics"]["mse"] for r in simulate_seeds(c64, range(5))]
+            row["seed_spread"] = (max(mse) - min(mse)) / float(np.median(mse))
+        rows.append(row)
+    return rows
+
+
+def _cost(compiled) -> dict:
+    ca = compiled.cost_analysis()
+    ca = ca[0] if isinstance(ca, list) else ca
+    return {k: float(ca.get(k, 0.0)) for k in ("flops", "transcendentals")}
+
+
+def xla_counts(dtype: str = "float32", members: int = 1024) -> dict:
+    """Flops and transcendentals of one member-period from XLA's cost analysis.  XLA counts a
+    loop's body once, whatever its trip count, so one control period (`rollout.step`, whose
+    substep scan it also counts once) is analysed, and (n − 1) more substeps (the PD torque and
+    one RK4 step of `robot.dynamics_cs`) are added."""
+    import equinox as eqx
+    import jax
+    import jax.numpy as jnp
+
+    from wmrjax import rollout
+    from wmrjax.controllers import pd_torque
+    from wmrjax.integrators import INTEGRATORS
+    from wmrjax.platform import _lift
+    from wmrjax.robot import dynamics_cs
+
+    _, pb = problem(dtype, 10)
+    eta = pb.gains.law.eta
+    etas = eta * jnp.linspace(0.5, 2.0, members, dtype=eta.dtype)[:, None]
+
+    # every member its own η and initial state, so that every part of the period is batched
+    # (in period 0 of a sweep the plant is still common to all members, and vmap runs it once)
+    s0 = pb.q0 + jnp.linspace(0.0, 0.01, members, dtype=eta.dtype)[:, None]
+
+    def with_member(e, q0):
+        return eqx.tree_at(lambda p: (p.gains.law.eta, p.q0), pb, (e, q0))
+
+    def period(e, s):
+        q = with_member(e, s)
+        return rollout.step(q, rollout.init(q), jnp.asarray(0, jnp.int32))[0].s
+
+    def init(e, s):
+        return rollout.init(with_member(e, s)).s
+
+    plat, dt = pb.platform, pb.Ts / pb.n
+    rk4 = INTEGRATORS["rk4"]
+
+    def substep(z, e_prev, v_c):
+        e_c = v_c - z[3:5]
+        tau = pd_torque(e_c, e_prev, dt, plat.loop, plat.robot)
+        d = jnp.zeros(2, z.dtype)
+        return rk4(lambda zz, tt: dynamics_cs(zz, tau, d, plat.robot))(z, 0.0, dt)
+
+    z = jax.vmap(lambda q: _lift(jnp.concatenate([q, pb.v0])))(s0)
+    ev = jnp.zeros((members, 2), z.dtype)
+    per = _cost(jax.jit(jax.vmap(period)).lower(etas, s0).compile())
+    base = _cost(jax.jit(jax.vmap(init)).lower(etas, s0).compile())
+    sub = _cost(jax.jit(jax.vmap(substep)).lower(z, ev, ev).compile())
+    out = {}
+    for k in per:
+        out[k] = (per[k] - base[k] + (pb.n - 1) * sub[k]) / members
+        out[f"substep_{k}"] = sub[k] / members
+    out["substeps"] = pb.n
+    out["raw"] = dict(period=per, init=base, substep=sub)
+    return out
+
+
+def hand_counts(n: int = 10, hidden: int = 16) -> dict:
+    """Flops of one member-period counted from the equations (a multiply or an add is one flop;
+    sin, cos, tanh, sqrt and divisions by a variable are counted apart as transcendentals or
+    divisions).  Per substep: the PD torque (Eq. 28–29: e_c, its difference, K_P e + K_D Δe/dt
+    and B⁻¹: 2 + 2 + 6 + 6 = 16) and RK4 on the lifted state (x, y, θ, u, ω, cos θ, sin θ): four
+    evaluations of Eq. 25 (about 22 each) and the stage combinations (7 states × 10) = 158.
+    Per period: the network's forward pass 4 → H → 3 (2·4H + 2·3H), its backward pass (about
+    twice that), Adam on its 8H + 3 weights (about 12 each), its input Jacobian (2·3H·2 + 3H),
+    the rotations, the error and the backstepping law, and the gain update (Eq. 37–40): about
+    150 more."""
+    substep = 16 + 4 * 22 + 7 * 10
+    weights = 4 * hidden + hidden + 3 * hidden + 3
+    net = 3 * (2 * 4 * hidden + 2 * 3 * hidden) + 12 * weights + (2 * 3 * hidden * 2 + 3 * hidden)
+    return dict(flops=n * substep + net + 150, transcendentals=hidden * 2 + 8)
+
+
+def attainable_flops(dtype: str = "float32") -> float:
+    """The flop rate a simple jitted kernel reaches on this machine: a fused multiply-add
+    iterated over a (2048, 1024) array (long enough for every core and vector lane), flops / s."""
+    import jax
+    import jax.numpy as jnp
+
+    x = jnp.linspace(0.0, 1.0, 2048 * 1024, dtype=dtype).reshape(2048, 1024)
+    a, b, iters = jnp.asarray(0.999, dtype), jnp.asarray(1e-3, dtype), 200
+
+    @jax.jit
+    def kernel(x):
+        return jax.lax.fori_loop(0, iters, lambda i, y: y * a + b, x)
+
+    jax.block_until_ready(kernel(x))
+    best = min(_timed(kernel, x) for _ in range(3))
+    return 2 * x.size * iters / best
+
+
+def _timed(f, x) -> float:
+    import jax
+
+    t0 = time.perf_counter()
+    jax.block_until_ready(f(x))
+    return time.perf_counter() - t0
 
 
 def peak_memory(periods: int, members: int) -> float:
