@@ -23,6 +23,15 @@ def reference_sinusoid(t, v, A, P):
     return np.array([x, y, math.atan2(dy, dx)]), math.sqrt(sp2), (dx * ddy - dy * ddx) / sp2
 
 
+def rk4(f, s, tau, dt):
+    """One RK4 step of ds/dt = f(s, τ) with τ held (numpy, any leading member axes)."""
+    k1 = f(s, tau)
+    k2 = f(s + 0.5 * dt * k1, tau)
+    k3 = f(s + 0.5 * dt * k2, tau)
+    k4 = f(s + dt * k3, tau)
+    return s + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
 def wrap(a):
     return math.pi - (math.pi - a) % (2 * math.pi)
 
@@ -93,11 +102,7 @@ def run(p: dict, net: dict, N: int) -> dict:
             e_c = v_c - s[3:]
             tau = Binv @ (kp * e_c + kd * (e_c - e_prev) / dt)
             tau = np.clip(tau, -p["tau_max"], p["tau_max"])
-            k1 = f(s, tau)
-            k2 = f(s + 0.5 * dt * k1, tau)
-            k3 = f(s + 0.5 * dt * k2, tau)
-            k4 = f(s + dt * k3, tau)
-            s = s + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            s = rk4(f, s, tau, dt)
             e_prev = e_c
         # the direct model: one Adam step on (u_c, ω_c, u, ω) -> robot-frame Δpose / T_s
         x = np.concatenate([v_c, s_old[3:]])

@@ -10,9 +10,14 @@ Measures, on this machine, in one run:
 - compile time of each;
 - time against horizon and members (linearity);
 - peak resident memory in metrics-only mode against the horizon (each in a fresh process);
-- a plain numpy implementation of the same loop (`numpy_loop.py`), checked to give the same MSE
-  as wmrjax in float64, and the speed-up of wmrjax's 1024-member float32 sweep over it.
-Writes benchmarks/RESULTS.md.
+- the same 1024-member float64 workload in numpy, one member at a time (`numpy_loop.py`) and
+  vectorised over the members (`numpy_vectorised.py`), each checked member by member against the
+  other and against wmrjax, and every ratio taken like for like (float64 against float64, at
+  equal members, with the cores each used);
+- a roofline: the flops of one member-period by hand and from XLA's cost analysis, the flop rate
+  a simple jitted kernel attains here, and the fraction of it the loop achieves;
+- float32 against float64 for every shipped run config, beside the seed spread.
+Writes benchmarks/RESULTS.md and ends with one JSON line of the four throughputs.
 """
 
 from __future__ import annotations
@@ -273,7 +278,9 @@ def hand_counts(n: int = 10, hidden: int = 16) -> dict:
     substep = 16 + 4 * 22 + 7 * 10
     weights = 4 * hidden + hidden + 3 * hidden + 3
     net = 3 * (2 * 4 * hidden + 2 * 3 * hidden) + 12 * weights + (2 * 3 * hidden * 2 + 3 * hidden)
-    return dict(flops=n * substep + net + 150, transcendentals=hidden * 2 + 8)
+    return dict(
+        flops=n * substep + net + 150, substep=substep, network=net, transcendentals=2 * hidden + 8
+    )
 
 
 def attainable_flops(dtype: str = "float32") -> float:
@@ -345,11 +352,16 @@ def main():
     for r in rows:
         print(json.dumps(r))
     horizon = [time_sweep("float32", 1024, h, repeats=2) for h in (P, 2 * P, 4 * P)]
-    check = numpy_check(P)
+    check = numpy_check(P, 1024)
     print(json.dumps(check))
     mem = [] if args.quick else [(h, peak_memory(h, 64)) for h in (1000, 10000, 100000)]
     f32 = next(r for r in rows if r["dtype"] == "float32" and r["members"] == 1024)
-    speedup = f32["periods_per_s"] / check["numpy_periods_per_s"]
+    f64 = next(r for r in rows if r["dtype"] == "float64" and r["members"] == 1024)
+    acc = float32_accuracy()
+    xla, hand = xla_counts("float32"), hand_counts()
+    peak = attainable_flops("float32")
+    achieved = hand["flops"] * f32["periods_per_s"]
+    vec, sca = check["numpy_vectorised_periods_per_s"], check["numpy_scalar_periods_per_s"]
 
     lines = [
         "# Benchmark: the NN-adaptive closed loop",
@@ -380,14 +392,59 @@ def main():
     lines += [f"| {r['periods']} | {r['run_s']:.4f} | {r['periods_per_s']:.3g} |" for r in horizon]
     lines += [
         "",
-        "Numpy loop (one robot, float64, a Python loop over periods and substeps, "
-        "`benchmarks/numpy_loop.py`) against wmrjax on the same run:",
+        f"## Against numpy, like for like ({check['members']} members, {P} periods, float64)",
         "",
-        f"- MSE numpy {check['numpy_mse']:.12g}, wmrjax {check['wmrjax_mse']:.12g} "
-        f"(relative difference {check['mse_rel_diff']:.2g}); SMC_ω numpy "
-        f"{check['numpy_smc_w']:.10g}, wmrjax {check['wmrjax_smc_w']:.10g}",
-        f"- numpy: {check['numpy_periods_per_s']:.3g} periods / s",
-        f"- **speed-up of the 1024-member float32 sweep over the numpy loop: {speedup:.0f}×**",
+        "The same workload (every member its own η) three ways: the scalar numpy loop one member "
+        "at a time (`benchmarks/numpy_loop.py`), the numpy loop vectorised over the members "
+        "(`benchmarks/numpy_vectorised.py`), and wmrjax. numpy runs on one core (its elementwise "
+        f"kernels are single-threaded); wmrjax on {f64['devices']} devices (one per core).",
+        "",
+        "| implementation | cores | control periods / s | wmrjax float64 is |",
+        "|---|---|---|---|",
+        f"| numpy, one member at a time | 1 | {sca:.3g} | {f64['periods_per_s'] / sca:.0f}× |",
+        f"| numpy, vectorised over members | 1 | {vec:.3g} | "
+        f"**{f64['periods_per_s'] / vec:.1f}×** |",
+        f"| wmrjax float64 | {f64['devices']} | {f64['periods_per_s']:.3g} | 1 |",
+        f"| wmrjax float32 | {f32['devices']} | {f32['periods_per_s']:.3g} | "
+        f"{f64['periods_per_s'] / f32['periods_per_s']:.2f}× (float32 is "
+        f"{f32['periods_per_s'] / f64['periods_per_s']:.2f}× float64) |",
+        "",
+        f"Per core, wmrjax float64 is {f64['periods_per_s'] / f64['devices'] / vec:.1f}× the "
+        "vectorised numpy loop. MSE, member by member: the vectorised loop equals the scalar "
+        f"one to {check['max_rel_diff_vectorised_vs_scalar']:.1g} (relative); wmrjax differs "
+        f"from both by at most {check['max_rel_diff_wmrjax_vs_scalar']:.2g}, because it "
+        "integrates cos θ and sin θ as states (`platform.period`): the same ODE, another RK4 "
+        "truncation error.",
+        "",
+        "## Roofline (float32, 1024 members)",
+        "",
+        f"- Flops of one member-period, by hand from the equations (`hand_counts`): "
+        f"{hand['flops']}: {hand['network']} for the network's training, Adam and Jacobian, "
+        f"10 × {hand['substep']} for the substeps.",
+        f"- XLA's cost analysis: {xla['substep_flops']:.0f} flops per substep (the hand count: "
+        f"{hand['substep']}), {xla['flops']:.0f} per member-period in all (`xla_counts`). The "
+        "two agree on the substeps and not on the rest: on this CPU, XLA's cost analysis does "
+        "not count the network's matrix products or its tanh (its transcendentals come out at "
+        f"{xla['transcendentals']:.0f} per period against {hand['transcendentals']} by hand), "
+        "so the hand count is the one used below.",
+        f"- Attainable: a jitted fused multiply-add over a (2048, 1024) array reached "
+        f"{peak / 1e9:.1f} GFLOP/s on this machine in the same run (`attainable_flops`).",
+        f"- Achieved: {hand['flops']} flops × {f32['periods_per_s']:.3g} periods / s = "
+        f"{achieved / 1e9:.1f} GFLOP/s, **{achieved / peak:.0%} of the attainable rate**.",
+        "",
+        "## Float32 against float64, every shipped run config",
+        "",
+        "Relative difference of the float32 metrics from the float64 ones (`float32_accuracy`); "
+        "where the network is in the loop, beside the float64 MSE's spread over network seeds "
+        "0–4, (max − min) / median:",
+        "",
+        "| config | MSE | SMC_u | SMC_ω | seed spread of the MSE |",
+        "|---|---|---|---|---|",
+    ]
+    lines += [
+        f"| {r['config']} | {r['mse']:.2g} | {r['smc_u']:.2g} | {r['smc_w']:.2g} | "
+        + (f"{r['seed_spread']:.2g} |" if "seed_spread" in r else "– |")
+        for r in acc
     ]
     if mem:
         lines += [
@@ -404,6 +461,14 @@ def main():
     kept = old[old.index(mark) :] if mark in old else ""
     args.out.write_text("\n".join(lines) + "\n" + kept)
     print("\n".join(lines))
+    print(json.dumps(dict(
+        wmrjax_f32_periods_per_s=f32["periods_per_s"],
+        wmrjax_f64_periods_per_s=f64["periods_per_s"],
+        numpy_scalar_periods_per_s=sca,
+        numpy_vectorised_periods_per_s=vec,
+        members=check["members"],
+        periods=P,
+    )))  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -125,6 +125,12 @@ def _parser() -> argparse.ArgumentParser:
         "launched by SLURM, Open MPI or with JAX's coordinator variables): the members "
         "are then sharded over every host's devices; process 0 writes the results",
     )
+    w.add_argument(
+        "--coordinator", default=None, metavar="ADDR", help="with --distributed, for a cluster "
+        "JAX does not detect: the coordinator's host:port (all three of these, or none)"
+    )  # fmt: skip
+    w.add_argument("--num-processes", type=int, default=None, metavar="N", help="processes in all")
+    w.add_argument("--process-id", type=int, default=None, metavar="I", help="this one, 0 … N−1")
     _add_figure(w, "the heatmap/profile figure")
 
     c = sub.add_parser(
@@ -275,10 +281,24 @@ def _load(args):
 
 
 def _sweep(args):
+    explicit = (args.coordinator, args.num_processes, args.process_id)
+    if any(x is not None for x in explicit):
+        if not args.distributed or any(x is None for x in explicit):
+            raise ConfigError(
+                "--coordinator, --num-processes, --process-id: expected all three, with "
+                "--distributed (or none of them, for a cluster JAX detects itself)"
+            )
+        if not (args.num_processes >= 1 and 0 <= args.process_id < args.num_processes):
+            raise ConfigError(
+                f"--process-id {args.process_id}: expected 0 … {args.num_processes - 1} "
+                f"for --num-processes {args.num_processes}"
+            )
     if args.distributed:
         import jax
 
-        jax.distributed.initialize()
+        jax.config.update("jax_cpu_collectives_implementation", "gloo")  # CPU hosts gather
+        kw = dict(zip(("coordinator_address", "num_processes", "process_id"), explicit))
+        jax.distributed.initialize(**{k: v for k, v in kw.items() if v is not None})
     from .studies.sweep import load_sweep
 
     return load_sweep(args.config)

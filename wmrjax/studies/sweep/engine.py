@@ -134,7 +134,17 @@ def run_sweep(
     values = members(sw) if values is None else values
     M = len(next(iter(values.values())))
     digest = sw.digest()
-    claim(out, dict(sw.describe(), digest=digest, chunk=sw.chunk, members=M, format=FORMAT), sw)
+    manifest = dict(sw.describe(), digest=digest, chunk=sw.chunk, members=M, format=FORMAT)
+    if jax.process_count() > 1:  # process 0 claims the folder; the others then check its claim
+        from jax.experimental import multihost_utils
+
+        if jax.process_index() == 0:
+            claim(out, manifest, sw)
+        multihost_utils.sync_global_devices("wmrjax sweep: manifest written")
+        if jax.process_index() != 0:
+            claim(out, manifest, sw)
+    else:
+        claim(out, manifest, sw)
     base = C.to_problem(sw.base)
     m = mesh()
     chunk = min(sw.chunk, M)  # members per chunk file: the same on any number of devices
