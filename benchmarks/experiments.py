@@ -2,12 +2,13 @@
 process only, then times the 1024-member, 200-period sweep of `run.time_sweep` (best of 5) in
 float32 and float64.  Alternate the variants in fresh processes to see past the machine's noise:
 
-    for v in base "unroll 10" elementwise base "unroll 10" elementwise; do
+    for v in base "unroll 10" elementwise flat-adam base "unroll 10" elementwise flat-adam; do
         python benchmarks/experiments.py $v; done
 
 - `base`: the package as it is;
 - `unroll K`: `lax.scan(..., unroll=K)` over the substeps of `platform.period`;
-- `elementwise`: the network's `eqx.nn.Linear` layers as multiply-and-sum instead of `dot`.
+- `elementwise`: the network's `eqx.nn.Linear` layers as multiply-and-sum instead of `dot`;
+- `flat-adam`: Adam on the network's weights raveled into one vector (one pass, not four).
 What they did is in benchmarks/RESULTS.md ("Ideas tested for speed").
 """
 
@@ -44,6 +45,27 @@ def patch(variant: list[str]) -> None:
             return y if self.bias is None else y + self.bias
 
         eqx.nn.Linear.__call__ = call
+    elif variant[0] == "flat-adam":
+        from jax.flatten_util import ravel_pytree
+
+        import wmrjax.direct_model as dm
+
+        make = dm.adam
+
+        def adam(lr, **kw):  # one Adam over all the weights as one flat vector
+            inner = make(lr, **kw)
+
+            def init(params):
+                return inner.init(ravel_pytree(params)[0])
+
+            def update(g, state, params=None):
+                flat, unravel = ravel_pytree(g)
+                u, state = inner.update(flat, state)
+                return unravel(u), state
+
+            return dm.optax.GradientTransformation(init, update)
+
+        dm.adam = adam
     elif variant[0] != "base":
         raise SystemExit(f"experiments.py: unknown variant {' '.join(variant)!r}")
 
