@@ -91,7 +91,7 @@ def report(res: dict) -> str:
         )
     if res["diverged"]:
         lines.append(
-            f"  diverged (statistics up to the first non-finite sample): {res['diverged']}"
+            f"  diverged, so their statistics take in non-finite samples: seeds {res['diverged']}"
         )
     lines.append(f"  the figure shows {res['shown']}")
     lines.append(f"wrote {res['workdir']}/jacobians.json, jacobians.png")
