@@ -138,3 +138,12 @@ def test_a_long_command_draws_one_bar_on_stderr_and_none_with_quiet(tmp_path, ca
     argv = ["table1", SINUSOID, "--out", str(tmp_path / "t1"), "--no-study", *SHORT]
     assert main(argv) == 0
     assert "table1: 100%" in capsys.readouterr().err
+
+
+def test_a_diverged_run_is_animated_up_to_where_it_went(tmp_path):
+    run = tmp_path / "bad"
+    argv = ["run", SINUSOID, "--out", str(run), "--no-figure", *SHORT, "--set", "robot.mass=1e-4"]
+    assert main(argv) == 3  # the run diverged and says so
+    assert not np.isfinite(np.load(run / "log.npz")["s"]).all()
+    assert main(["animate", str(run), "--out", str(tmp_path / "bad.gif"), "--fps", "2"]) == 0
+    assert Image.open(tmp_path / "bad.gif").n_frames == 6

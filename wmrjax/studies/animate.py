@@ -94,9 +94,11 @@ def _figure(run: dict, window: float):
     (com,) = ax.plot([], [], "o", color="C1", ms=4, label="centre of mass" if a else None)
     ax.set(xlabel="x [m]", ylabel="y [m]", aspect="equal")
     pad = max(0.5, 2 * L)
+    xy = np.concatenate([s[:, :2], q_r[:, :2]])
+    xy = xy[np.isfinite(xy).all(1)]  # a diverged run's samples are not finite
     full = (
-        (min(s[:, 0].min(), q_r[:, 0].min()) - pad, max(s[:, 0].max(), q_r[:, 0].max()) + pad),
-        (min(s[:, 1].min(), q_r[:, 1].min()) - pad, max(s[:, 1].max(), q_r[:, 1].max()) + pad),
+        (xy[:, 0].min() - pad, xy[:, 0].max() + pad),
+        (xy[:, 1].min() - pad, xy[:, 1].max() + pad),
     )
     if not window:
         ax.set(xlim=full[0], ylim=full[1])
@@ -147,9 +149,10 @@ def _figure(run: dict, window: float):
             c.set_xdata([t[k], t[k]])
         title.set_text(f"{Path(run['source']).name}: t = {t[k]:5.2f} s, e_tr = {e[k]:.3f} m")
         c = view["centre"]
-        if c is not None and (not window or np.max(np.abs(s[k, :2] - c)) <= window / 4):
+        here = s[k, :2] if np.isfinite(s[k, :2]).all() else None  # None: diverged, keep the view
+        if c is not None and (here is None or not window or np.max(np.abs(here - c)) <= window / 4):
             return False
-        view["centre"] = c = s[k, :2].copy()  # the view jumps to keep the robot in its middle
+        view["centre"] = c = (xy[0] if here is None else here).copy()  # the view jumps to the robot
         if window:
             ax.set(xlim=(c[0] - window / 2, c[0] + window / 2),
                    ylim=(c[1] - window / 2, c[1] + window / 2))  # fmt: skip
