@@ -268,3 +268,28 @@ def test_an_eta_axis_with_zero_gives_each_member_its_fixed_gain_pi(tmp_path):
     assert "PI against the same member with η = 0" in sweep.report(
         dict(table=t, source="s", workdir=tmp_path)
     )
+
+
+def test_the_pi_table_gives_the_median_and_range_over_seeds():
+    from wmrjax.studies.sweep import _pi_table
+
+    nan = float("nan")
+    pis = [0.0] * 3 + [1.0, 5.0, 2.0] + [nan, nan, nan] + [nan, 4.0, 3.0]
+    table = {
+        "reference.speed": [0.1] * 6 + [0.2] * 6,
+        "adaptation.eta": ([0.0] * 3 + [0.9] * 3) * 2,
+        "network.seed": [0.0, 1.0, 2.0] * 4,
+        "status": ["ok"] * 6 + ["ok"] * 3 + ["diverged: non-finite state", "ok", "ok"],
+        "PI_mse": pis,
+        "PI_smc_u": pis,
+        "PI_smc_w": [0.0] * 3 + [nan] * 9,  # speed 0.1: its members ran, so their twins did not
+    }
+    rows = [r for r in _pi_table(table).splitlines() if r.startswith("| 0.")]
+    assert len(rows) == 2  # the adaptive members only, one row per setting across the seeds
+    assert rows[0] == (
+        "| 0.1 | 0.9 | 2.0 % (1.0 … 5.0) | 2.0 % (1.0 … 5.0) | fixed-gain twin diverged |"
+    )
+    assert rows[1] == (
+        "| 0.2 | 0.9 | 3.5 % (3.0 … 4.0; 1 of 3 not finite) | "
+        "3.5 % (3.0 … 4.0; 1 of 3 not finite) | diverged, or its twin |"
+    )

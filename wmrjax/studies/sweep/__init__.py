@@ -83,8 +83,10 @@ def _pi_table(table: dict, most: int = 60) -> str:
         v = np.asarray(table[k], float)[rows]
         ok = np.isfinite(v)
         if not ok.any():  # these members or their fixed-gain twins diverged
-            mine = all(table["status"][i] != "ok" for i in rows)
-            return "diverged" if mine else "fixed-gain twin diverged"
+            mine = [table["status"][i] != "ok" for i in rows]
+            if all(mine):
+                return "diverged"
+            return "fixed-gain twin diverged" if not any(mine) else "diverged, or its twin"
         if len(rows) == 1:
             return f"{v[0]:.1f} %"
         bad = f"; {int((~ok).sum())} of {len(v)} not finite" if not ok.all() else ""
