@@ -10,9 +10,10 @@ would bound the prediction; the targets here are scaled instead).  Two input/out
 - ``command`` (the paper's): inputs (u_c, ω_c); output the absolute pose (x̂, ŷ, θ̂) at k+1; the
   input Jacobian is used as J directly (Eq. 56).
 
-The Jacobian is by autodiff (`jax.jacfwd`), which is Eq. 59–62 for this network.  Training is one
-optax step per control period (Adam, or SGD as an option) on the squared error of the
-latest sample.  `Network` is the source of J that `rollout` trains and reads.
+The Jacobian is by forward-mode autodiff (`jax.jvp`, a column per input), which is Eq. 59–62
+for this network.  Training is one optax step per control period (Adam, or SGD as an option) on
+the squared error of the latest sample.  `Network` is the source of J that `rollout` trains and
+reads.
 
 `adam` is Adam (Kingma & Ba 2015, Algorithm 1) with the numbers of `optax.adam`, except that the
 derivative of √ν̂ is taken as 0 where ν̂ = 0: ν̂ = 0 only when every gradient so far was 0 (an
@@ -51,8 +52,12 @@ def target(inputs: str, s: Array, s_next: Array, Ts: Array) -> Array:
 
 
 def jacobian(model: eqx.nn.MLP, inputs: str, v_c: Array, s: Array, Ts: Array) -> Array:
-    """Ĵ = ∂q̂(k+1)/∂v_c (3×2) in the world frame."""
-    J = jax.jacfwd(lambda vc: model(features(inputs, vc, s)))(v_c)
+    """Ĵ = ∂q̂(k+1)/∂v_c (3×2) in the world frame, one forward-mode column per input: under
+    vmap, `jax.jacfwd`'s batch of both columns becomes small batched matrix products that XLA's
+    CPU runs 1.7–2.6× slower (issue 13, RESULTS.md)."""
+    f = lambda vc: model(features(inputs, vc, s))  # noqa: E731
+    e = jnp.eye(2, dtype=v_c.dtype)
+    J = jnp.stack([jax.jvp(f, (v_c,), (e[i],))[1] for i in range(2)], axis=-1)
     if inputs == "increment":
         return T_e(s[2]).T @ (Ts * J)
     return J
