@@ -246,13 +246,13 @@ def xla_counts(dtype: str = "float32", members: int = 1024) -> dict:
     rk4 = INTEGRATORS["rk4"]
 
     def substep(z, e_prev, v_c):
-        e_c = v_c - z[3:5]
+        e_c = v_c - jnp.stack([z[3], z[4]])
         tau = pd_torque(e_c, e_prev, dt, plat.loop, plat.robot)
-        d = jnp.zeros(2, z.dtype)
+        d = jnp.zeros(2, e_c.dtype)
         return rk4(lambda zz, tt: dynamics_cs(zz, tau, d, plat.robot))(z, 0.0, dt)
 
     z = jax.vmap(lambda q: _lift(jnp.concatenate([q, pb.v0])))(s0)
-    ev = jnp.zeros((members, 2), z.dtype)
+    ev = jnp.zeros((members, 2), s0.dtype)
     per = _cost(jax.jit(jax.vmap(period)).lower(etas, s0).compile())
     base = _cost(jax.jit(jax.vmap(init)).lower(etas, s0).compile())
     sub = _cost(jax.jit(jax.vmap(substep)).lower(z, ev, ev).compile())

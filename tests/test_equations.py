@@ -112,7 +112,7 @@ def test_dynamics_cs_is_dynamics_on_the_lifted_state():
         s = jnp.asarray(rng.normal(size=5))
         tau, d = jnp.asarray(rng.normal(size=2)), jnp.asarray(rng.normal(size=2))
         z = jnp.concatenate([s, jnp.stack([jnp.cos(s[2]), jnp.sin(s[2])])])
-        f = robot.dynamics_cs(z, tau, d, rob)
+        f = jnp.stack(robot.dynamics_cs(z, tau, d, rob))
         np.testing.assert_allclose(f[:5], robot.dynamics(s, tau, d, rob), rtol=1e-14)
         np.testing.assert_allclose(f[5:], [-np.sin(s[2]) * s[4], np.cos(s[2]) * s[4]], rtol=1e-14)
 

@@ -31,7 +31,7 @@ import jax.numpy as jnp
 from jax import Array, lax
 
 from .integrators import INTEGRATORS
-from .platform import AbstractPlatform, Disturbance, _lift, disturbance_at, measured
+from .platform import AbstractPlatform, Disturbance, _drop, _lift, disturbance_at, measured
 from .robot import B_bar_inv, Robot, dynamics_cs
 
 N_INPUTS = 7  # 1, v_c (2), v̇_c (2), v (2)
@@ -77,7 +77,7 @@ class DynamicNN(AbstractPlatform):
 
         carry = (_lift(s), (state.W, state.V))
         (z_next, (W, V)), taus = lax.scan(substep, carry, jnp.arange(n, dtype=s.dtype))
-        return z_next[:5], DynState(W, V, v_c), taus
+        return _drop(z_next), DynState(W, V, v_c), taus
 
     def log(self, state):
         return dict(W_norm=jnp.sqrt(jnp.sum(state.W**2) + jnp.sum(state.V**2)))

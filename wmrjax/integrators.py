@@ -1,6 +1,9 @@
 """Fixed-step integrators as higher-order functions (MODEL.md, "Time").
 
 `rk4(f)` and `euler(f)` take a vector field `f(s, t)` and return `step(s, t, dt) -> s_next`.
+The state may be an array or a pytree (the platforms carry a tuple of per-component scalars: under
+vmap each component is then one contiguous array over the members, and XLA's CPU fuses the stages
+without the concatenations a stacked state costs; issue 13, RESULTS.md).
 The closed loop holds the wheel torque over each step (a digital velocity loop), so `f` is smooth
 within a step and RK4 keeps its fourth order.
 """
@@ -9,17 +12,23 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+import jax
 from jax import Array
 
 VectorField = Callable[[Array, Array], Array]
 Step = Callable[[Array, Array, Array], Array]
 
 
+def _axpy(s, h, k):
+    """s + h k, leaf by leaf."""
+    return jax.tree.map(lambda s, k: s + h * k, s, k)
+
+
 def euler(f: VectorField) -> Step:
     """Explicit Euler: s + dt f(s, t)."""
 
     def step(s, t, dt):
-        return s + dt * f(s, t)
+        return _axpy(s, dt, f(s, t))
 
     return step
 
@@ -29,10 +38,12 @@ def rk4(f: VectorField) -> Step:
 
     def step(s, t, dt):
         k1 = f(s, t)
-        k2 = f(s + 0.5 * dt * k1, t + 0.5 * dt)
-        k3 = f(s + 0.5 * dt * k2, t + 0.5 * dt)
-        k4 = f(s + dt * k3, t + dt)
-        return s + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        k2 = f(_axpy(s, 0.5 * dt, k1), t + 0.5 * dt)
+        k3 = f(_axpy(s, 0.5 * dt, k2), t + 0.5 * dt)
+        k4 = f(_axpy(s, dt, k3), t + dt)
+        return jax.tree.map(
+            lambda s, a, b, c, d: s + (dt / 6.0) * (a + 2.0 * b + 2.0 * c + d), s, k1, k2, k3, k4
+        )
 
     return step
 

@@ -70,14 +70,21 @@ class AbstractPlatform(eqx.Module):
         return {}
 
 
-def _lift(s: Array) -> Array:
-    """The state integrated by `robot.dynamics_cs`: s with cos θ and sin θ appended."""
-    return jnp.concatenate([s, jnp.stack([jnp.cos(s[2]), jnp.sin(s[2])])])
+def _lift(s: Array) -> tuple:
+    """The state integrated by `robot.dynamics_cs`: the components of s, then cos θ and sin θ,
+    as a tuple of scalars (`integrators`)."""
+    return (s[0], s[1], s[2], s[3], s[4], jnp.cos(s[2]), jnp.sin(s[2]))
 
 
-def measured(z: Array, noise: Array | None, j: Array) -> Array:
+def _drop(z: tuple) -> Array:
+    """s = (x, y, θ, u, ω) from the lifted state."""
+    return jnp.stack(z[:5])
+
+
+def measured(z, noise: Array | None, j: Array) -> Array:
     """The velocity (u, ω) the platform's loop sees at substep j."""
-    return z[3:5] if noise is None else z[3:5] + noise[j.astype(jnp.int32)]
+    v = jnp.stack([z[3], z[4]])
+    return v if noise is None else v + noise[j.astype(jnp.int32)]
 
 
 class PDLoop(AbstractPlatform):
@@ -124,7 +131,7 @@ def period(
         return (step(z, t, dt), e_c), tau
 
     (z_next, e_last), taus = lax.scan(substep, (_lift(s), e_c_prev), jnp.arange(n, dtype=s.dtype))
-    return z_next[:5], e_last, taus
+    return _drop(z_next), e_last, taus
 
 
 class VelocityInput(AbstractPlatform):
@@ -147,7 +154,7 @@ class VelocityInput(AbstractPlatform):
             d = scale * disturbance_at(t, self.disturbance)
             u_dot = (th[2] * w**2 - th[3] * u + v_c[0]) / th[0] + d[0]
             w_dot = (-th[4] * u * w - th[5] * w + v_c[1]) / th[1] + d[1]
-            return jnp.stack([u * c, u * sn, w, u_dot, w_dot, -sn * w, c * w])
+            return (u * c, u * sn, w, u_dot, w_dot, -sn * w, c * w)
 
         step = INTEGRATORS[integrator](field)
 
@@ -155,7 +162,7 @@ class VelocityInput(AbstractPlatform):
             return step(z, t0 + j * dt, dt), None
 
         z, _ = lax.scan(substep, _lift(s), jnp.arange(n, dtype=s.dtype))
-        return z[:5], (), jnp.zeros((n, 2), s.dtype)  # no torques: its inputs are velocities
+        return _drop(z), (), jnp.zeros((n, 2), s.dtype)  # no torques: its inputs are velocities
 
 
 class Quiet(eqx.Module):

@@ -112,15 +112,14 @@ def dynamics(s: Array, tau: Array, d: Array, p: Robot) -> Array:
     )
 
 
-def dynamics_cs(z: Array, tau: Array, d: Array, p: Robot) -> Array:
+def dynamics_cs(z, tau: Array, d: Array, p: Robot) -> tuple:
     """The same motion on z = (x, y, θ, u, ω, c, s) with c = cos θ and s = sin θ carried as
     states (ċ = −s ω, ṡ = c ω): a vector field with no transcendental function, so that the
     4 n RK4 stages of a control period need none (`platform.period` resets c, s from θ once per
-    period)."""
+    period).  z is any sequence of the 7 components (`platform` carries a tuple); ż a tuple."""
     u, w, c, s = z[3], z[4], z[5], z[6]
-    return jnp.concatenate(
-        [jnp.stack([u * c, u * s, w]), v_dot(z[3:5], tau, d, p), jnp.stack([-s * w, c * w])]
-    )
+    v_d = v_dot(jnp.stack([u, w]), tau, d, p)
+    return (u * c, u * s, w, v_d[0], v_d[1], -s * w, c * w)
 
 
 def q_dot(s: Array, p: Robot) -> tuple[Array, Array]:
