@@ -30,6 +30,7 @@ import jax
 import jax.numpy as jnp
 import optax
 from jax import Array, lax
+from jax.flatten_util import ravel_pytree
 
 from .controllers import T_e
 from .jacobians import AbstractJacobian
@@ -83,21 +84,23 @@ class AdamState(NamedTuple):
 
 
 def adam(lr, b1: float = 0.9, b2: float = 0.999, eps: float = 1e-8):
-    """Adam as `optax.adam(lr)` computes it, with √ν̂ differentiable at 0 (module docstring)."""
+    """Adam as `optax.adam(lr)` computes it, with √ν̂ differentiable at 0 (module docstring), on
+    the weights raveled into one vector: under vmap that is one pass over a contiguous block per
+    member, not four small arrays whose last axis is 3 or 4 (1.08–1.14× the loop's speed; issue
+    13, RESULTS.md)."""
 
     def init(params):
-        zeros = jax.tree.map(jnp.zeros_like, params)
+        zeros = jnp.zeros_like(ravel_pytree(params)[0])
         return AdamState(jnp.zeros([], jnp.int32), zeros, zeros)
 
     def update(g, state, params=None):
-        mu = jax.tree.map(lambda g, m: (1 - b1) * g + b1 * m, g, state.mu)
-        nu = jax.tree.map(lambda g, v: (1 - b2) * g**2 + b2 * v, g, state.nu)
+        g, unravel = ravel_pytree(g)
+        mu = (1 - b1) * g + b1 * state.mu
+        nu = (1 - b2) * g**2 + b2 * state.nu
         count = state.count + 1
         c1, c2 = 1 - b1**count, 1 - b2**count
-        u = jax.tree.map(
-            lambda m, v: (m / c1.astype(m.dtype)) / (_sqrt(v / c2.astype(v.dtype)) + eps), mu, nu
-        )
-        return jax.tree.map(lambda x: -lr * x, u), AdamState(count, mu, nu)
+        u = (mu / c1.astype(mu.dtype)) / (_sqrt(nu / c2.astype(nu.dtype)) + eps)
+        return unravel(-lr * u), AdamState(count, mu, nu)
 
     return optax.GradientTransformation(init, update)
 
