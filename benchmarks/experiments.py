@@ -1,14 +1,20 @@
-"""Speed ideas of issue 13 tried without changing the package: each patches one piece in this
-process only, then times the 1024-member, 200-period sweep of `run.time_sweep` (best of 5) in
-float32 and float64.  Alternate the variants in fresh processes to see past the machine's noise:
+"""Speed ideas of issue 13, each timed beside the package in one process: the package's
+1024-member, 200-period sweep (`run.compile_sweep`) is compiled, then the variant's, and the two
+are timed in alternation (6 rounds, best of 2 calls each), so that the machine's drifting load
+falls on both alike.  Prints one JSON line per dtype: both speeds, ratio = package time /
+variant time (> 1: the variant is faster), both compile times and the largest relative
+difference of the members' MSEs.
 
-    for v in base "unroll 10" elementwise flat-adam base "unroll 10" elementwise flat-adam; do
-        python benchmarks/experiments.py $v; done
+    python benchmarks/experiments.py base             # the package against itself: the noise
+    python benchmarks/experiments.py "unroll 10"
+    python benchmarks/experiments.py at c5d207d       # an earlier commit's package
 
-- `base`: the package as it is;
+- `base`: nothing changed;
 - `unroll K`: `lax.scan(..., unroll=K)` over the substeps of `platform.period`;
 - `elementwise`: the network's `eqx.nn.Linear` layers as multiply-and-sum instead of `dot`;
-- `flat-adam`: Adam on the network's weights raveled into one vector (one pass, not four).
+- `columns`: the 2×2 products B̄ τ and B̄⁻¹ τ̄ of each substep written as columns, not `dot`;
+- `at REV`: the package as it was at commit REV (`git archive`, imported under another name);
+  the ratio then says how much faster the package is than it was (< 1: faster now).
 What they did is in benchmarks/RESULTS.md ("Ideas tested for speed").
 """
 
@@ -45,45 +51,84 @@ def patch(variant: list[str]) -> None:
             return y if self.bias is None else y + self.bias
 
         eqx.nn.Linear.__call__ = call
-    elif variant[0] == "flat-adam":
-        from jax.flatten_util import ravel_pytree
+    elif variant[0] == "columns":  # the 2x2 products of the substep as columns, no dot
+        import wmrjax.controllers as ctl
+        import wmrjax.robot as rb
 
-        import wmrjax.direct_model as dm
+        def v_dot(v, tau, d, p):
+            u, w = v[0], v[1]
+            B = rb.B_bar(p)
+            tau_bar = B[:, 0] * tau[0] + B[:, 1] * tau[1] + d
+            u_dot = p.a * w**2 + tau_bar[0] / p.m
+            w_dot = (tau_bar[1] - p.m * p.a * w * u) / (p.I_c + p.m * p.a**2)
+            return jnp.stack([u_dot, w_dot])
 
-        make = dm.adam
+        def pd_torque(e_c, e_c_prev, dt, loop, robot):
+            tau_bar = loop.kp * e_c + loop.kd * (e_c - e_c_prev) / dt
+            Bi = rb.B_bar_inv(robot)
+            tau = Bi[:, 0] * tau_bar[0] + Bi[:, 1] * tau_bar[1]
+            return jnp.clip(tau, -robot.tau_max, robot.tau_max)
 
-        def adam(lr, **kw):  # one Adam over all the weights as one flat vector
-            inner = make(lr, **kw)
-
-            def init(params):
-                return inner.init(ravel_pytree(params)[0])
-
-            def update(g, state, params=None):
-                flat, unravel = ravel_pytree(g)
-                u, state = inner.update(flat, state)
-                return unravel(u), state
-
-            return dm.optax.GradientTransformation(init, update)
-
-        dm.adam = adam
-    elif variant[0] != "base":
+        rb.v_dot = v_dot
+        ctl.pd_torque = pd_torque
+        wmrjax.platform.pd_torque = pd_torque
+    elif variant[0] not in ("base", "at"):
         raise SystemExit(f"experiments.py: unknown variant {' '.join(variant)!r}")
+
+
+def package_at(rev: str):
+    """The package as it was at commit `rev`, imported as `wmrjax_at` (its imports are relative)."""
+    import importlib
+    import io
+    import subprocess
+    import tarfile
+    import tempfile
+
+    out = Path(tempfile.mkdtemp(prefix="wmrjax_at_"))
+    tar = subprocess.run(
+        ["git", "-C", str(HERE.parent), "archive", rev, "wmrjax"], capture_output=True, check=True
+    ).stdout
+    tarfile.open(fileobj=io.BytesIO(tar)).extractall(out, filter="data")
+    (out / "wmrjax").rename(out / "wmrjax_at")
+    sys.path.insert(0, str(out))
+    return importlib.import_module("wmrjax_at")
 
 
 def main(argv=None) -> int:
     variant = (argv if argv is not None else sys.argv[1:]) or ["base"]
     variant = " ".join(variant).split()
+    import numpy as np
+
     import wmrjax
 
     wmrjax.setup()
-    patch(variant)
     sys.path.insert(0, str(HERE))
     import run as bench
 
-    for dtype in ("float32", "float64"):
-        r = bench.time_sweep(dtype, 1024, 200, repeats=5)
-        row = dict(variant=" ".join(variant), dtype=dtype, compile_s=r["compile_s"])
-        print(json.dumps(dict(row, periods_per_s=r["periods_per_s"])))
+    # the package and the variant compiled in this one process, then timed in alternation, so
+    # that the machine's drifting load falls on both alike; ratio = variant / package
+    dtypes, M, N, rounds = ("float32", "float64"), 1024, 200, 6
+    base = {d: bench.compile_sweep(d, M, N) for d in dtypes}
+    pkg = package_at(variant[1]) if variant[0] == "at" else None
+    patch(variant)
+    var = {d: bench.compile_sweep(d, M, N, pkg) for d in dtypes}
+    for d in dtypes:
+        tb, tv = [], []
+        for _ in range(rounds):
+            tb.append(bench.best_time(*base[d][:2], repeats=2))
+            tv.append(bench.best_time(*var[d][:2], repeats=2))
+        mb, mv = (np.asarray(c[0](c[1])) for c in (base[d], var[d]))
+        row = dict(
+            variant=" ".join(variant),
+            dtype=d,
+            package_periods_per_s=M * N / min(tb),
+            variant_periods_per_s=M * N / min(tv),
+            ratio=min(tb) / min(tv),
+            package_compile_s=base[d][2],
+            variant_compile_s=var[d][2],
+            max_rel_mse_diff=float(np.max(np.abs(mv - mb) / np.abs(mb))),
+        )
+        print(json.dumps(row))
     return 0
 
 

@@ -35,21 +35,24 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 
 
-def problem(dtype: str, periods: int):
-    import wmrjax
+def problem(dtype: str, periods: int, pkg=None):
+    """(config, problem) of the benchmark's workload; `pkg` the package module (by default
+    wmrjax; `experiments.py` passes an earlier commit's copy to time it beside this one)."""
+    if pkg is None:
+        import wmrjax as pkg
 
-    cfg = wmrjax.load(
+    cfg = pkg.load(
         ROOT / "configs" / "table1.toml",
         [f"sim.dtype='{dtype}'", "network.warmup=0", f"sim.duration={periods * 0.05}"],
     )
-    return cfg, wmrjax.to_problem(cfg)
+    return cfg, pkg.to_problem(cfg)
 
 
-def sweep_fn(pb):
+def sweep_fn(pb, pkg=None):
     import equinox as eqx
     import jax
 
-    from wmrjax.rollout import run
+    run = (pkg.rollout if pkg is not None else __import__("wmrjax.rollout").rollout).run
 
     def one(eta):
         return run(eqx.tree_at(lambda p: p.gains.law.eta, pb, eta), log=False).metrics.mse
@@ -57,30 +60,42 @@ def sweep_fn(pb):
     return jax.jit(jax.vmap(one))
 
 
-def time_sweep(dtype: str, members: int, periods: int, repeats: int = 3):
+def compile_sweep(dtype: str, members: int, periods: int, pkg=None):
+    """(compiled sweep, its η argument, compile seconds) of the `time_sweep` workload."""
     import jax
     import jax.numpy as jnp
     from jax.sharding import NamedSharding, PartitionSpec
 
     from wmrjax.studies import sweep
 
-    _, pb = problem(dtype, periods)
+    _, pb = problem(dtype, periods, pkg)
     eta = pb.gains.law.eta
     etas = eta * jnp.linspace(0.5, 2.0, members, dtype=eta.dtype)[:, None]
     m = sweep.mesh()
     if members % m.size == 0:  # shard the members over the devices, as `wmrjax sweep` does
         etas = jax.device_put(etas, NamedSharding(m, PartitionSpec("members")))
-    f = sweep_fn(pb)
+    f = sweep_fn(pb, pkg)
     t0 = time.perf_counter()
     compiled = f.lower(etas).compile()
-    t_compile = time.perf_counter() - t0
+    return compiled, etas, time.perf_counter() - t0
+
+
+def best_time(compiled, etas, repeats: int) -> float:
+    """The fastest of `repeats` calls, after one untimed call."""
+    import jax
+
     jax.block_until_ready(compiled(etas))
     ts = []
     for _ in range(repeats):
         t0 = time.perf_counter()
         jax.block_until_ready(compiled(etas))
         ts.append(time.perf_counter() - t0)
-    t = min(ts)
+    return min(ts)
+
+
+def time_sweep(dtype: str, members: int, periods: int, repeats: int = 5):
+    compiled, etas, t_compile = compile_sweep(dtype, members, periods)
+    t = best_time(compiled, etas, repeats)
     return dict(
         dtype=dtype,
         members=members,
@@ -158,9 +173,12 @@ def numpy_check(periods: int, members: int = 1024):
     t0 = time.perf_counter()
     scalar = [numpy_loop.run(dict(p, eta=e), net, periods)["mse"] for e in etas]
     t_scalar = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    vec = numpy_vectorised.run(p, net, periods, etas)["mse"]
-    t_vec = time.perf_counter() - t0
+    t_vec = []
+    for _ in range(3):  # best of 3, as wmrjax's times are best of several calls
+        t0 = time.perf_counter()
+        vec = numpy_vectorised.run(p, net, periods, etas)["mse"]
+        t_vec.append(time.perf_counter() - t0)
+    t_vec = min(t_vec)
     wm = np.asarray(sweep_fn(pb)(jax.numpy.asarray(etas)))
     scalar = np.asarray(scalar)
     return dict(
@@ -397,7 +415,9 @@ def main():
         "The same workload (every member its own η) three ways: the scalar numpy loop one member "
         "at a time (`benchmarks/numpy_loop.py`), the numpy loop vectorised over the members "
         "(`benchmarks/numpy_vectorised.py`), and wmrjax. numpy runs on one core (its elementwise "
-        f"kernels are single-threaded); wmrjax on {f64['devices']} devices (one per core).",
+        f"kernels are single-threaded); wmrjax on {f64['devices']} devices (one per core). "
+        "Times: the scalar loop once (a minute), the vectorised loop the best of 3 runs, wmrjax "
+        "the best of 5 calls after its compilation.",
         "",
         "| implementation | cores | control periods / s | wmrjax float64 is |",
         "|---|---|---|---|",
@@ -422,11 +442,14 @@ def main():
         f"{hand['flops']}: {hand['network']} for the network's training, Adam and Jacobian, "
         f"10 × {hand['substep']} for the substeps.",
         f"- XLA's cost analysis: {xla['substep_flops']:.0f} flops per substep (the hand count: "
-        f"{hand['substep']}), {xla['flops']:.0f} per member-period in all (`xla_counts`). The "
-        "two agree on the substeps and not on the rest: on this CPU, XLA's cost analysis does "
-        "not count the network's matrix products or its tanh (its transcendentals come out at "
-        f"{xla['transcendentals']:.0f} per period against {hand['transcendentals']} by hand), "
-        "so the hand count is the one used below.",
+        f"{hand['substep']}), {xla['flops']:.0f} per member-period in all (`xla_counts`). It "
+        "counts the kernels XLA runs after fusion: with the plant's state a tuple "
+        "(`platform.period`), each of the 7 components' kernels recomputes the RK4 stages it "
+        f"depends on, {xla['substep_flops'] / hand['substep']:.1f}× the equations' flops, work "
+        "the CPU does. It does not count the network's matrix products or its tanh (its "
+        f"transcendentals come out at {xla['transcendentals']:.0f} per period against "
+        f"{hand['transcendentals']} by hand), so the hand count of the equations is the one "
+        "used below.",
         f"- Attainable: a jitted fused multiply-add over a (2048, 1024) array reached "
         f"{peak / 1e9:.1f} GFLOP/s on this machine in the same run (`attainable_flops`).",
         f"- Achieved: {hand['flops']} flops × {f32['periods_per_s']:.3g} periods / s = "
