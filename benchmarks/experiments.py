@@ -12,6 +12,7 @@ difference of the members' MSEs.
 - `base`: nothing changed;
 - `unroll K`: `lax.scan(..., unroll=K)` over the substeps of `platform.period`;
 - `elementwise`: the network's `eqx.nn.Linear` layers as multiply-and-sum instead of `dot`;
+- `stacked-plant`: the plant's lifted state as one stacked 7-vector, as before commit ee6b43f;
 - `columns`: the 2×2 products B̄ τ and B̄⁻¹ τ̄ of each substep written as columns, not `dot`;
 - `at REV`: the package as it was at commit REV (`git archive`, imported under another name);
   the ratio then says how much faster the package is than it was (< 1: faster now).
@@ -72,6 +73,27 @@ def patch(variant: list[str]) -> None:
         rb.v_dot = v_dot
         ctl.pd_torque = pd_torque
         wmrjax.platform.pd_torque = pd_torque
+    elif variant[0] == "stacked-plant":  # the lifted state as one 7-vector (before ee6b43f)
+        import wmrjax.platform as pl
+        import wmrjax.robot as rb
+
+        def dynamics_cs(z, tau, d, p):
+            u, w, c, s = z[3], z[4], z[5], z[6]
+            return jnp.concatenate(
+                [
+                    jnp.stack([u * c, u * s, w]),
+                    rb.v_dot(z[3:5], tau, d, p),
+                    jnp.stack([-s * w, c * w]),
+                ]
+            )
+
+        def measured(z, noise, j):
+            return z[3:5] if noise is None else z[3:5] + noise[j.astype(jnp.int32)]
+
+        pl.dynamics_cs = dynamics_cs
+        pl.measured = measured
+        pl._lift = lambda s: jnp.concatenate([s, jnp.stack([jnp.cos(s[2]), jnp.sin(s[2])])])
+        pl._drop = lambda z: z[:5]
     elif variant[0] not in ("base", "at"):
         raise SystemExit(f"experiments.py: unknown variant {' '.join(variant)!r}")
 
