@@ -268,14 +268,17 @@ def test_network_features_and_adam_by_hand():
     np.testing.assert_array_equal(direct_model.features("increment", v_c, s), [0.6, 0.7, 0.4, 0.5])
     lr = jnp.asarray(1e-2)
     ours, ref = direct_model.adam(lr), optax.adam(lr)
-    p = jnp.ones(4)
+    # a pytree of the network's shapes: ours ravels it into one vector and back (issue 13)
+    p = {"W1": jnp.ones((16, 4)), "b1": jnp.ones(16), "W2": jnp.ones((3, 16)), "b2": jnp.ones(3)}
     so, sr = ours.init(p), ref.init(p)
     rng = np.random.default_rng(5)
     for _ in range(20):
-        g = jnp.asarray(rng.normal(size=4))
+        g = {k: jnp.asarray(rng.normal(size=v.shape)) for k, v in p.items()}
         uo, so = ours.update(g, so, p)
         ur, sr = ref.update(g, sr, p)
-        np.testing.assert_allclose(uo, ur, rtol=1e-14)
+        for k in p:
+            assert uo[k].shape == p[k].shape
+            np.testing.assert_allclose(uo[k], ur[k], rtol=1e-14)
 
 
 def test_the_square_runs_counter_clockwise():

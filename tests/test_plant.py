@@ -71,6 +71,17 @@ def test_observed_order(reference_solution, method, order):
     assert abs(slope - order) < 0.2, (slope, errs)
 
 
+@pytest.mark.parametrize("method", [rk4, euler])
+def test_a_tuple_state_integrates_as_the_array_does(method):
+    """The integrators map over a pytree state (the platforms carry a tuple of components) with
+    the array's arithmetic per leaf: the same numbers to the last bit, each run eagerly."""
+    s0, t, dt = jnp.asarray(S0), 0.3, 0.01
+    arr = method(f)(s0, t, dt)
+    tup = method(lambda z, tt: tuple(f(jnp.stack(z), tt)))(tuple(s0), t, dt)
+    assert isinstance(tup, tuple) and len(tup) == 5
+    np.testing.assert_array_equal(np.stack(tup), arr)
+
+
 def test_S_T_A_T_is_zero_at_random_poses():
     rng = np.random.default_rng(0)
     for _ in range(20):
