@@ -13,6 +13,8 @@ difference of the members' MSEs.
 - `unroll K`: `lax.scan(..., unroll=K)` over the substeps of `platform.period`;
 - `elementwise`: the network's `eqx.nn.Linear` layers as multiply-and-sum instead of `dot`;
 - `stacked-plant`: the plant's lifted state as one stacked 7-vector, as before commit ee6b43f;
+- `stage-barrier`: each RK4 stage behind `lax.optimization_barrier`, so that XLA computes it once
+  instead of in every component's kernel;
 - `columns`: the 2×2 products B̄ τ and B̄⁻¹ τ̄ of each substep written as columns, not `dot`;
 - `at REV`: the package as it was at commit REV (`git archive`, imported under another name);
   the ratio then says how much faster the package is than it was (< 1: faster now).
@@ -94,6 +96,29 @@ def patch(variant: list[str]) -> None:
         pl.measured = measured
         pl._lift = lambda s: jnp.concatenate([s, jnp.stack([jnp.cos(s[2]), jnp.sin(s[2])])])
         pl._drop = lambda z: z[:5]
+    elif variant[0] == "stage-barrier":  # each RK4 stage materialised: no recompute per output
+        import wmrjax.integrators as itg
+
+        bar = jax.lax.optimization_barrier
+
+        def rk4(f):
+            def step(s, t, dt):
+                k1 = bar(f(s, t))
+                k2 = bar(f(itg._axpy(s, 0.5 * dt, k1), t + 0.5 * dt))
+                k3 = bar(f(itg._axpy(s, 0.5 * dt, k2), t + 0.5 * dt))
+                k4 = f(itg._axpy(s, dt, k3), t + dt)
+                return jax.tree.map(
+                    lambda s, a, b, c, d: s + (dt / 6.0) * (a + 2.0 * b + 2.0 * c + d),
+                    s,
+                    k1,
+                    k2,
+                    k3,
+                    k4,
+                )
+
+            return step
+
+        itg.INTEGRATORS["rk4"] = rk4
     elif variant[0] not in ("base", "at"):
         raise SystemExit(f"experiments.py: unknown variant {' '.join(variant)!r}")
 
