@@ -15,6 +15,8 @@ difference of the members' MSEs.
 - `stacked-plant`: the plant's lifted state as one stacked 7-vector, as before commit ee6b43f;
 - `stage-barrier`: each RK4 stage behind `lax.optimization_barrier`, so that XLA computes it once
   instead of in every component's kernel;
+- `unrolled-linear`: the network's `eqx.nn.Linear` as a sum over the input's entries of the
+  weight's columns (no `dot`, no reduction);
 - `columns`: the 2×2 products B̄ τ and B̄⁻¹ τ̄ of each substep written as columns, not `dot`;
 - `at REV`: the package as it was at commit REV (`git archive`, imported under another name);
   the ratio then says how much faster the package is than it was (< 1: faster now).
@@ -51,6 +53,13 @@ def patch(variant: list[str]) -> None:
 
         def call(self, x, *, key=None):
             y = jnp.sum(self.weight * x[None, :], axis=-1)
+            return y if self.bias is None else y + self.bias
+
+        eqx.nn.Linear.__call__ = call
+    elif variant[0] == "unrolled-linear":  # W x as a sum over x's entries of W's columns
+
+        def call(self, x, *, key=None):
+            y = sum(self.weight[:, j] * x[j] for j in range(self.weight.shape[1]))
             return y if self.bias is None else y + self.bias
 
         eqx.nn.Linear.__call__ = call
