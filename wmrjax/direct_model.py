@@ -86,8 +86,8 @@ class AdamState(NamedTuple):
 def adam(lr, b1: float = 0.9, b2: float = 0.999, eps: float = 1e-8):
     """Adam as `optax.adam(lr)` computes it, with √ν̂ differentiable at 0 (module docstring), on
     the weights raveled into one vector: under vmap that is one pass over a contiguous block per
-    member, not four small arrays whose last axis is 3 or 4 (1.08–1.14× the loop's speed; issue
-    13, RESULTS.md)."""
+    member, not four small arrays whose last axis is 3 or 4 (about 1.2× the loop's speed in
+    float32; issue 13, RESULTS.md)."""
 
     def init(params):
         zeros = jnp.zeros_like(ravel_pytree(params)[0])
