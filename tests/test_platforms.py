@@ -50,13 +50,15 @@ def test_steady_state_under_a_held_reference():
     gains, coupled through θ3 and θ5), solved here by fixed-point iteration."""
     pb = problem("table1", *VI)
     t1, t2, t3, t4, t5, t6 = PIONEER
+    # compiled once: run eagerly, each call of the period's scan was traced and compiled anew
+    period = jax.jit(lambda s, v_c, t: pb.platform.period((), s, v_c, t, pb.Ts, pb.n)[0])
     for v_c in ([0.4, 0.0], [0.0, 0.6], [0.3, 0.5]):
         u, w = 0.0, 0.0
         for _ in range(200):
             u, w = (v_c[0] + t3 * w**2) / t4, v_c[1] / (t6 + t5 * u)
         s = jnp.zeros(5)
         for k in range(200):
-            s = pb.platform.period((), s, jnp.asarray(v_c), jnp.asarray(0.05 * k), pb.Ts, pb.n)[0]
+            s = period(s, jnp.asarray(v_c), jnp.asarray(0.05 * k))
         np.testing.assert_allclose(s[3:], [u, w], atol=1e-9)
 
 
