@@ -18,6 +18,8 @@ difference of the members' MSEs.
 - `unrolled-linear`: the network's `eqx.nn.Linear` as a sum over the input's entries of the
   weight's columns (no `dot`, no reduction);
 - `columns`: the 2×2 products B̄ τ and B̄⁻¹ τ̄ of each substep written as columns, not `dot`;
+- `kernels [REV]`: not a timing: the kernels XLA runs in a control period's and a substep's loop
+  body of the float32 sweep (the package's, or commit REV's), from its optimised HLO;
 - `at REV`: the package as it was at commit REV (`git archive`, imported under another name);
   the ratio then says how much faster the package is than it was (< 1: faster now).
 What they did is in benchmarks/RESULTS.md ("Ideas tested for speed").
@@ -150,6 +152,43 @@ def package_at(rev: str):
     return importlib.import_module("wmrjax_at")
 
 
+def kernels(hlo: str) -> dict:
+    """The kernels XLA's CPU runs (fusions, matrix products, copies, …: every instruction but
+    parameters, tuples, constants and bitcasts) in the loop body of a control period, the
+    module's largest, and in the substep loop nested in it, from an optimised HLO module."""
+    import collections
+    import re
+
+    comps, cur = {}, None
+    for line in hlo.splitlines():
+        head = re.match(r"^(?:ENTRY )?%(\S+) .*\{$", line)
+        if head:
+            cur = head.group(1)
+            comps[cur] = []
+        elif line.startswith("}"):
+            cur = None
+        elif cur:
+            comps[cur].append(line)
+
+    def bodies(lines):
+        return [
+            m.group(1) for m in (re.search(r" while\(.*?body=%([\w.\-]+)", x) for x in lines) if m
+        ]
+
+    def count(name):
+        ops = collections.Counter()
+        for line in comps[name]:
+            m = re.match(r"\s*(?:ROOT )?%\S+ = \S+ ([\w-]+)\(", line)
+            if m and m.group(1) not in ("parameter", "get-tuple-element", "tuple", "constant",
+                                        "bitcast"):  # fmt: skip
+                ops[m.group(1)] += 1
+        return dict(kernels=sum(ops.values()), by_op=dict(ops.most_common()))
+
+    every = [b for lines in comps.values() for b in bodies(lines)]
+    period = max(every, key=lambda b: count(b)["kernels"])
+    return dict(period=count(period), substep=count(bodies(comps[period])[0]))
+
+
 def main(argv=None) -> int:
     variant = (argv if argv is not None else sys.argv[1:]) or ["base"]
     variant = " ".join(variant).split()
@@ -160,6 +199,12 @@ def main(argv=None) -> int:
     wmrjax.setup()
     sys.path.insert(0, str(HERE))
     import run as bench
+
+    if variant[0] == "kernels":  # the kernels per loop body of the float32 sweep, not timed
+        pkg = package_at(variant[1]) if len(variant) > 1 else None
+        compiled = bench.compile_sweep("float32", 1024, 200, pkg)[0]
+        print(json.dumps(dict(variant=" ".join(variant), **kernels(compiled.as_text()))))
+        return 0
 
     # the package and the variant compiled in this one process, then timed in alternation, so
     # that the machine's drifting load falls on both alike; ratio = variant / package

@@ -55,7 +55,7 @@ def target(inputs: str, s: Array, s_next: Array, Ts: Array) -> Array:
 def jacobian(model: eqx.nn.MLP, inputs: str, v_c: Array, s: Array, Ts: Array) -> Array:
     """Ĵ = ∂q̂(k+1)/∂v_c (3×2) in the world frame, one forward-mode column per input: under
     vmap, `jax.jacfwd`'s batch of both columns becomes small batched matrix products that XLA's
-    CPU runs 1.7–2.6× slower (issue 13, RESULTS.md)."""
+    CPU runs slower (issue 13, benchmarks/RESULTS.md)."""
     f = lambda vc: model(features(inputs, vc, s))  # noqa: E731
     e = jnp.eye(2, dtype=v_c.dtype)
     J = jnp.stack([jax.jvp(f, (v_c,), (e[i],))[1] for i in range(2)], axis=-1)
