@@ -52,7 +52,10 @@ def sweep_fn(pb, pkg=None):
     import equinox as eqx
     import jax
 
-    run = (pkg.rollout if pkg is not None else __import__("wmrjax.rollout").rollout).run
+    if pkg is None:
+        import wmrjax as pkg
+
+    run = pkg.rollout.run
 
     def one(eta):
         return run(eqx.tree_at(lambda p: p.gains.law.eta, pb, eta), log=False).metrics.mse
