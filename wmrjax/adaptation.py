@@ -13,7 +13,8 @@ The update is an optax transformation: `optax.trace(β)` then `optax.scale(−η
 ΔK(n) = −η g(n) + β ΔK(n−1) for per-gain η and β.  The momentum holds the unprojected step.
 
 Gains are fixed or adaptive (`AbstractGains`): `Fixed(K0)` holds them; `Adaptive(K0, law,
-source)` moves them by this law, with J from a `jacobians.AbstractJacobian` source.
+source)` moves them by this law, with J from a `jacobians.AbstractJacobian` source.  Every array
+may carry a trailing member axis (`members`); optax's transformations here are elementwise.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from jax import Array
 
 from .controllers import T_e, dvc_dK
 from .jacobians import AbstractJacobian
+from .members import vecmat
 
 
 class Adaptation(eqx.Module):
@@ -40,14 +42,15 @@ class Adaptation(eqx.Module):
 
 def cost(e_p: Array, gamma: Array) -> Array:
     """F of Eq. 30 at one sample."""
-    return 0.5 * jnp.sum(gamma * e_p**2)
+    return 0.5 * jnp.sum(gamma * e_p**2, axis=0)
 
 
 def gain_gradient(
     e_p_next: Array, theta_next: Array, J: Array, e_p: Array, v_r: Array, gamma: Array
 ) -> Array:
     """∂F/∂K of Eq. 37 (3,)."""
-    return -(gamma * e_p_next) @ T_e(theta_next) @ J @ dvc_dK(e_p, v_r)
+    row = vecmat(vecmat(gamma * e_p_next, T_e(theta_next)), J)  # e_pᵀ Γ T_e J (2,)
+    return -vecmat(row, dvc_dK(e_p, v_r))
 
 
 def optimizer(ad: Adaptation) -> optax.GradientTransformation:

@@ -6,7 +6,8 @@
 
 The velocity loop works in (u, ω) coordinates (MODEL.md): e_c = v_c − v, the generalised input
 τ̄ = K_P e_c + K_D ė_c with ė_c a backward difference over one substep, mapped to wheel torques by
-τ = B̄⁻¹ τ̄ and clipped to the per-wheel limit.
+τ = B̄⁻¹ τ̄ and clipped to the per-wheel limit.  Every function takes one member's arrays or
+members-last batches of them (`members`).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import equinox as eqx
 import jax.numpy as jnp
 from jax import Array
 
+from .members import matvec, stack
 from .robot import B_bar_inv, Robot
 
 
@@ -34,12 +36,12 @@ def T_e(theta: Array) -> Array:
     """Rotation of Eq. 26 from the world frame into the robot frame."""
     c, s = jnp.cos(theta), jnp.sin(theta)
     z, o = jnp.zeros_like(c), jnp.ones_like(c)
-    return jnp.stack([jnp.stack([c, s, z]), jnp.stack([-s, c, z]), jnp.stack([z, z, o])])
+    return stack([stack([c, s, z]), stack([-s, c, z]), stack([z, z, o])])
 
 
 def tracking_error(q: Array, q_r: Array) -> Array:
     """e_p = T_e (q_r − q) with e_θ wrapped to (−π, π] (Eq. 26)."""
-    e = T_e(q[2]) @ (q_r - q)
+    e = matvec(T_e(q[2]), q_r - q)
     return e.at[2].set(wrap(q_r[2] - q[2]))
 
 
@@ -48,19 +50,17 @@ def backstepping(e_p: Array, v_r: Array, w_r: Array, K: Array) -> Array:
     e_x, e_y, e_th = e_p[0], e_p[1], e_p[2]
     u_c = v_r * jnp.cos(e_th) + K[0] * e_x
     w_c = w_r + K[1] * v_r * e_y + K[2] * v_r * jnp.sin(e_th)
-    return jnp.stack([u_c, w_c])
+    return stack([u_c, w_c])
 
 
 def dvc_dK(e_p: Array, v_r: Array) -> Array:
     """∂v_c/∂K of Eq. 35 (2×3)."""
     z = jnp.zeros_like(v_r)
-    return jnp.stack(
-        [jnp.stack([e_p[0], z, z]), jnp.stack([z, v_r * e_p[1], v_r * jnp.sin(e_p[2])])]
-    )
+    return stack([stack([e_p[0], z, z]), stack([z, v_r * e_p[1], v_r * jnp.sin(e_p[2])])])
 
 
 def pd_torque(e_c: Array, e_c_prev: Array, dt: Array, loop: VelocityLoop, robot: Robot) -> Array:
     """Wheel torques τ = clip(B̄⁻¹ (K_P e_c + K_D (e_c − e_c_prev)/dt)) (Eq. 28–29)."""
     tau_bar = loop.kp * e_c + loop.kd * (e_c - e_c_prev) / dt
-    tau = B_bar_inv(robot) @ tau_bar
+    tau = matvec(B_bar_inv(robot), tau_bar)
     return jnp.clip(tau, -robot.tau_max, robot.tau_max)

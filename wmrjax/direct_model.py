@@ -13,7 +13,8 @@ would bound the prediction; the targets here are scaled instead).  Two input/out
 The Jacobian is by forward-mode autodiff (`jax.jvp`, a column per input), which is Eq. 59–62
 for this network.  Training is one optax step per control period (Adam, or SGD as an option) on
 the squared error of the latest sample.  `Network` is the source of J that `rollout` trains and
-reads.
+reads.  The network's weights keep equinox's `eqx.nn.MLP` structure, but `forward` computes it,
+so that a members-last batch of weights (`members`) runs as one network per member.
 
 `adam` is Adam (Kingma & Ba 2015, Algorithm 1) with the numbers of `optax.adam`, except that the
 derivative of √ν̂ is taken as 0 where ν̂ = 0: ν̂ = 0 only when every gradient so far was 0 (an
@@ -30,10 +31,11 @@ import jax
 import jax.numpy as jnp
 import optax
 from jax import Array, lax
-from jax.flatten_util import ravel_pytree
 
+from . import members
 from .controllers import T_e
 from .jacobians import AbstractJacobian
+from .members import matmul, matvec, per_member, stack, transpose
 
 INPUTS = {"increment": 4, "command": 2}
 
@@ -42,25 +44,38 @@ def init(key: Array, inputs: str, hidden: int, dtype) -> eqx.nn.MLP:
     return eqx.nn.MLP(INPUTS[inputs], 3, hidden, depth=1, activation=jnp.tanh, key=key, dtype=dtype)
 
 
+def init_params(key: Array, inputs: str, hidden: int, dtype) -> eqx.nn.MLP:
+    """The network's array leaves drawn from `key`, or from each member's key, members last."""
+    return per_member(lambda k: eqx.filter(init(k, inputs, hidden, dtype), eqx.is_array), key)
+
+
+def forward(model: eqx.nn.MLP, x: Array) -> Array:
+    """q̂ = W₂ tanh(W₁ x + b₁) + b₂ (Eq. 53–55 with a linear output), `model(x)` written for
+    one member's arrays or members-last ones (`members`)."""
+    hidden, out = model.layers
+    h = model.activation(matvec(hidden.weight, x) + hidden.bias)
+    return model.final_activation(matvec(out.weight, h) + out.bias)
+
+
 def features(inputs: str, v_c: Array, s: Array) -> Array:
-    return jnp.concatenate([v_c, s[3:]]) if inputs == "increment" else v_c
+    return members.concatenate([v_c, s[3:]]) if inputs == "increment" else v_c
 
 
 def target(inputs: str, s: Array, s_next: Array, Ts: Array) -> Array:
     if inputs == "increment":
-        return T_e(s[2]) @ (s_next[:3] - s[:3]) / Ts
+        return matvec(T_e(s[2]), s_next[:3] - s[:3]) / Ts
     return s_next[:3]
 
 
 def jacobian(model: eqx.nn.MLP, inputs: str, v_c: Array, s: Array, Ts: Array) -> Array:
-    """Ĵ = ∂q̂(k+1)/∂v_c (3×2) in the world frame, one forward-mode column per input: under
-    vmap, `jax.jacfwd`'s batch of both columns becomes small batched matrix products that XLA's
-    CPU runs slower (issue 13, benchmarks/RESULTS.md)."""
-    f = lambda vc: model(features(inputs, vc, s))  # noqa: E731
-    e = jnp.eye(2, dtype=v_c.dtype)
-    J = jnp.stack([jax.jvp(f, (v_c,), (e[i],))[1] for i in range(2)], axis=-1)
+    """Ĵ = ∂q̂(k+1)/∂v_c (3×2) in the world frame, one forward-mode column per input (under vmap,
+    `jax.jacfwd`'s batch of both columns became small batched matrix products that XLA's CPU ran
+    slower; issue 13, benchmarks/RESULTS.md)."""
+    f = lambda vc: forward(model, features(inputs, vc, s))  # noqa: E731
+    e = [jnp.zeros_like(v_c).at[i].set(1) for i in range(2)]  # the basis, in v_c's shape
+    J = stack([jax.jvp(f, (v_c,), (e[i],))[1] for i in range(2)], axis=1)
     if inputs == "increment":
-        return T_e(s[2]).T @ (Ts * J)
+        return matmul(transpose(T_e(s[2])), Ts * J)
     return J
 
 
@@ -84,29 +99,31 @@ class AdamState(NamedTuple):
 
 
 def adam(lr, b1: float = 0.9, b2: float = 0.999, eps: float = 1e-8):
-    """Adam as `optax.adam(lr)` computes it, with √ν̂ differentiable at 0 (module docstring), on
-    the weights raveled into one vector: under vmap that is one pass over a contiguous block per
-    member, not four small arrays whose last axis is 3 or 4 (about 1.2× the loop's speed in
-    float32; issue 13, RESULTS.md)."""
+    """Adam as `optax.adam(lr)` computes it, with √ν̂ differentiable at 0 (module docstring), leaf
+    by leaf with one step count."""
 
     def init(params):
-        zeros = jnp.zeros_like(ravel_pytree(params)[0])
+        zeros = jax.tree.map(jnp.zeros_like, params)
         return AdamState(jnp.zeros([], jnp.int32), zeros, zeros)
 
     def update(g, state, params=None):
-        g, unravel = ravel_pytree(g)
-        mu = (1 - b1) * g + b1 * state.mu
-        nu = (1 - b2) * g**2 + b2 * state.nu
         count = state.count + 1
-        c1, c2 = 1 - b1**count, 1 - b2**count
-        u = (mu / c1.astype(mu.dtype)) / (_sqrt(nu / c2.astype(nu.dtype)) + eps)
-        return unravel(-lr * u), AdamState(count, mu, nu)
+        mu = jax.tree.map(lambda g, m: (1 - b1) * g + b1 * m, g, state.mu)
+        nu = jax.tree.map(lambda g, v: (1 - b2) * g**2 + b2 * v, g, state.nu)
+
+        def step(m, v):
+            c1, c2 = 1 - b1**count, 1 - b2**count
+            return -lr * ((m / c1.astype(m.dtype)) / (_sqrt(v / c2.astype(v.dtype)) + eps))
+
+        return jax.tree.map(step, mu, nu), AdamState(count, mu, nu)
 
     return optax.GradientTransformation(init, update)
 
 
 def loss(model: eqx.nn.MLP, x: Array, y: Array) -> Array:
-    return 0.5 * jnp.sum((model(x) - y) ** 2)
+    """½ |q̂ − y|², summed over the members of a members-last batch (each member's gradient is
+    its own)."""
+    return 0.5 * jnp.sum((forward(model, x) - y) ** 2)
 
 
 def train_step(model, opt_state, x: Array, y: Array, opt: optax.GradientTransformation):
@@ -151,10 +168,10 @@ class Network(AbstractJacobian):
         return eqx.partition(shape, lambda x: isinstance(x, jax.ShapeDtypeStruct))[1]
 
     def init(self, pb, key):
-        params = eqx.filter(init(key, self.inputs, self.hidden, pb.s0.dtype), eqx.is_array)
+        params = init_params(key, self.inputs, self.hidden, pb.s0.dtype)
         state = NetState(params, self.opt().init(params))
         if self.warmup > 0:
-            data = excitation_samples(pb, self, jax.random.fold_in(key, 1), self.warmup)
+            data = excitation_samples(pb, self, members.fold_in(key, 1), self.warmup)
 
             def body(st, d):
                 return self.learn(st, d["v_c"], d["s"], d["s_next"], pb.Ts)[0], None
@@ -185,11 +202,11 @@ def excitation_samples(pb, net: Network, key: Array, periods: int) -> dict:
     dtype = pb.s0.dtype
     dist = pb.platform.disturbance
     platform = eqx.tree_at(lambda p: p.disturbance.d, pb.platform, jnp.zeros_like(dist.d))
-    u = jax.random.uniform(key, (periods // net.hold + 1, 2), dtype)
+    u = per_member(lambda k: jax.random.uniform(k, (periods // net.hold + 1, 2), dtype), key)
     lo, hi = net.excitation.u_range[0], net.excitation.u_range[1]
-    cmds = jnp.stack([lo + (hi - lo) * u[:, 0], net.excitation.w_max * (2 * u[:, 1] - 1)], 1)
-    s0 = pb.s0
-    state0 = platform.init(jax.random.key(pb.seed), s0, s0[3:])  # at rest: e_c(−1) = 0
+    cmds = stack([lo + (hi - lo) * u[:, 0], net.excitation.w_max * (2 * u[:, 1] - 1)], 1)
+    s0 = members.spread(pb.s0, members.members_of(key))  # each member's, as the scan carries it
+    state0 = platform.init(members.key(pb.seed), s0, s0[3:])  # at rest: e_c(−1) = 0
 
     def body(c, k):
         s, st = c

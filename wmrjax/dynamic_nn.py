@@ -20,7 +20,8 @@ paper, whose gains are not used here.  The nominal model is the robot with a sta
 The law runs, and the weights are tuned (explicit Euler), at every substep; v̇_c is the backward
 difference of the held command over one period, so the platform's state is (Ŵ, V̂, the last
 command).  With the network off (`network = false`) it is the computed-torque backstepping
-controller of the nominal model alone (no network, no robustifying term).
+controller of the nominal model alone (no network, no robustifying term).  Every array may carry
+a trailing member axis (`members`).
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ import jax.numpy as jnp
 from jax import Array, lax
 
 from .integrators import INTEGRATORS
+from .members import concatenate, matvec, norm2, outer, per_member, stack, vecmat
 from .platform import AbstractPlatform, Disturbance, _drop, _lift, disturbance_at, measured
 from .robot import B_bar_inv, Robot, dynamics_cs
 
@@ -59,7 +61,9 @@ class DynamicNN(AbstractPlatform):
     hidden: int = eqx.field(static=True, default=10)
 
     def init(self, key, s, v_c_prev):
-        W, V = init_weights(jax.random.fold_in(key, 2), self.hidden, s.dtype)
+        W, V = per_member(
+            lambda k: init_weights(jax.random.fold_in(k, 2), self.hidden, s.dtype), key
+        )
         return DynState(W, V, v_c_prev)  # v̇_c(0) = 0 when v_c_prev is the first command
 
     def period(self, state, s, v_c, t0, Ts, n, integrator="rk4", noise=None):
@@ -80,7 +84,7 @@ class DynamicNN(AbstractPlatform):
         return _drop(z_next), DynState(W, V, v_c), taus
 
     def log(self, state):
-        return dict(W_norm=jnp.sqrt(jnp.sum(state.W**2) + jnp.sum(state.V**2)))
+        return dict(W_norm=jnp.sqrt(norm2(state.W, 2) + norm2(state.V, 2)))
 
 
 def init_weights(key: Array, hidden: int, dtype) -> tuple[Array, Array]:
@@ -94,7 +98,7 @@ def nominal(c: DynamicNN, v: Array, v_c: Array, vc_dot: Array) -> Array:
     """f_0(x) = M̄_0 v̇_c + V̄_m,0(v) v_c from the nominal parameters (Eq. 25)."""
     I0 = c.I0 + c.m0 * c.a0**2
     w = v[1]
-    return jnp.stack(
+    return stack(
         [c.m0 * vc_dot[0] - c.m0 * c.a0 * w * v_c[1], I0 * vc_dot[1] + c.m0 * c.a0 * w * v_c[0]]
     )
 
@@ -102,13 +106,13 @@ def nominal(c: DynamicNN, v: Array, v_c: Array, vc_dot: Array) -> Array:
 def torque(c: DynamicNN, W: Array, V: Array, v: Array, v_c: Array, vc_dot: Array, robot: Robot):
     """(τ wheel torques, x̄, σ̂, e_c) for one substep."""
     e_c = v_c - v
-    x = jnp.concatenate([jnp.ones(1, v.dtype), v_c, vc_dot, v])
-    sig = jnp.tanh(x @ V)
+    x = concatenate([jnp.ones_like(v[:1]), v_c, vc_dot, v])
+    sig = jnp.tanh(vecmat(x, V))
     tau_bar = c.K4 * e_c + nominal(c, v, v_c, vc_dot)
     if c.network:
-        Z = jnp.sqrt(jnp.sum(W**2) + jnp.sum(V**2))  # ‖Ẑ‖_F
-        tau_bar = tau_bar + W.T @ _biased(sig) + c.K_Z * (Z + c.Z_M) * e_c
-    tau = jnp.clip(B_bar_inv(robot) @ tau_bar, -robot.tau_max, robot.tau_max)
+        Z = jnp.sqrt(norm2(W, 2) + norm2(V, 2))  # ‖Ẑ‖_F
+        tau_bar = tau_bar + vecmat(_biased(sig), W) + c.K_Z * (Z + c.Z_M) * e_c
+    tau = jnp.clip(matvec(B_bar_inv(robot), tau_bar), -robot.tau_max, robot.tau_max)
     return tau, x, sig, e_c
 
 
@@ -117,13 +121,13 @@ def tune(c: DynamicNN, W: Array, V: Array, x: Array, sig: Array, e_c: Array, dt:
     if not c.network:
         return W, V
     dsig = 1.0 - sig**2
-    norm = jnp.sqrt(jnp.sum(e_c**2))
-    lin = _biased(dsig * (x @ V), bias=0.0)  # σ̄' V̂ᵀ x̄: the bias row does not depend on V̂
-    W_dot = c.F * (jnp.outer(_biased(sig), e_c) - jnp.outer(lin, e_c)) - c.kappa * c.F * norm * W
-    V_dot = c.G * jnp.outer(x, dsig * (W[1:] @ e_c)) - c.kappa * c.G * norm * V
+    norm = jnp.sqrt(norm2(e_c))
+    lin = _biased(dsig * vecmat(x, V), bias=0.0)  # σ̄' V̂ᵀ x̄: the bias row does not depend on V̂
+    W_dot = c.F * (outer(_biased(sig), e_c) - outer(lin, e_c)) - c.kappa * c.F * norm * W
+    V_dot = c.G * outer(x, dsig * matvec(W[1:], e_c)) - c.kappa * c.G * norm * V
     return W + dt * W_dot, V + dt * V_dot
 
 
 def _biased(h: Array, bias: float = 1.0) -> Array:
     """σ̄ = (1, σ): the hidden layer's outputs with the bias unit first."""
-    return jnp.concatenate([jnp.full((1,), bias, h.dtype), h])
+    return jnp.concatenate([jnp.full_like(h[:1], bias), h])

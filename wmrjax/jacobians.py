@@ -38,6 +38,7 @@ import jax
 import jax.numpy as jnp
 from jax import Array
 
+from . import members
 from .platform import PDLoop, VelocityInput
 from .robot import S_A, M_bar_diag
 
@@ -117,7 +118,7 @@ class Nominal(AbstractJacobian):
             t0 = jnp.zeros_like(obs.Ts)  # the model has no disturbance: its clock is unused
             return model.period(memory, s, vc, t0, obs.Ts, pb.n, pb.integrator)[0][:3]
 
-        return jax.jacfwd(pose_next)(obs.v_c), obs.v_c
+        return members.jacfwd(pose_next, obs.v_c), obs.v_c
 
 
 def nominal_model(platform: PDLoop | VelocityInput, error: Array):
@@ -148,7 +149,7 @@ def linearise(sources, period_fn, v_c):
         out = period_fn(vc)
         return out[0][:3], out
 
-    J, out = jax.jacfwd(pose_next, has_aux=True)(v_c)
+    J, out = members.jacfwd(pose_next, v_c, has_aux=True)
     return out, J
 
 
@@ -165,9 +166,9 @@ def analytic(platform: PDLoop | VelocityInput, theta: Array, Ts: Array) -> Array
     diag(T_s/m, T_s/(I_c + m a²)) K_P, or, on the velocity-input model, whose u̇ and ω̇ take
     u_ref/θ1 and ω_ref/θ2, diag(T_s/θ1, T_s/θ2)."""
     if isinstance(platform, VelocityInput):
-        return (Ts * S_A(theta)) @ jnp.diag(Ts / platform.theta[:2])
-    dv_dtau = jnp.diag(Ts / M_bar_diag(platform.robot))
-    return (Ts * S_A(theta)) @ dv_dtau @ jnp.diag(platform.loop.kp)
+        return (Ts * S_A(theta)) * (Ts / platform.theta[:2])[None]  # columns × the diagonal
+    dv_dtau = Ts / M_bar_diag(platform.robot)
+    return (Ts * S_A(theta)) * dv_dtau[None] * platform.loop.kp[None]
 
 
 def compare(log: dict, gamma) -> dict:

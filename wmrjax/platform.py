@@ -21,6 +21,7 @@ A bounded generalised disturbance d(t) enters Eq. 25 over a time window (on `Vel
 the accelerations d_u/m and d_ω/(I_c + m a²) it would give the [robot]).  Velocity measurement
 noise (`VelocityNoise`) is added to the velocity the platform's loop measures at each substep
 (a `VelocityInput` robot's loop is inside its identified model: only the network sees noise).
+Every array may carry a trailing member axis (`members`).
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ from jax import Array, lax
 
 from .controllers import VelocityLoop, pd_torque
 from .integrators import INTEGRATORS
+from .members import per_member, stack
 from .robot import M_bar_diag, Robot, dynamics_cs
 
 
@@ -78,12 +80,12 @@ def _lift(s: Array) -> tuple:
 
 def _drop(z: tuple) -> Array:
     """s = (x, y, θ, u, ω) from the lifted state."""
-    return jnp.stack(z[:5])
+    return stack(z[:5])
 
 
 def measured(z, noise: Array | None, j: Array) -> Array:
     """The velocity (u, ω) the platform's loop sees at substep j."""
-    v = jnp.stack([z[3], z[4]])
+    v = stack([z[3], z[4]])
     return v if noise is None else v + noise[j.astype(jnp.int32)]
 
 
@@ -162,7 +164,7 @@ class VelocityInput(AbstractPlatform):
             return step(z, t0 + j * dt, dt), None
 
         z, _ = lax.scan(substep, _lift(s), jnp.arange(n, dtype=s.dtype))
-        return _drop(z), (), jnp.zeros((n, 2), s.dtype)  # no torques: its inputs are velocities
+        return _drop(z), (), jnp.zeros((n, 2, *s.shape[1:]), s.dtype)  # no torques: it takes v_c
 
 
 class Quiet(eqx.Module):
@@ -174,10 +176,13 @@ class Quiet(eqx.Module):
 
 class VelocityNoise(eqx.Module):
     """Gaussian noise of std (σ_u, σ_ω) on the velocity measured at each substep; period k's
-    draw comes from the run's key folded with 3, then k."""
+    draw comes from the run's key folded with 3, then k: (n, 2), members last (n, 2, M)."""
 
     std: Array  # (2,)
 
     def draw(self, key: Array, k: Array, n: int, dtype):
-        key = jax.random.fold_in(jax.random.fold_in(key, 3), k)
-        return self.std * jax.random.normal(key, (n, 2), dtype)
+        def normal(key):
+            key = jax.random.fold_in(jax.random.fold_in(key, 3), k)
+            return jax.random.normal(key, (n, 2), dtype)
+
+        return self.std[None] * per_member(normal, key)

@@ -8,7 +8,8 @@ unicycle kinematics, with the derivatives taken by forward-mode autodiff of p:
 Eq. 26, and logs are unwrapped on the host (`metrics.unwrap`), so the winding of a multi-lap circle
 costs nothing.
 
-The kind is an integer array leaf chosen with `lax.switch`, so a sweep may mix kinds.  Keys:
+The kind is an integer array leaf chosen with `lax.switch`, so a sweep may mix kinds.  Every array
+may carry a trailing member axis (`members`).  Keys:
     linear   p = p0 + v t (cos φ, sin φ)
     sinusoid p = p0 + (v t, A sin(2π t / P))
     circle   p = p0 + r (sin(v t / r), 1 − cos(v t / r))          (starts at p0 heading +x)
@@ -22,6 +23,8 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 from jax import Array, lax
+
+from .members import select, stack
 
 KINDS = ("linear", "sinusoid", "circle", "square", "figure8")
 
@@ -41,16 +44,16 @@ class Reference(eqx.Module):
 
 
 def _linear(t, r):
-    return r.speed * t * jnp.stack([jnp.cos(r.heading), jnp.sin(r.heading)])
+    return r.speed * t * stack([jnp.cos(r.heading), jnp.sin(r.heading)])
 
 
 def _sinusoid(t, r):
-    return jnp.stack([r.speed * t, r.amplitude * jnp.sin(2 * jnp.pi * t / r.period)])
+    return stack([r.speed * t, r.amplitude * jnp.sin(2 * jnp.pi * t / r.period)])
 
 
 def _circle(t, r):
     phi = r.speed * t / r.radius
-    return r.radius * jnp.stack([jnp.sin(phi), 1 - jnp.cos(phi)])
+    return r.radius * stack([jnp.sin(phi), 1 - jnp.cos(phi)])
 
 
 def _square(t, r):
@@ -62,34 +65,57 @@ def _square(t, r):
     alpha = jnp.clip((sigma - ell) / rho, 0.0, 0.5 * jnp.pi)
     local = jnp.where(
         sigma < ell,
-        jnp.stack([sigma, jnp.zeros_like(sigma)]),
-        jnp.stack([ell + rho * jnp.sin(alpha), rho * (1 - jnp.cos(alpha))]),
+        stack([sigma, jnp.zeros_like(sigma)]),
+        stack([ell + rho * jnp.sin(alpha), rho * (1 - jnp.cos(alpha))]),
     )
     # start of segment i: sum of the rotated displacements (ℓ + ρ, ρ) of the segments before it
-    d = jnp.stack([ell + rho, rho])
-    starts = [jnp.zeros(2, d.dtype)]
+    d = stack([ell + rho, rho])
+    starts = [jnp.zeros_like(d)]
     for j in range(3):
-        starts.append(starts[-1] + _rot(j * 0.5 * jnp.pi) @ d)
-    start = jnp.stack(starts)[i.astype(jnp.int32)]
-    return start + _rot(i * 0.5 * jnp.pi) @ local
+        starts.append(starts[-1] + _rotate(j * 0.5 * jnp.pi, d))
+    idx = jnp.clip(i.astype(jnp.int32), 0, 3)  # as indexing would clamp it
+    start = select(idx, starts)
+    return start + _rotate(i * 0.5 * jnp.pi, local)
 
 
 def _figure8(t, r):
     w = 2 * jnp.pi * t / r.period
-    return r.amplitude * jnp.stack([jnp.sin(w), jnp.sin(w) * jnp.cos(w)])
+    return r.amplitude * stack([jnp.sin(w), jnp.sin(w) * jnp.cos(w)])
 
 
-def _rot(phi):
+def _rotate(phi, v):
+    """v (2, ...) rotated by phi."""
     c, s = jnp.cos(phi), jnp.sin(phi)
-    return jnp.stack([jnp.stack([c, -s]), jnp.stack([s, c])])
+    return stack([c * v[0] - s * v[1], s * v[0] + c * v[1]])
 
 
-_PATHS = (_linear, _sinusoid, _circle, _square, _figure8)
+def _members(t, r) -> tuple:
+    """The member axes of p(t): those of t and of every path parameter (members last)."""
+    scalars = (r.speed, r.heading, r.amplitude, r.period, r.radius, r.side, r.corner_radius)
+    return jnp.broadcast_shapes(jnp.shape(t), jnp.shape(r.p0)[1:], *map(jnp.shape, scalars))
+
+
+def _widened(f):
+    """f with its p(t) broadcast over every member axis of the reference, so that all kinds give
+    one shape (`lax.switch` needs it; a kind reads only some of the parameters)."""
+
+    def g(t, r):
+        return jnp.broadcast_to(f(t, r), (2, *_members(t, r)))
+
+    return g
+
+
+_PATHS = tuple(map(_widened, (_linear, _sinusoid, _circle, _square, _figure8)))
 
 
 def path(t: Array, ref: Reference) -> Array:
-    """p(t) = (x_r, y_r)."""
-    return ref.p0 + lax.switch(ref.kind, _PATHS, t, ref)
+    """p(t) = (x_r, y_r).  A kind per member (members last) evaluates every kind and selects,
+    as `jax.vmap` of `lax.switch` with a batched index does."""
+    if jnp.ndim(ref.kind) == 0:
+        return ref.p0 + lax.switch(ref.kind, _PATHS, t, ref)
+    ps = [f(t, ref) for f in _PATHS]
+    kind = jnp.clip(ref.kind.astype(jnp.int32), 0, len(ps) - 1)  # as lax.switch clamps it
+    return ref.p0 + select(kind, ps)
 
 
 def evaluate(t: Array, ref: Reference) -> tuple[Array, Array, Array]:
@@ -103,4 +129,4 @@ def evaluate(t: Array, ref: Reference) -> tuple[Array, Array, Array]:
     theta_r = jnp.arctan2(p_dot[1], p_dot[0])
     v_r = jnp.sqrt(speed2)
     w_r = (p_dot[0] * p_ddot[1] - p_dot[1] * p_ddot[0]) / speed2
-    return jnp.stack([p[0], p[1], theta_r]), v_r, w_r
+    return stack([p[0], p[1], theta_r]), v_r, w_r

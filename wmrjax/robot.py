@@ -19,6 +19,8 @@ import jax
 import jax.numpy as jnp
 from jax import Array
 
+from .members import matvec, stack
+
 
 class Robot(eqx.Module):
     """Physical parameters as array leaves, so they can be traced, vmapped and differentiated."""
@@ -35,20 +37,20 @@ def S_A(theta: Array) -> Array:
     """Kinematic matrix of the tracked point A (Eq. 42 with a = 0): (ẋ, ẏ, θ̇) = S_A(θ) (u, ω)."""
     c, s = jnp.cos(theta), jnp.sin(theta)
     z, o = jnp.zeros_like(c), jnp.ones_like(c)
-    return jnp.stack([jnp.stack([c, z]), jnp.stack([s, z]), jnp.stack([z, o])])
+    return stack([stack([c, z]), stack([s, z]), stack([z, o])])
 
 
 def S(q: Array, p: Robot) -> Array:
     """Forward kinematic matrix of Eq. 13 (5×2): q̇ = S(q) (u, ω) for q of Eq. 1."""
     c, s = jnp.cos(q[2]), jnp.sin(q[2])
     z, o = jnp.zeros_like(c), jnp.ones_like(c)
-    return jnp.stack(
+    return stack(
         [
-            jnp.stack([c, -p.a * s]),
-            jnp.stack([s, p.a * c]),
-            jnp.stack([z, o]),
-            jnp.stack([o / p.R, p.L / p.R]),
-            jnp.stack([o / p.R, -p.L / p.R]),
+            stack([c, -p.a * s]),
+            stack([s, p.a * c]),
+            stack([z, o]),
+            stack([o / p.R, p.L / p.R]),
+            stack([o / p.R, -p.L / p.R]),
         ]
     )
 
@@ -57,11 +59,11 @@ def A(q: Array, p: Robot) -> Array:
     """Constraint matrix of Eq. 8 (3×5): A(q) q̇ = 0 (Eq. 7) for no lateral slip and pure rolling."""
     c, s = jnp.cos(q[2]), jnp.sin(q[2])
     z = jnp.zeros_like(c)
-    return jnp.stack(
+    return stack(
         [
-            jnp.stack([-s, c, -p.a + z, z, z]),
-            jnp.stack([c, s, p.L + z, -p.R + z, z]),
-            jnp.stack([c, s, -p.L + z, z, -p.R + z]),
+            stack([-s, c, -p.a + z, z, z]),
+            stack([c, s, p.L + z, -p.R + z, z]),
+            stack([c, s, -p.L + z, z, -p.R + z]),
         ]
     )
 
@@ -69,46 +71,46 @@ def A(q: Array, p: Robot) -> Array:
 def com_position(pose: Array, p: Robot) -> Array:
     """Centre of mass C, `a` ahead of A along the heading (its velocity is Eq. 13's first rows)."""
     x, y, theta = pose[0], pose[1], pose[2]
-    return jnp.stack([x + p.a * jnp.cos(theta), y + p.a * jnp.sin(theta)])
+    return stack([x + p.a * jnp.cos(theta), y + p.a * jnp.sin(theta)])
 
 
 def wheel_rates(v: Array, p: Robot) -> Array:
     """(φ̇_r, φ̇_l) from (u, ω), the inverse of Eq. 2–3."""
     u, w = v[0], v[1]
-    return jnp.stack([(u + p.L * w) / p.R, (u - p.L * w) / p.R])
+    return stack([(u + p.L * w) / p.R, (u - p.L * w) / p.R])
 
 
 def B_bar(p: Robot) -> Array:
     """Input matrix of Eq. 24–25: generalised input τ̄ = B̄ τ, B̄ = (1/R) [[1, 1], [L, −L]]."""
     o = jnp.ones_like(p.L)
-    return jnp.stack([jnp.stack([o, o]), jnp.stack([p.L, -p.L])]) / p.R
+    return stack([stack([o, o]), stack([p.L, -p.L])]) / p.R
 
 
 def B_bar_inv(p: Robot) -> Array:
     """B̄⁻¹ = (R/2) [[1, 1/L], [1, −1/L]], maps a generalised input τ̄ to wheel torques τ."""
     o = jnp.ones_like(p.L)
-    return 0.5 * p.R * jnp.stack([jnp.stack([o, o / p.L]), jnp.stack([o, -o / p.L])])
+    return 0.5 * p.R * stack([stack([o, o / p.L]), stack([o, -o / p.L])])
 
 
 def M_bar_diag(p: Robot) -> Array:
     """Diagonal of the reduced inertia matrix of Eq. 25: (m, I_c + m a²)."""
-    return jnp.stack([p.m, p.I_c + p.m * p.a**2])
+    return stack([p.m, p.I_c + p.m * p.a**2])
 
 
 def v_dot(v: Array, tau: Array, d: Array, p: Robot) -> Array:
     """(u̇, ω̇) of Eq. 25; it does not depend on the pose."""
     u, w = v[0], v[1]
-    tau_bar = B_bar(p) @ tau + d
+    tau_bar = matvec(B_bar(p), tau) + d
     u_dot = p.a * w**2 + tau_bar[0] / p.m
     w_dot = (tau_bar[1] - p.m * p.a * w * u) / (p.I_c + p.m * p.a**2)
-    return jnp.stack([u_dot, w_dot])
+    return stack([u_dot, w_dot])
 
 
 def dynamics(s: Array, tau: Array, d: Array, p: Robot) -> Array:
     """ṡ for s = (x, y, θ, u, ω): unicycle kinematics of A and the dynamics of Eq. 25."""
     theta, u, w = s[2], s[3], s[4]
     return jnp.concatenate(
-        [jnp.stack([u * jnp.cos(theta), u * jnp.sin(theta), w]), v_dot(s[3:], tau, d, p)]
+        [stack([u * jnp.cos(theta), u * jnp.sin(theta), w]), v_dot(s[3:], tau, d, p)]
     )
 
 
@@ -118,7 +120,7 @@ def dynamics_cs(z, tau: Array, d: Array, p: Robot) -> tuple:
     4 n RK4 stages of a control period need none (`platform.period` resets c, s from θ once per
     period).  z is any sequence of the 7 components (`platform` carries a tuple); ż a tuple."""
     u, w, c, s = z[3], z[4], z[5], z[6]
-    v_d = v_dot(jnp.stack([u, w]), tau, d, p)
+    v_d = v_dot(stack([u, w]), tau, d, p)
     return (u * c, u * s, w, v_d[0], v_d[1], -s * w, c * w)
 
 

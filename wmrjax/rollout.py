@@ -13,7 +13,8 @@ The variants are types, not flags: `Problem.platform` (`platform.AbstractPlatfor
 and `Problem.sensor` (`platform.Quiet` or `VelocityNoise`).  Errors, metrics and logs use the
 samples k = 0 … N−1.  The scan carry (`Carry`) holds the plant state, the platform's own state,
 the gains with their optimizer state, each source's state and running sums (`Acc`), so a run is
-pure and jit-able and a sweep is `vmap` of it.  `run` returns a `Rollout(metrics, final, log)`;
+pure and jit-able; a sweep is `vmap` of it, or `sweep`, which runs the members in one loop with
+the member axis last (`members`).  `run` returns a `Rollout(metrics, final, log)`;
 `run(pb, log=False)` keeps only the running sums, so memory does not grow with the horizon.
 """
 
@@ -27,9 +28,11 @@ import jax
 import jax.numpy as jnp
 from jax import Array, lax
 
+from . import members
 from .adaptation import AbstractGains, GainState
 from .controllers import backstepping, tracking_error
 from .jacobians import Observation, linearise
+from .members import members_of
 from .platform import AbstractPlatform, Quiet, VelocityNoise
 from .references import Reference, evaluate
 
@@ -53,7 +56,7 @@ class Problem(eqx.Module):
 
     @property
     def s0(self) -> Array:
-        return jnp.concatenate([self.q0, self.v0])
+        return members.concatenate([self.q0, self.v0])
 
 
 class Acc(NamedTuple):
@@ -121,21 +124,21 @@ def _accumulate(acc: Acc, e_tr, v_c, s, v_made) -> Acc:
         smc_w=acc.smc_w + jnp.abs(v_c[1]),
         smc_u_meas=acc.smc_u_meas + jnp.abs(s[3]),
         smc_w_meas=acc.smc_w_meas + jnp.abs(s[4]),
-        smooth=acc.smooth + jnp.sum((v_made - acc.v_prev) ** 2),
+        smooth=acc.smooth + jnp.sum((v_made - acc.v_prev) ** 2, axis=0),
         v_prev=v_made,
-        finite=acc.finite & jnp.all(jnp.isfinite(s)),
+        finite=acc.finite & jnp.all(jnp.isfinite(s), axis=0),
     )
 
 
 def init(pb: Problem, record: tuple = ()) -> Carry:
     """The carry before period 0."""
     dtype = pb.s0.dtype
-    key = jax.random.key(pb.seed)
-    q_r, v_r, w_r = evaluate(jnp.zeros((), dtype), pb.ref)
+    key = members.key(pb.seed)  # one per member, members last (`sweep`)
+    z = jnp.zeros(members_of(key), dtype)
+    q_r, v_r, w_r = evaluate(z, pb.ref)
     gains = pb.gains.init()
     v_c0 = backstepping(tracking_error(pb.q0, q_r), v_r, w_r, gains.K)
-    z = jnp.zeros((), dtype)
-    acc = Acc(z, z, z, z, z, z, z, v_c0, jnp.array(True))
+    acc = Acc(z, z, z, z, z, z, z, v_c0, jnp.ones(z.shape, bool))
     return Carry(
         s=pb.s0,
         platform=pb.platform.init(key, pb.s0, v_c0),
@@ -154,7 +157,7 @@ def step(pb: Problem, carry: Carry, k: Array, record: tuple = ()):
     e_p = tracking_error(s[:3], q_r)
     v_made = backstepping(e_p, v_r, w_r, carry.gains.K)  # 2
     v_c = v_made + pb.delay * (carry.acc.v_prev - v_made)  # sent: one period late if delay = 1
-    noise = pb.sensor.draw(jax.random.key(pb.seed), k, pb.n, s.dtype)
+    noise = pb.sensor.draw(members.key(pb.seed), k, pb.n, s.dtype)
     srcs = sources(pb, record)
     (s1, plat1, tau), J_fwd = linearise(  # 3
         srcs,
@@ -180,18 +183,55 @@ def run(pb: Problem, log: bool = True, record: tuple = (), checkpoint: bool = Fa
     blocks (`_scan_checkpointed`), so reverse-mode differentiation through the rollout keeps
     memory growing as √N, not N."""
     carry = init(pb, record)
+    batch = members.members_of(members.key(pb.seed))
+    carry = jax.tree.map(lambda x: members.spread(x, batch), carry)  # members last: each its own
 
     def body(c, k):
-        c, entry = step(pb, c, k, record)
-        return c, (entry if log else None)
+        c1, entry = step(pb, c, k, record)
+        c1 = jax.tree.map(lambda x, x0: jnp.broadcast_to(x, x0.shape), c1, c)
+        return c1, (entry if log else None)
 
     if checkpoint:
         carry, logs = _scan_checkpointed(body, carry, pb.N)
     else:
         carry, logs = lax.scan(body, carry, jnp.arange(pb.N))
     m = metrics(carry.acc, pb.N)  # finite: every sample and the state after the last period
-    m = m._replace(finite=m.finite & jnp.all(jnp.isfinite(carry.s)))
+    m = m._replace(finite=m.finite & jnp.all(jnp.isfinite(carry.s), axis=0))
     return Rollout(m, Final(carry.s, carry.gains.K), logs if log else {})
+
+
+def sweep(varying: Problem, fixed: Problem, **kw) -> Rollout:
+    """`jax.vmap(lambda v: run(eqx.combine(v, fixed), **kw))(varying)`, computed members last.
+
+    `varying` holds the leaves that differ between members, each with a leading member axis;
+    `fixed` the rest (`eqx.partition`).  The loop runs once on arrays whose member axis is last
+    (`members`): the varying leaves' axis is moved there, and every shared leaf gets a member
+    axis of size 1, which broadcasts over the members without being copied for each, except a
+    shared reference kind, which stays one `lax.switch` branch, and the seed, which is given to
+    every member, since the run's key arrays tell it how many members it has (`init`).  The
+    result has the member axis first, as vmap's has; its numbers are vmap's up to the last bits
+    of another summation order (tests/test_members.py)."""
+    M = jax.tree.leaves(varying)[0].shape[0]
+
+    def member_axis(x):
+        return x[..., None] if eqx.is_array(x) else x
+
+    last = jax.tree.map(lambda x: jnp.moveaxis(x, 0, -1), varying)
+    shared = jax.tree.map(member_axis, fixed)
+    if fixed.seed is not None:
+        shared = eqx.tree_at(lambda p: p.seed, shared, jnp.broadcast_to(fixed.seed, (M,)))
+    if getattr(fixed.ref, "kind", None) is not None:
+        shared = eqx.tree_at(lambda p: p.ref.kind, shared, fixed.ref.kind)
+    out = run(eqx.combine(last, shared), **kw)
+    return jax.tree.map(lambda x: jnp.moveaxis(members.spread(x, (M,)), -1, 0), out)
+
+
+def sweep_over(pb: Problem, where, values, **kw) -> Rollout:
+    """`sweep` of pb with the leaves (or subtrees) `where(pb)` picks, as `eqx.tree_at` takes
+    them, set to `values`, each with a leading member axis; every other leaf shared."""
+    mask = eqx.tree_at(where, jax.tree.map(lambda _: False, pb), replace_fn=lambda _: True)
+    varying, fixed = eqx.partition(pb, mask)
+    return sweep(eqx.tree_at(where, varying, values), fixed, **kw)
 
 
 def _scan_checkpointed(body, carry, N: int):

@@ -1,0 +1,128 @@
+"""Members last: the array layout in which a sweep's closed loop runs (issue 13).
+
+Every function of the closed loop takes a member's array of shape S (one run) or S + (M,) (M
+members at once, the member axis last): it reads components by leading indices, stacks along
+the leading axis and reduces over its own leading axes only, so it computes the same numbers in
+either layout.  The small products of the equations (T_e e, B̄ τ, the network's layers) are the
+sums below, not `@`, which would treat a trailing member axis as a matrix dimension.
+
+Why: under `jax.vmap` the member axis comes first, so a (16, 4) weight of every member is an
+(M, 16, 4) array whose last axis of 4 is what XLA's CPU vectorises over; members last, the
+loops run over M (benchmarks/RESULTS.md).  `rollout.sweep` runs a batch this way.
+
+A member's array that lacks the member axis must be a scalar (a Python number, or a scalar leaf
+shared by every member, such as a reference's kind): it broadcasts over the members.  A shared
+non-scalar array would broadcast against the wrong axis, so `rollout.sweep` gives every
+non-scalar leaf the member axis before the loop starts.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+from jax import Array
+
+
+def matvec(A: Array, x: Array) -> Array:
+    """A x: Σ_j A[:, j] x[j], for A (o, i, ...) and x (i, ...)."""
+    return jnp.sum(A * x[None], axis=1)
+
+
+def vecmat(x: Array, A: Array) -> Array:
+    """xᵀ A: Σ_i x[i] A[i], for x (i, ...) and A (i, o, ...)."""
+    return jnp.sum(x[:, None] * A, axis=0)
+
+
+def matmul(A: Array, B: Array) -> Array:
+    """A B: Σ_j A[:, j] B[j], for A (o, i, ...) and B (i, p, ...)."""
+    return jnp.sum(A[:, :, None] * B[None], axis=1)
+
+
+def outer(a: Array, b: Array) -> Array:
+    """a bᵀ for a (o, ...) and b (p, ...)."""
+    return a[:, None] * b[None]
+
+
+def transpose(A: Array) -> Array:
+    """Aᵀ of the leading two axes."""
+    return jnp.swapaxes(A, 0, 1)
+
+
+def norm2(x: Array, ndim: int = 1) -> Array:
+    """Σ x² over the leading `ndim` axes (a vector's squared norm, or a matrix's Frobenius²)."""
+    return jnp.sum(x**2, axis=tuple(range(ndim)))
+
+
+def select(index: Array, cases) -> Array:
+    """cases[index] member by member: index (an int32 per member) picks one of the arrays."""
+    shape = jnp.broadcast_shapes(jnp.shape(index), *(jnp.shape(c) for c in cases))
+    return jax.lax.select_n(
+        jnp.broadcast_to(index, shape), *(jnp.broadcast_to(c, shape) for c in cases)
+    )
+
+
+def members_of(key: Array) -> tuple:
+    """The member axes of a run: () for one run, (M,) for a members-last batch; read from the
+    run's key array, which carries one key per member."""
+    return jnp.shape(key)
+
+
+def key(seed: Array) -> Array:
+    """`jax.random.key(seed)`, or one key per member for a members-last batch of seeds."""
+    return jax.random.key(seed) if jnp.ndim(seed) == 0 else jax.vmap(jax.random.key)(seed)
+
+
+def fold_in(key: Array, data: int) -> Array:
+    """`jax.random.fold_in` of one key or of every member's."""
+    if jnp.ndim(key) == 0:
+        return jax.random.fold_in(key, data)
+    return jax.vmap(jax.random.fold_in, in_axes=(0, None))(key, data)
+
+
+def stack(xs, axis: int = 0) -> Array:
+    """`jnp.stack` of one member's components, the member axes broadcast: a component shared by
+    all members (a member axis of 1) may sit beside one that is not."""
+    return jnp.stack(jnp.broadcast_arrays(*xs), axis)
+
+
+def concatenate(xs) -> Array:
+    """`jnp.concatenate` along the leading axis, the member axes broadcast (one array may be
+    shared by all members where another is not)."""
+    batch = jnp.broadcast_shapes(*(jnp.shape(x)[1:] for x in xs))
+    return jnp.concatenate([jnp.broadcast_to(x, (x.shape[0], *batch)) for x in xs])
+
+
+def spread(x: Array, batch: tuple) -> Array:
+    """A members-last array with its member axis (of size 1 where all members share it) at the
+    batch's size, as a scan's carry must be from its start; a scalar (no member axis) and one
+    run's array (batch ()) as they are."""
+    if not batch or jnp.ndim(x) == 0:
+        return x
+    return jnp.broadcast_to(x, (*jnp.shape(x)[:-1], *batch))
+
+
+def per_member(f, key: Array):
+    """f(key) for one member's key, or, for a batch of keys (M,), every member's f(key) with the
+    member axis moved last: random draws (`jax.random` takes one key at a time)."""
+    if jnp.ndim(key) == 0:
+        return f(key)
+    return jax.tree.map(lambda x: jnp.moveaxis(x, 0, -1), jax.vmap(f)(key))
+
+
+def jacfwd(f, x: Array, has_aux: bool = False):
+    """`jax.jacfwd` of f: (n, ...) -> (o, ...) member by member: (o, n, ...) (with f's aux).
+
+    One forward-mode pass per input component, batched as jacfwd batches them (the primal is
+    computed once), with the tangent basis built in x's own shape, so that members last each
+    member gets its own Jacobian."""
+    basis = jnp.eye(x.shape[0], dtype=x.dtype).reshape(x.shape[:1] * 2 + (1,) * (x.ndim - 1))
+    basis = jnp.broadcast_to(basis, x.shape[:1] + x.shape)
+
+    def push(t):
+        return jax.jvp(f, (x,), (t,), has_aux=has_aux)
+
+    if has_aux:
+        _, cols, aux = jax.vmap(push, out_axes=(None, 0, None))(basis)
+        return jnp.moveaxis(cols, 0, 1), aux
+    _, cols = jax.vmap(push, out_axes=(None, 0))(basis)
+    return jnp.moveaxis(cols, 0, 1)
