@@ -8,7 +8,12 @@ Importing wmrjax changes nothing global.  A script, the CLI, the tests and the b
 - `cpu_devices` exposes that many JAX CPU devices (default: one per core, or
   WMRJAX_CPU_DEVICES), because XLA runs one device's program on one core and sweeps shard their
   members over the devices.  It is left alone where JAX_NUM_CPU_DEVICES or XLA_FLAGS already
-  sets a device count, and it can only take effect before the JAX backend has started.
+  sets a device count, and it can only take effect before the JAX backend has started;
+- `ynn=False` turns off XLA's CPU YNNPACK fusions (`--xla_cpu_experimental_ynn_fusion_type=`,
+  added to XLA_FLAGS unless they already name it): the reductions over a member's small axes,
+  with the member axis last (`rollout.sweep`), then run in XLA's own loops, about 3× faster in
+  float32 on this machine (issue 13, benchmarks/RESULTS.md).  Like the device count it can only
+  take effect before the backend has started.
 """
 
 from __future__ import annotations
@@ -17,10 +22,15 @@ import os
 
 import jax
 
+YNN_OFF = "--xla_cpu_experimental_ynn_fusion_type="
 
-def setup(x64: bool = True, cpu_devices: int | None = None) -> dict:
-    """Set float64 and the CPU device count; returns what is now in force."""
+
+def setup(x64: bool = True, cpu_devices: int | None = None, ynn: bool = False) -> dict:
+    """Set float64, the CPU device count and XLA's CPU fusions; returns what is now asked."""
     jax.config.update("jax_enable_x64", bool(x64))
+    flags = os.environ.get("XLA_FLAGS", "")
+    if not ynn and "xla_cpu_experimental_ynn_fusion_type" not in flags:
+        os.environ["XLA_FLAGS"] = f"{flags} {YNN_OFF}".strip()
     preset = "JAX_NUM_CPU_DEVICES" in os.environ or "device_count" in os.environ.get(
         "XLA_FLAGS", ""
     )
@@ -31,7 +41,8 @@ def setup(x64: bool = True, cpu_devices: int | None = None) -> dict:
             jax.config.update("jax_num_cpu_devices", int(cpu_devices))
         except RuntimeError:  # the backend is already up: keep its devices
             pass
-    return dict(x64=bool(jax.config.jax_enable_x64), cpu_devices=cpu_devices)
+    ynn_off = YNN_OFF in os.environ.get("XLA_FLAGS", "").split()
+    return dict(x64=bool(jax.config.jax_enable_x64), cpu_devices=cpu_devices, ynn=not ynn_off)
 
 
 def require_dtype(dtype: str, source: str) -> None:
