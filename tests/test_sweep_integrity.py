@@ -47,9 +47,13 @@ def _on_devices(n, path, out, stop_after=None):
     assert p.returncode == 0, p.stderr[-2000:]
 
 
-def test_resumed_on_another_device_count_is_bit_identical(whole, tmp_path):
+def test_resumed_on_another_device_count_is_the_same_table(whole, tmp_path):
     """Begun on 1 device, resumed on 3 (the chunk of 5 is padded to 6 there), against one run
-    on this process's 2: the chunk files are the same members, and every number is equal."""
+    on this process's 2: the chunk files are the same members, and every number is equal to
+    its last bits.  Members last (`rollout.sweep`), XLA compiles the one-device program and the
+    sharded one with other fusions, and the gain update's roundings then differ: up to 1e-15
+    relative in the MSE of the members with η = 90 and 900 (the vmapped loop before it gave
+    the same bits; this test held it to them)."""
     path, table = whole
     out = tmp_path / "out"
     _on_devices(1, path, out, stop_after=1)
@@ -57,7 +61,13 @@ def test_resumed_on_another_device_count_is_bit_identical(whole, tmp_path):
     _on_devices(3, path, out)
     resumed = dict(np.load(out / "results.npz"))
     assert len(resumed["member"]) == 12
-    _same({k: v for k, v in table.items() if k != "seconds"}, resumed)
+    for k, v in table.items():
+        if k == "seconds":
+            continue
+        if np.asarray(v).dtype.kind == "f":
+            np.testing.assert_allclose(resumed[k], v, rtol=1e-13, atol=0, err_msg=k)
+        else:
+            np.testing.assert_array_equal(resumed[k], v, err_msg=k)
 
 
 def _copy_run(whole, tmp_path):

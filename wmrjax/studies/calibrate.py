@@ -47,10 +47,9 @@ import numpy as np
 import optax
 
 from .. import config as C
-from .. import io, limits
+from .. import io, limits, rollout
 from ..config import ConfigError
 from ..progress import Bar
-from ..rollout import run as rollout
 from . import sweep
 from .sweep.spec import _axis
 
@@ -244,7 +243,7 @@ def refine(cal: Calibration, cfg: C.Config, ts, T, start: dict, bar: Bar | None 
         values = {n: maps[n][1](th) for n, th in theta.items()}
         batch, varies = sweep.chunk_problem(pb, sw, values, np.arange(k))
         varying, fixed = eqx.partition(batch, varies)
-        m = jax.vmap(lambda v: rollout(eqx.combine(v, fixed), log=False).metrics)(varying)
+        m = rollout.sweep(varying, fixed, log=False).metrics
         return jnp.stack([m.mse, m.smc_u, m.smc_w], -1)
 
     def loss(theta, pb):

@@ -41,9 +41,7 @@ def simulate(cfg: Config, record_jacobians: bool = False) -> dict:
 
 @eqx.filter_jit
 def _run_seeds(pb, seeds, record: tuple = ()):
-    return jax.vmap(lambda k: rollout.run(eqx.tree_at(lambda p: p.seed, pb, k), record=record))(
-        seeds
-    )
+    return rollout.sweep_over(pb, lambda p: p.seed, seeds, record=record)
 
 
 def simulate_seeds(cfg: Config, seeds, record_jacobians: bool = False) -> list[dict]:

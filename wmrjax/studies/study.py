@@ -22,13 +22,12 @@ from functools import cached_property
 from pathlib import Path
 
 import equinox as eqx
-import jax
 import jax.numpy as jnp
 import numpy as np
 
 from .. import config as C
 from ..progress import Bar
-from ..rollout import run
+from ..rollout import sweep_over
 from .run import simulate, simulate_seeds
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
@@ -72,9 +71,7 @@ def _dynamic(gains) -> tuple:
 
 @eqx.filter_jit
 def _grid_mse(pb, K):
-    return jax.vmap(lambda k: run(eqx.tree_at(lambda p: p.gains.K0, pb, k), log=False).metrics.mse)(
-        K
-    )
+    return sweep_over(pb, lambda p: p.gains.K0, K, log=False).metrics.mse
 
 
 class Study:

@@ -18,7 +18,6 @@ import itertools
 from pathlib import Path
 
 import equinox as eqx
-import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -60,13 +59,9 @@ def source_variant(cfg: Config, source: str) -> Config:
 
 @eqx.filter_jit
 def _eta_sweep(pb, scales, seeds):
-    """Every (η scale, network seed) pair as one vmapped call."""
-
-    def one(s, k):
-        q = eqx.tree_at(lambda p: (p.gains.law.eta, p.seed), pb, (pb.gains.law.eta * s, k))
-        return rollout.run(q, log=False)
-
-    return jax.vmap(one)(scales, seeds)
+    """Every (η scale, network seed) pair as members of one `rollout.sweep`."""
+    etas = pb.gains.law.eta * scales[:, None]
+    return rollout.sweep_over(pb, lambda p: (p.gains.law.eta, p.seed), (etas, seeds), log=False)
 
 
 def eta_study(cfg: Config, scales=ETA_SCALES, seeds=SEEDS, bar: Bar | None = None) -> list[dict]:

@@ -1,10 +1,11 @@
-"""The sweep engine: a chunk of members as one `jit(vmap(run))`, sharded over devices.
+"""The sweep engine: a chunk of members as one `rollout.sweep` (the members in one loop, their
+axis last), jitted and sharded over devices.
 
 Only the Problem leaves that some axis sets carry a member axis; the chunk's members (`chunk` of
 them, whatever the device count, so a sweep resumes on any number of devices) are padded to a
 multiple of the device count and sharded over every visible device (one mesh axis, every
 host's under jax.distributed); each
-member's metrics are masked where it diverged, so vmap keeps the others untouched.  Chunks are
+member's metrics are masked where it diverged, so the others stay untouched.  Chunks are
 written and resumed by `store`.
 """
 
@@ -21,7 +22,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ... import config as C
-from ...rollout import run
+from ...rollout import sweep
 from .spec import METRICS, Axis, Sweep, members
 from .store import FORMAT, claim, collect, inputs_digest, read_chunk, write_chunk, write_results
 
@@ -75,9 +76,8 @@ def chunk_problem(base, sw: Sweep, values: dict, idx: np.ndarray):
 TRACES = {"count": 0}
 
 
-def _run_member(pb, bound):
-    TRACES["count"] += 1  # runs at trace time only: counts compilations
-    out = run(pb, log=False)
+def _masked(out, bound):
+    """One member's metrics, NaN where it diverged, and its status."""
     m = out.metrics._asdict()
     finite = m["finite"] & jnp.all(jnp.isfinite(out.final.K))
     over = m["max_error"] > bound
@@ -90,7 +90,9 @@ def _run_member(pb, bound):
 
 @eqx.filter_jit
 def _run_chunk(varying, fixed, bound):
-    return jax.vmap(lambda v: _run_member(eqx.combine(v, fixed), bound))(varying)
+    TRACES["count"] += 1  # runs at trace time only: counts compilations
+    out = sweep(varying, fixed, log=False)  # the members in one loop, members last
+    return jax.vmap(lambda o: _masked(o, bound))(out)
 
 
 def mesh() -> Mesh:
