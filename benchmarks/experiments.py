@@ -8,15 +8,22 @@ difference of the members' MSEs.
     python benchmarks/experiments.py base             # the package against itself: the noise
     python benchmarks/experiments.py "unroll 10"
     python benchmarks/experiments.py at c5d207d       # an earlier commit's package
+    python benchmarks/experiments.py --ynn vmap       # with XLA's YNNPACK fusions left on
+
+`--ynn` runs both with `wmrjax.setup(ynn=True)`, XLA's CPU defaults (the flag is read once per
+process, so it applies to the package and the variant alike).  Two variants of the earlier,
+member-first package (`elementwise`, `unrolled-linear`: the network's layers without `dot`)
+are in the history at commit f185c5c; the package now computes its layers that way.
 
 - `base`: nothing changed;
 - `unroll K`: `lax.scan(..., unroll=K)` over the substeps of `platform.period`;
-- `elementwise`: the network's `eqx.nn.Linear` layers as multiply-and-sum instead of `dot`;
+- `vmap`: the package's `rollout.run` under `jax.vmap` (member axis first) instead of
+  `rollout.sweep` (member axis last);
+- `shared-copied`: `rollout.sweep` with every leaf the members share copied for each member
+  (the package gives them a member axis of size 1);
 - `stacked-plant`: the plant's lifted state as one stacked 7-vector, as before commit ee6b43f;
 - `stage-barrier`: each RK4 stage behind `lax.optimization_barrier`, so that XLA computes it once
   instead of in every component's kernel;
-- `unrolled-linear`: the network's `eqx.nn.Linear` as a sum over the input's entries of the
-  weight's columns (no `dot`, no reduction);
 - `columns`: the 2×2 products B̄ τ and B̄⁻¹ τ̄ of each substep written as columns, not `dot`;
 - `kernels [REV]`: not a timing: the kernels XLA runs in a control period's and a substep's loop
   body of the float32 sweep (the package's, or commit REV's), from its optimised HLO;
@@ -51,20 +58,21 @@ def patch(variant: list[str]) -> None:
                 return getattr(jax.lax, name)
 
         wmrjax.platform.lax = Lax()
-    elif variant[0] == "elementwise":
+    elif variant[0] == "shared-copied":  # rollout.sweep with every shared leaf copied per member
+        import wmrjax.rollout as ro
 
-        def call(self, x, *, key=None):
-            y = jnp.sum(self.weight * x[None, :], axis=-1)
-            return y if self.bias is None else y + self.bias
+        def sweep(varying, fixed, **kw):
+            M = jax.tree.leaves(varying)[0].shape[0]
+            copied = jax.tree.map(lambda x: jnp.broadcast_to(x, (M, *jnp.shape(x))), fixed)
+            both = eqx.combine(varying, copied)
+            varies = jax.tree.map(lambda _: True, both)
+            if fixed.ref.kind is not None:  # a shared kind stays one lax.switch branch
+                both = eqx.tree_at(lambda p: p.ref.kind, both, fixed.ref.kind)
+                varies = eqx.tree_at(lambda p: p.ref.kind, varies, False)
+            return original(*eqx.partition(both, varies), **kw)
 
-        eqx.nn.Linear.__call__ = call
-    elif variant[0] == "unrolled-linear":  # W x as a sum over x's entries of W's columns
-
-        def call(self, x, *, key=None):
-            y = sum(self.weight[:, j] * x[j] for j in range(self.weight.shape[1]))
-            return y if self.bias is None else y + self.bias
-
-        eqx.nn.Linear.__call__ = call
+        original = ro.sweep
+        ro.sweep = sweep
     elif variant[0] == "columns":  # the 2x2 products of the substep as columns, no dot
         import wmrjax.controllers as ctl
         import wmrjax.robot as rb
@@ -130,7 +138,7 @@ def patch(variant: list[str]) -> None:
             return step
 
         itg.INTEGRATORS["rk4"] = rk4
-    elif variant[0] not in ("base", "at"):
+    elif variant[0] not in ("base", "at", "vmap"):
         raise SystemExit(f"experiments.py: unknown variant {' '.join(variant)!r}")
 
 
@@ -190,13 +198,14 @@ def kernels(hlo: str) -> dict:
 
 
 def main(argv=None) -> int:
-    variant = (argv if argv is not None else sys.argv[1:]) or ["base"]
-    variant = " ".join(variant).split()
+    argv = list(argv if argv is not None else sys.argv[1:])
+    ynn = "--ynn" in argv
+    variant = " ".join(a for a in argv if a != "--ynn").split() or ["base"]
     import numpy as np
 
     import wmrjax
 
-    wmrjax.setup()
+    wmrjax.setup(ynn=ynn)
     sys.path.insert(0, str(HERE))
     import run as bench
 
@@ -212,7 +221,8 @@ def main(argv=None) -> int:
     base = {d: bench.compile_sweep(d, M, N) for d in dtypes}
     pkg = package_at(variant[1]) if variant[0] == "at" else None
     patch(variant)
-    var = {d: bench.compile_sweep(d, M, N, pkg) for d in dtypes}
+    layout = "vmap" if variant[0] == "vmap" else "members-last"
+    var = {d: bench.compile_sweep(d, M, N, pkg, layout) for d in dtypes}
     for d in dtypes:
         tb, tv = [], []
         for _ in range(rounds):
@@ -221,6 +231,7 @@ def main(argv=None) -> int:
         mb, mv = (np.asarray(c[0](c[1])) for c in (base[d], var[d]))
         row = dict(
             variant=" ".join(variant),
+            ynn=ynn,
             dtype=d,
             package_periods_per_s=M * N / min(tb),
             variant_periods_per_s=M * N / min(tv),

@@ -1,11 +1,14 @@
-"""Where the NN-adaptive loop spends its time: each part on its own, vmapped over 1024 members and
-scanned over 200 periods, in ns per member-period (float32, one device).  Run by hand:
+"""Where the NN-adaptive loop spends its time: each part on its own for 1024 members, scanned over
+200 periods, in ns per member-period (float32, one device).  Run by hand:
 
-    python benchmarks/profile_parts.py
+    python benchmarks/profile_parts.py           # members last, as `rollout.sweep` runs them
+    python benchmarks/profile_parts.py --vmap    # vmapped, member axis first (before members last)
 
 Parts: one control period of the plant with cos θ, sin θ as states (`platform.period`, as used)
 and with θ alone (`robot.dynamics`, 8 transcendental calls per substep); the reference; one
-online training step of the direct-model network with Adam and with SGD; its input Jacobian.
+online training step of the direct-model network with the package's Adam and with SGD; its
+input Jacobian.  Members last, every part is the package's function called on arrays with a
+trailing member axis (`wmrjax.members`), the shared parameters with a member axis of 1.
 """
 
 from __future__ import annotations
@@ -55,7 +58,7 @@ def period_theta(pl, s, e_prev, v_c, Ts, n):
     return jax.lax.scan(sub, (s, e_prev), jnp.arange(n, dtype=s.dtype))[0][0]
 
 
-def main():
+def main(vmap: bool = False):
     cfg = wmrjax.load(
         Path(__file__).resolve().parents[1] / "configs/table1.toml",
         ["sim.dtype='float32'", "network.warmup=0"],
@@ -65,29 +68,54 @@ def main():
     s0 = jnp.broadcast_to(pb.s0, (B, 5)) + jnp.linspace(0, 1, B, dtype=f32)[:, None] * 0.01
     vc = jnp.array([0.3, 0.1], f32)
     e0 = jnp.zeros(2, f32)
+    model = direct_model.init(jax.random.key(0), "increment", 16, f32)
+    params, static = eqx.partition(model, eqx.is_array)
+    P = jax.tree.map(lambda x: jnp.broadcast_to(x, (B, *x.shape)), params)
+    opts = (("adam", direct_model.adam(1e-3)), ("sgd", optax.sgd(1e-3)))
+    if vmap:
+
+        def over(f):  # f over the members' leading axis
+            return jax.vmap(f)
+
+        def first(x):  # each member's first component, kept as an axis
+            return x[:, :1]
+
+        def shared(x):
+            return x
+
+    else:  # members last: each member's arrays (..., B), the shared ones (..., 1)
+
+        def over(f):
+            return f
+
+        def first(x):
+            return x[:1]
+
+        def shared(x):
+            return jax.tree.map(lambda a: a[..., None] if eqx.is_array(a) else a, x)
+
+        s0 = s0.T
+        P = jax.tree.map(lambda x: jnp.moveaxis(x, 0, -1), P)
+        pb = eqx.tree_at(lambda p: p.ref.kind, shared(pb), pb.ref.kind)
+        vc, e0 = shared(vc), shared(e0)
+    pl, Ts = pb.platform, pb.Ts
     bench(
         "plant period (cos/sin states)",
-        lambda c, k: jax.vmap(lambda s: period(pb.platform, s, e0, vc, k * pb.Ts, pb.Ts, pb.n)[0])(
-            c
-        ),
+        lambda c, k: over(lambda s: period(pl, s, e0, vc, k * Ts, Ts, pb.n)[0])(c),
         s0,
     )
     bench(
         "plant period (θ form)",
-        lambda c, k: jax.vmap(lambda s: period_theta(pb.platform, s, e0, vc, pb.Ts, pb.n))(c),
+        lambda c, k: over(lambda s: period_theta(pl, s, e0, vc, Ts, pb.n))(c),
         s0,
     )
-    bench(
-        "reference",
-        lambda c, k: (
-            c + 0 * jax.vmap(lambda s: references.evaluate(k * pb.Ts + s[0], pb.ref)[0])(c)[:, :1]
-        ),
-        s0,
-    )
-    model = direct_model.init(jax.random.key(0), "increment", 16, f32)
-    params, static = eqx.partition(model, eqx.is_array)
-    P = jax.tree.map(lambda x: jnp.broadcast_to(x, (B, *x.shape)), params)
-    for name, opt in (("adam", optax.adam(1e-3)), ("sgd", optax.sgd(1e-3))):
+
+    def reference(c, k):
+        q_r = over(lambda s: references.evaluate(k * Ts + s[0], pb.ref)[0])(c)
+        return c + 0 * first(q_r)
+
+    bench("reference", reference, s0)
+    for name, opt in opts:
 
         def train(c, k, opt=opt):
             P, O, s = c
@@ -97,20 +125,24 @@ def main():
                 m, o = direct_model.train_step(eqx.combine(p, static), o, x, s[:3], opt)
                 return eqx.filter(m, eqx.is_array), o
 
-            P, O = jax.vmap(one)(P, O, s)
+            P, O = over(one)(P, O, s)
             return P, O, s
 
-        bench(f"network training ({name})", train, (P, jax.vmap(opt.init)(P), s0))
+        bench(f"network training ({name})", train, (P, over(opt.init)(P), s0))
 
     def jac(c, k):
         P, s = c
-        J = jax.vmap(
-            lambda p, s: direct_model.jacobian(eqx.combine(p, static), "increment", vc, s, pb.Ts)
-        )(P, s)
-        return P, s + 1e-9 * J[:, :, 0].sum(1, keepdims=True)
+
+        def one(p, s):
+            J = direct_model.jacobian(eqx.combine(p, static), "increment", vc, s, Ts)
+            return s + 1e-9 * jnp.sum(J[:, 0], axis=0)  # keeps J live
+
+        return P, over(one)(P, s)
 
     bench("network input Jacobian", jac, (P, s0))
 
 
 if __name__ == "__main__":
-    main()
+    import sys
+
+    main(vmap="--vmap" in sys.argv[1:])

@@ -48,22 +48,34 @@ def problem(dtype: str, periods: int, pkg=None):
     return cfg, pkg.to_problem(cfg)
 
 
-def sweep_fn(pb, pkg=None):
+def sweep_fn(pb, pkg=None, layout: str = "members-last"):
+    """jit(etas (M, 3) -> MSE (M,)): the package's `rollout.sweep` (members last), or, with
+    layout="vmap" or a package from before it, `jax.vmap` of `rollout.run`."""
     import equinox as eqx
     import jax
 
     if pkg is None:
         import wmrjax as pkg
 
-    run = pkg.rollout.run
+    def eta_of(p):
+        return p.gains.law.eta
+
+    if layout == "members-last" and hasattr(pkg.rollout, "sweep"):
+        varies = eqx.tree_at(eta_of, jax.tree.map(lambda _: False, pb), True)
+        varying, fixed = eqx.partition(pb, varies)
+
+        def many(etas):
+            return pkg.rollout.sweep(eqx.tree_at(eta_of, varying, etas), fixed, log=False)
+
+        return jax.jit(lambda etas: many(etas).metrics.mse)
 
     def one(eta):
-        return run(eqx.tree_at(lambda p: p.gains.law.eta, pb, eta), log=False).metrics.mse
+        return pkg.rollout.run(eqx.tree_at(eta_of, pb, eta), log=False).metrics.mse
 
     return jax.jit(jax.vmap(one))
 
 
-def compile_sweep(dtype: str, members: int, periods: int, pkg=None):
+def compile_sweep(dtype: str, members: int, periods: int, pkg=None, layout="members-last"):
     """(compiled sweep, its η argument, compile seconds) of the `time_sweep` workload."""
     import jax
     import jax.numpy as jnp
@@ -77,7 +89,7 @@ def compile_sweep(dtype: str, members: int, periods: int, pkg=None):
     m = sweep.mesh()
     if members % m.size == 0:  # shard the members over the devices, as `wmrjax sweep` does
         etas = jax.device_put(etas, NamedSharding(m, PartitionSpec("members")))
-    f = sweep_fn(pb, pkg)
+    f = sweep_fn(pb, pkg, layout)
     t0 = time.perf_counter()
     compiled = f.lower(etas).compile()
     return compiled, etas, time.perf_counter() - t0
@@ -231,14 +243,15 @@ def _cost(compiled) -> dict:
 
 
 def xla_counts(dtype: str = "float32", members: int = 1024) -> dict:
-    """Flops and transcendentals of one member-period from XLA's cost analysis.  XLA counts a
-    loop's body once, whatever its trip count, so one control period (`rollout.step`, whose
-    substep scan it also counts once) is analysed, and (n − 1) more substeps (the PD torque and
-    one RK4 step of `robot.dynamics_cs`) are added."""
+    """Flops and transcendentals of one member-period from XLA's cost analysis of the members-last
+    loop (`rollout.sweep`'s layout).  XLA counts a loop's body once, whatever its trip count, so
+    one control period (`rollout.step`, whose substep scan it also counts once) is analysed, and
+    (n − 1) more substeps (the PD torque and one RK4 step of `robot.dynamics_cs`) are added."""
     import equinox as eqx
     import jax
     import jax.numpy as jnp
 
+    from wmrjax import members as mb
     from wmrjax import rollout
     from wmrjax.controllers import pd_torque
     from wmrjax.integrators import INTEGRATORS
@@ -246,37 +259,42 @@ def xla_counts(dtype: str = "float32", members: int = 1024) -> dict:
     from wmrjax.robot import dynamics_cs
 
     _, pb = problem(dtype, 10)
+    M = members
     eta = pb.gains.law.eta
-    etas = eta * jnp.linspace(0.5, 2.0, members, dtype=eta.dtype)[:, None]
-
-    # every member its own η and initial state, so that every part of the period is batched
-    # (in period 0 of a sweep the plant is still common to all members, and vmap runs it once)
-    s0 = pb.q0 + jnp.linspace(0.0, 0.01, members, dtype=eta.dtype)[:, None]
+    line = jnp.linspace(0.5, 2.0, M, dtype=eta.dtype)
+    etas = eta[:, None] * line
+    # every member its own η and initial state, so that every part of the period is per member
+    # (in period 0 of a sweep the plant is still common to all members)
+    s0 = pb.q0[:, None] + 0.01 * (line - 0.5)
+    shared = jax.tree.map(lambda x: x[..., None] if eqx.is_array(x) else x, pb)  # as sweep does
+    shared = eqx.tree_at(lambda p: p.ref.kind, shared, pb.ref.kind)
 
     def with_member(e, q0):
-        return eqx.tree_at(lambda p: (p.gains.law.eta, p.q0), pb, (e, q0))
+        seeds = jnp.broadcast_to(pb.seed, (M,))
+        return eqx.tree_at(lambda p: (p.gains.law.eta, p.q0, p.seed), shared, (e, q0, seeds))
 
-    def period(e, s):
-        q = with_member(e, s)
-        return rollout.step(q, rollout.init(q), jnp.asarray(0, jnp.int32))[0].s
+    def init(e, q0):
+        q = with_member(e, q0)
+        return q, jax.tree.map(lambda x: mb.spread(x, (M,)), rollout.init(q))
 
-    def init(e, s):
-        return rollout.init(with_member(e, s)).s
+    def period(e, q0):
+        q, c = init(e, q0)
+        return rollout.step(q, c, jnp.asarray(0, jnp.int32))[0].s
 
-    plat, dt = pb.platform, pb.Ts / pb.n
+    plat, dt = shared.platform, shared.Ts / pb.n
     rk4 = INTEGRATORS["rk4"]
 
     def substep(z, e_prev, v_c):
-        e_c = v_c - jnp.stack([z[3], z[4]])
+        e_c = v_c - mb.stack([z[3], z[4]])
         tau = pd_torque(e_c, e_prev, dt, plat.loop, plat.robot)
-        d = jnp.zeros(2, e_c.dtype)
+        d = jnp.zeros((2, 1), e_c.dtype)
         return rk4(lambda zz, tt: dynamics_cs(zz, tau, d, plat.robot))(z, 0.0, dt)
 
-    z = jax.vmap(lambda q: _lift(jnp.concatenate([q, pb.v0])))(s0)
-    ev = jnp.zeros((members, 2), s0.dtype)
-    per = _cost(jax.jit(jax.vmap(period)).lower(etas, s0).compile())
-    base = _cost(jax.jit(jax.vmap(init)).lower(etas, s0).compile())
-    sub = _cost(jax.jit(jax.vmap(substep)).lower(z, ev, ev).compile())
+    z = _lift(mb.concatenate([s0, shared.v0]))
+    ev = jnp.zeros((2, M), s0.dtype)
+    per = _cost(jax.jit(period).lower(etas, s0).compile())
+    base = _cost(jax.jit(lambda e, q0: init(e, q0)[1].s).lower(etas, s0).compile())
+    sub = _cost(jax.jit(substep).lower(z, ev, ev).compile())
     out = {}
     for k in per:
         out[k] = (per[k] - base[k] + (pb.n - 1) * sub[k]) / members
