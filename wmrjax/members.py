@@ -10,10 +10,12 @@ Why: under `jax.vmap` the member axis comes first, so a (16, 4) weight of every 
 (M, 16, 4) array whose last axis of 4 is what XLA's CPU vectorises over; members last, the
 loops run over M (benchmarks/RESULTS.md).  `rollout.sweep` runs a batch this way.
 
-A member's array that lacks the member axis must be a scalar (a Python number, or a scalar leaf
-shared by every member, such as a reference's kind): it broadcasts over the members.  A shared
-non-scalar array would broadcast against the wrong axis, so `rollout.sweep` gives every
-non-scalar leaf the member axis before the loop starts.
+In a batch every array has the member axis, of size M or, where all members share it, of
+size 1 (`rollout.sweep` gives every shared leaf one), so that broadcasting always pairs member
+axes; only scalars (a Python number, a shared reference kind) may lack it.  A shared (3,) array
+without it would broadcast against the wrong axis, silently where M is 3.  `stack` and
+`concatenate` broadcast the member axes of their parts; a scan's carry starts at the batch's
+size (`spread`), since it cannot grow from 1 to M inside the loop.
 """
 
 from __future__ import annotations

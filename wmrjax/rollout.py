@@ -32,7 +32,6 @@ from . import members
 from .adaptation import AbstractGains, GainState
 from .controllers import backstepping, tracking_error
 from .jacobians import Observation, linearise
-from .members import members_of
 from .platform import AbstractPlatform, Quiet, VelocityNoise
 from .references import Reference, evaluate
 
@@ -134,7 +133,7 @@ def init(pb: Problem, record: tuple = ()) -> Carry:
     """The carry before period 0."""
     dtype = pb.s0.dtype
     key = members.key(pb.seed)  # one per member, members last (`sweep`)
-    z = jnp.zeros(members_of(key), dtype)
+    z = jnp.zeros(members.members_of(key), dtype)
     q_r, v_r, w_r = evaluate(z, pb.ref)
     gains = pb.gains.init()
     v_c0 = backstepping(tracking_error(pb.q0, q_r), v_r, w_r, gains.K)
