@@ -1,7 +1,8 @@
 """Issue 13's layout hypothesis, measured: the NN-adaptive loop of `numpy_vectorised.py` written
 by hand in jax with the member axis LAST (every per-member array is (..., M)), jitted, scanned
 over periods and substeps, its members sharded over the devices, and timed against the package's
-vmapped sweep in the same process.
+sweep in the same process (`rollout.sweep`, members last since issue 13; when this loop was first
+measured, at commit f185c5c, the package's sweep was vmapped).
 
 vmap puts the member axis first, so a per-member (16, 4) weight is a (M, 16, 4) array whose last
 axis of 4 is what XLA's CPU loops vectorise over; here it is (16, 4, M).  The equations are those
@@ -10,10 +11,11 @@ states, `robot.dynamics_cs`), the PD loop's B̄⁻¹ written out, the network's 
 multiply-and-reduce over their small axes (no dot), and Adam with one step count for all members.
 
     python benchmarks/member_minor.py            # float32 and float64, 1024 members, 200 periods
-    XLA_FLAGS=--xla_cpu_experimental_ynn_fusion_type= python benchmarks/member_minor.py
+    python benchmarks/member_minor.py --ynn      # with XLA's YNNPACK fusions on
 
-The second leaves the reductions to XLA's own loop emitter instead of YNNPACK, for both the
-member-minor loop and the package (the flag is read once per process).
+`wmrjax.setup()` turns XLA's YNNPACK fusions off, leaving the reductions to XLA's own loop
+emitter; `--ynn` keeps XLA's defaults, for both the member-minor loop and the package (the flag
+is read once per process).
 
 Not part of the package: a measurement of what the layout is worth (benchmarks/RESULTS.md,
 "Ideas tested for speed").  It checks its MSE against wmrjax's for every member.
@@ -147,14 +149,14 @@ def make(p: dict, net: dict, N: int, dtype):
     return run
 
 
-def main(members: int = 1024, periods: int = 200) -> list[dict]:
+def main(members: int = 1024, periods: int = 200, ynn: bool = False) -> list[dict]:
     import jax
     import jax.numpy as jnp
     from jax.sharding import NamedSharding, PartitionSpec
 
     import wmrjax
 
-    wmrjax.setup()
+    wmrjax.setup(ynn=ynn)
     sys.path.insert(0, str(HERE))
     import run as bench
 
@@ -193,4 +195,4 @@ def main(members: int = 1024, periods: int = 200) -> list[dict]:
 
 
 if __name__ == "__main__":
-    main()
+    main(ynn="--ynn" in sys.argv[1:])
