@@ -36,6 +36,7 @@ CASES = [
      "disturbance.torque=[1,0.5]"),
     ("sinusoid", "adaptation.enabled=false"),
 ]  # fmt: skip
+SLOW = CASES[5:]  # run by `pytest -m slow`: the default run's time (issue 13)
 
 
 def _batch(pb, M, paths):
@@ -74,7 +75,11 @@ def _both(varying, fixed, **kw):
     return a(varying, fixed), b(varying, fixed)
 
 
-@pytest.mark.parametrize("case", CASES, ids=lambda c: "-".join(c))
+@pytest.mark.parametrize(
+    "case",
+    [pytest.param(c, marks=pytest.mark.slow) if c in SLOW else c for c in CASES],
+    ids=lambda c: "-".join(c),
+)
 def test_sweep_equals_vmap(case):
     """M = 2 and 3 for Table 1's loop, then each case one of the two in turn (the suite's time)."""
     pb = problem(case[0], "sim.duration=2", *case[1:])
