@@ -11,7 +11,7 @@ Importing wmrjax changes nothing global.  A script, the CLI, the tests and the b
   sets a device count, and it can only take effect before the JAX backend has started;
 - `ynn=False` turns off XLA's CPU YNNPACK fusions (`--xla_cpu_experimental_ynn_fusion_type=`,
   added to XLA_FLAGS unless they already name it): the reductions over a member's small axes,
-  with the member axis last (`rollout.sweep`), then run in XLA's own loops, about 3× faster in
+  with the member axis last (`rollout.sweep`), then run in XLA's own loops, about 5× faster in
   float32 on this machine (issue 13, benchmarks/RESULTS.md).  Like the device count it can only
   take effect before the backend has started.
 """
