@@ -51,9 +51,9 @@ def test_resumed_on_another_device_count_is_the_same_table(whole, tmp_path):
     """Begun on 1 device, resumed on 3 (the chunk of 5 is padded to 6 there), against one run
     on this process's 2: the chunk files are the same members, and every number is equal to
     its last bits.  Members last (`rollout.sweep`), XLA compiles the one-device program and the
-    sharded one with other fusions, and the gain update's roundings then differ: up to 1e-15
-    relative in the MSE of the members with η = 90 and 900 (the vmapped loop before it gave
-    the same bits; this test held it to them)."""
+    sharded one with other fusions, and the roundings then differ in the members whose gains
+    adapt most (η = 90 and 900): 2e-16 relative in one member's MSE when this test was written
+    (the vmapped loop before it gave the same bits; this test held it to them)."""
     path, table = whole
     out = tmp_path / "out"
     _on_devices(1, path, out, stop_after=1)
