@@ -63,10 +63,10 @@ def select(index: Array, cases) -> Array:
     )
 
 
-def members_of(key: Array) -> tuple:
-    """The member axes of a run: () for one run, (M,) for a members-last batch; read from the
-    run's key array, which carries one key per member."""
-    return jnp.shape(key)
+def members_of(seed: Array) -> tuple:
+    """The member axes of a run: () for one run, (M,) for a members-last batch; read from its
+    seed (or its key array), which `rollout.sweep` gives to every member."""
+    return jnp.shape(seed)
 
 
 def key(seed: Array) -> Array:

@@ -133,7 +133,7 @@ def init(pb: Problem, record: tuple = ()) -> Carry:
     """The carry before period 0."""
     dtype = pb.s0.dtype
     key = members.key(pb.seed)  # one per member, members last (`sweep`)
-    z = jnp.zeros(members.members_of(key), dtype)
+    z = jnp.zeros(members.members_of(pb.seed), dtype)
     q_r, v_r, w_r = evaluate(z, pb.ref)
     gains = pb.gains.init()
     v_c0 = backstepping(tracking_error(pb.q0, q_r), v_r, w_r, gains.K)
@@ -182,7 +182,7 @@ def run(pb: Problem, log: bool = True, record: tuple = (), checkpoint: bool = Fa
     blocks (`_scan_checkpointed`), so reverse-mode differentiation through the rollout keeps
     memory growing as √N, not N."""
     carry = init(pb, record)
-    batch = members.members_of(members.key(pb.seed))
+    batch = members.members_of(pb.seed)
     carry = jax.tree.map(lambda x: members.spread(x, batch), carry)  # members last: each its own
 
     def body(c, k):
