@@ -262,13 +262,13 @@ def test_a_control_delay_sends_the_previous_command():
 
 
 def test_network_features_and_adam_by_hand():
-    """The increment network's inputs are (u_c, ω_c, u, ω); its Adam gives optax.adam's
-    numbers (bit for bit under jit, as the golden record shows; to 1e-14 here, run eagerly)."""
+    """The increment network's inputs are (u_c, ω_c, u, ω); its Adam, in the folded form, gives
+    optax.adam's numbers to the last bits (9e-15 relative at most over these 20 steps)."""
     s, v_c = jnp.asarray([1.0, 2.0, 0.3, 0.4, 0.5]), jnp.asarray([0.6, 0.7])
     np.testing.assert_array_equal(direct_model.features("increment", v_c, s), [0.6, 0.7, 0.4, 0.5])
     lr = jnp.asarray(1e-2)
     ours, ref = direct_model.adam(lr), optax.adam(lr)
-    # a pytree of the network's shapes: ours ravels it into one vector and back (issue 13)
+    # a pytree of the network's shapes
     p = {"W1": jnp.ones((16, 4)), "b1": jnp.ones(16), "W2": jnp.ones((3, 16)), "b2": jnp.ones(3)}
     so, sr = ours.init(p), ref.init(p)
     rng = np.random.default_rng(5)
@@ -278,7 +278,7 @@ def test_network_features_and_adam_by_hand():
         ur, sr = ref.update(g, sr, p)
         for k in p:
             assert uo[k].shape == p[k].shape
-            np.testing.assert_allclose(uo[k], ur[k], rtol=1e-14)
+            np.testing.assert_allclose(uo[k], ur[k], rtol=2e-14)
 
 
 def test_the_square_runs_counter_clockwise():

@@ -16,8 +16,11 @@ the squared error of the latest sample.  `Network` is the source of J that `roll
 reads.  The network's weights keep equinox's `eqx.nn.MLP` structure, but `forward` computes it,
 so that a members-last batch of weights (`members`) runs as one network per member.
 
-`adam` is Adam (Kingma & Ba 2015, Algorithm 1) with the numbers of `optax.adam`, except that the
-derivative of √ν̂ is taken as 0 where ν̂ = 0: ν̂ = 0 only when every gradient so far was 0 (an
+`adam` is Adam (Kingma & Ba 2015) with the constants of `optax.adam`, in the paper's folded form
+(its Sec. 2): θ ← θ − α_t m / (√ν + ε̂) with α_t = α √(1 − β₂ᵗ) / (1 − β₁ᵗ) and ε̂ = ε √(1 − β₂ᵗ),
+equal in exact arithmetic to Algorithm 1's α m̂ / (√ν̂ + ε) and one division per weight instead
+of three (optax's numbers to 1e-14 relative; issue 13: float64 divisions are slow).  The
+derivative of √ν is taken as 0 where ν = 0: ν̂ = 0 only when every gradient so far was 0 (an
 input feature exactly 0, the robot at rest), where √ν̂ ∝ |g| has the subgradient 0, and
 `optax.adam`'s ∞ · 0 made a NaN of every gradient through the training (`wmrjax tune`).
 """
@@ -99,8 +102,8 @@ class AdamState(NamedTuple):
 
 
 def adam(lr, b1: float = 0.9, b2: float = 0.999, eps: float = 1e-8):
-    """Adam as `optax.adam(lr)` computes it, with √ν̂ differentiable at 0 (module docstring), leaf
-    by leaf with one step count."""
+    """Adam with `optax.adam(lr)`'s constants in the folded form, with √ν differentiable at 0
+    (module docstring), leaf by leaf with one step count."""
 
     def init(params):
         zeros = jax.tree.map(jnp.zeros_like, params)
@@ -111,9 +114,13 @@ def adam(lr, b1: float = 0.9, b2: float = 0.999, eps: float = 1e-8):
         mu = jax.tree.map(lambda g, m: (1 - b1) * g + b1 * m, g, state.mu)
         nu = jax.tree.map(lambda g, v: (1 - b2) * g**2 + b2 * v, g, state.nu)
 
+        c1, c2 = 1 - b1**count, 1 - b2**count
+        dtype = jax.tree.leaves(mu)[0].dtype
+        root_c2 = jnp.sqrt(c2.astype(dtype))
+        a, e = lr * root_c2 / c1.astype(dtype), eps * root_c2
+
         def step(m, v):
-            c1, c2 = 1 - b1**count, 1 - b2**count
-            return -lr * ((m / c1.astype(m.dtype)) / (_sqrt(v / c2.astype(v.dtype)) + eps))
+            return -a * m / (_sqrt(v) + e)
 
         return jax.tree.map(step, mu, nu), AdamState(count, mu, nu)
 
