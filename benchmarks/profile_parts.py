@@ -1,8 +1,9 @@
 """Where the NN-adaptive loop spends its time: each part on its own for 1024 members, scanned over
-200 periods, in ns per member-period (float32, one device).  Run by hand:
+200 periods, in ns per member-period (float32 unless asked, one device).  Run by hand:
 
     python benchmarks/profile_parts.py           # members last, as `rollout.sweep` runs them
     python benchmarks/profile_parts.py --vmap    # vmapped, member axis first (before members last)
+    python benchmarks/profile_parts.py --float64 # in float64 (either layout)
 
 Parts: one control period of the plant with cos θ, sin θ as states (`platform.period`, as used)
 and with θ alone (`robot.dynamics`, 8 transcendental calls per substep); the reference; one
@@ -52,23 +53,23 @@ def period_theta(pl, s, e_prev, v_c, Ts, n):
         s, e_prev = c
         e_c = v_c - s[3:]
         tau = pd_torque(e_c, e_prev, dt, pl.loop, pl.robot)
-        d = jnp.zeros(2, s.dtype)
+        d = jnp.zeros_like(e_prev)
         return (rk4(lambda z, t: dynamics(z, tau, d, pl.robot))(s, j * dt, dt), e_c), None
 
     return jax.lax.scan(sub, (s, e_prev), jnp.arange(n, dtype=s.dtype))[0][0]
 
 
-def main(vmap: bool = False):
+def main(vmap: bool = False, dtype: str = "float32"):
     cfg = wmrjax.load(
         Path(__file__).resolve().parents[1] / "configs/table1.toml",
-        ["sim.dtype='float32'", "network.warmup=0"],
+        [f"sim.dtype='{dtype}'", "network.warmup=0"],
     )
     pb = wmrjax.to_problem(cfg)
-    f32 = jnp.float32
-    s0 = jnp.broadcast_to(pb.s0, (B, 5)) + jnp.linspace(0, 1, B, dtype=f32)[:, None] * 0.01
-    vc = jnp.array([0.3, 0.1], f32)
-    e0 = jnp.zeros(2, f32)
-    model = direct_model.init(jax.random.key(0), "increment", 16, f32)
+    dt = jnp.dtype(dtype)
+    s0 = jnp.broadcast_to(pb.s0, (B, 5)) + jnp.linspace(0, 1, B, dtype=dt)[:, None] * 0.01
+    vc = jnp.array([0.3, 0.1], dt)
+    e0 = jnp.zeros(2, dt)
+    model = direct_model.init(jax.random.key(0), "increment", 16, dt)
     params, static = eqx.partition(model, eqx.is_array)
     P = jax.tree.map(lambda x: jnp.broadcast_to(x, (B, *x.shape)), params)
     opts = (("adam", direct_model.adam(1e-3)), ("sgd", optax.sgd(1e-3)))
@@ -97,7 +98,7 @@ def main(vmap: bool = False):
         s0 = s0.T
         P = jax.tree.map(lambda x: jnp.moveaxis(x, 0, -1), P)
         pb = eqx.tree_at(lambda p: p.ref.kind, shared(pb), pb.ref.kind)
-        vc, e0 = shared(vc), shared(e0)
+        vc, e0 = shared(vc), jnp.zeros((2, B), dt)  # e0: a scan carry, each member's own
     pl, Ts = pb.platform, pb.Ts
     bench(
         "plant period (cos/sin states)",
@@ -145,4 +146,4 @@ def main(vmap: bool = False):
 if __name__ == "__main__":
     import sys
 
-    main(vmap="--vmap" in sys.argv[1:])
+    main(vmap="--vmap" in sys.argv[1:], dtype="float64" if "--float64" in sys.argv[1:] else "float32")
