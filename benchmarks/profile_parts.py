@@ -146,4 +146,6 @@ def main(vmap: bool = False, dtype: str = "float32"):
 if __name__ == "__main__":
     import sys
 
-    main(vmap="--vmap" in sys.argv[1:], dtype="float64" if "--float64" in sys.argv[1:] else "float32")
+    main(
+        vmap="--vmap" in sys.argv[1:], dtype="float64" if "--float64" in sys.argv[1:] else "float32"
+    )
