@@ -3,8 +3,10 @@ write for a sweep (issue 13).  The same equations as `numpy_loop.py` (Eq. 25–4
 Python loop over periods and substeps, every array with a leading member axis; each member has
 its own η (the sweep's axis), everything else is shared.  Float64, single-threaded numpy.
 
-Not part of the package: nothing imports it but `benchmarks/run.py`, which checks that every
-member gives the scalar loop's MSE and wmrjax's.
+Adam is in the folded form of `wmrjax.direct_model.adam` (one division per weight), so that the
+speed comparison is of the same arithmetic; the scalar loop keeps Algorithm 1's form.  Not part
+of the package: nothing imports it but `benchmarks/run.py`, which checks that every member gives
+the scalar loop's MSE and wmrjax's.
 """
 
 from __future__ import annotations
@@ -94,14 +96,16 @@ def run(p: dict, net: dict, N: int, eta: np.ndarray) -> dict:
         grads = dict(
             W1=gz[:, :, None] * x[:, None, :], b1=gz, W2=r[:, :, None] * z[:, None, :], b2=r
         )
-        bias = (1 - 0.9 ** (k + 1), 1 - 0.999 ** (k + 1))
+        # Adam in the folded form wmrjax uses (`direct_model.adam`): one division per weight
+        c1, c2 = 1 - 0.9 ** (k + 1), 1 - 0.999 ** (k + 1)
+        alpha, eps_hat = lr * np.sqrt(c2) / c1, 1e-8 * np.sqrt(c2)
         for name, g in grads.items():
             mom, vel = adam[name]
             mom *= 0.9
             mom += 0.1 * g
             vel *= 0.999
             vel += 0.001 * g * g
-            params[name] -= lr * (mom / bias[0]) / (np.sqrt(vel / bias[1]) + 1e-8)
+            params[name] -= alpha * mom / (np.sqrt(vel) + eps_hat)
         # its input Jacobian (Eq. 62), rotated into the world frame
         W1, b1, W2 = params["W1"], params["b1"], params["W2"]
         z = np.tanh(np.einsum("mhi,mi->mh", W1, x) + b1)

@@ -452,7 +452,9 @@ def main():
         "",
         f"Per core, wmrjax float64 is {f64['periods_per_s'] / f64['devices'] / vec:.1f}× the "
         "vectorised numpy loop. MSE, member by member: the vectorised loop equals the scalar "
-        f"one to {check['max_rel_diff_vectorised_vs_scalar']:.1g} (relative); wmrjax differs "
+        f"one to {check['max_rel_diff_vectorised_vs_scalar']:.1g} (relative; the vectorised loop "
+        "computes Adam in wmrjax's folded form, one division per weight, the scalar one by "
+        "Kingma & Ba's Algorithm 1, three); wmrjax differs "
         f"from both by at most {check['max_rel_diff_wmrjax_vs_scalar']:.2g}, because it "
         "integrates cos θ and sin θ as states (`platform.period`): the same ODE, another RK4 "
         "truncation error.",
