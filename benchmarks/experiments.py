@@ -205,7 +205,7 @@ def main(argv=None) -> int:
 
     import wmrjax
 
-    wmrjax.setup(ynn=ynn)
+    wmrjax.setup(ynn=ynn, cache=False)  # cold compile times
     sys.path.insert(0, str(HERE))
     import run as bench
 

@@ -31,7 +31,7 @@ def main(argv=None):
 
     import wmrjax
 
-    wmrjax.setup()
+    wmrjax.setup(cache=False)  # cold compile times
     if jax.default_backend() != args.devices:
         print(f"gpu.py: no {args.devices} here (JAX's backend is {jax.default_backend()})")
         return 1

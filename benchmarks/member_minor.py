@@ -156,7 +156,7 @@ def main(members: int = 1024, periods: int = 200, ynn: bool = False) -> list[dic
 
     import wmrjax
 
-    wmrjax.setup(ynn=ynn)
+    wmrjax.setup(ynn=ynn, cache=False)  # cold compile times
     sys.path.insert(0, str(HERE))
     import run as bench
 

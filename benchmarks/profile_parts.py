@@ -29,7 +29,7 @@ from wmrjax.integrators import rk4
 from wmrjax.platform import period
 from wmrjax.robot import dynamics
 
-wmrjax.setup()
+wmrjax.setup(cache=False)
 
 B, N = 1024, 200
 

@@ -7,7 +7,7 @@ Measures, on this machine, in one run:
   period, the network trained and its Jacobian taken every period, the gains adapted every
   period; warm-up off, metrics-only mode) for 1, 64, 1024 and 8192 members, float32 and float64,
   each member with its own η so that the batch is not one repeated computation;
-- compile time of each;
+- compile time of each (cold), and of a later process loading it from the compilation cache;
 - time against horizon and members (linearity);
 - peak resident memory in metrics-only mode against the horizon (each in a fresh process);
 - the same 1024-member float64 workload in numpy, one member at a time (`numpy_loop.py`) and
@@ -359,6 +359,28 @@ def peak_memory(periods: int, members: int) -> float:
     return float(p.stdout.strip().splitlines()[-1])
 
 
+def cached_compile(dtype: str, members: int, periods: int) -> tuple[float, float]:
+    """Compile seconds of the `time_sweep` workload in two fresh processes sharing a new, empty
+    compilation cache (`wmrjax.setup(cache=...)`): (the first, which compiles and stores it;
+    the second, which loads it)."""
+    import tempfile
+
+    code = (
+        f"import sys; sys.path.insert(0, {str(HERE)!r}); import run as b, wmrjax; "
+        "wmrjax.setup(cache=sys.argv[1]); "
+        f"print(b.compile_sweep({dtype!r}, {members}, {periods})[2])"
+    )
+    with tempfile.TemporaryDirectory() as folder:
+        return tuple(
+            float(
+                subprocess.run(
+                    [sys.executable, "-c", code, folder], capture_output=True, text=True, check=True
+                ).stdout.split()[-1]
+            )
+            for _ in range(2)
+        )
+
+
 def machine() -> str:
     import jax
 
@@ -383,7 +405,7 @@ def main():
     args = ap.parse_args()
     import wmrjax
 
-    wmrjax.setup()
+    wmrjax.setup(cache=False)  # every compile time below is a cold one, but `cached_compile`'s
 
     P = 50 if args.quick else 200
     sizes = (1, 64, 1024) if args.quick else (1, 64, 1024, 8192)
@@ -393,6 +415,8 @@ def main():
     horizon = [time_sweep("float32", 1024, h, repeats=2) for h in (P, 2 * P, 4 * P)]
     check = numpy_check(P, 1024)
     print(json.dumps(check))
+    cached = {d: cached_compile(d, 1024, P) for d in ("float32", "float64")}
+    print(json.dumps(dict(cached_compile_s=cached)))
     mem = [] if args.quick else [(h, peak_memory(h, 64)) for h in (1000, 10000, 100000)]
     f32 = next(r for r in rows if r["dtype"] == "float32" and r["members"] == 1024)
     f64 = next(r for r in rows if r["dtype"] == "float64" and r["members"] == 1024)
@@ -421,6 +445,18 @@ def main():
         f"{r['run_s']:.4f} | {r['periods_per_s']:.3g} |"
         for r in rows
     ]
+    lines += [
+        "",
+        "Compile times above are cold (`wmrjax.setup(cache=False)`). With JAX's persistent "
+        "compilation cache, which `wmrjax.setup()` keeps by default, a later process running "
+        "the same program (the same config up to the values of its arrays) loads it instead: "
+        "two fresh processes on a new cache, 1024 members (`cached_compile`), the first "
+        "compiling, the second loading, tracing and lowering included:",
+        "",
+        "| dtype | first process [s] | second process [s] |",
+        "|---|---|---|",
+    ]
+    lines += [f"| {d} | {a:.2f} | {b:.2f} |" for d, (a, b) in cached.items()]
     lines += [
         "",
         "Time against horizon (float32, 1024 members):",

@@ -17,7 +17,7 @@ HERE = Path(__file__).resolve().parent
 CODE = """
 import resource, sys, jax
 import wmrjax
-wmrjax.setup()
+wmrjax.setup(cache=False)
 from wmrjax.studies import tune
 periods, ck = int(sys.argv[1]), sys.argv[2] == "1"
 c = wmrjax.load({cfg!r}, ["network.warmup=0", f"sim.duration={{periods * 0.05}}"])

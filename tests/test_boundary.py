@@ -53,3 +53,34 @@ def test_setup_turns_on_float64_and_devices():
         "print('ok')"
     )
     assert p.returncode == 0 and "ok" in p.stdout, p.stderr[-2000:]
+
+
+def test_setup_keeps_the_compilation_cache_where_asked(tmp_path):
+    """`setup()` puts JAX's compilation cache in WMRJAX_CACHE, else under XDG_CACHE_HOME; a
+    second process loads what the first stored and gets the same numbers; off stores nothing."""
+    code = (
+        "import jax, jax.numpy as jnp, wmrjax\n"
+        "print(wmrjax.setup()['cache'])\n"
+        "jax.config.update('jax_persistent_cache_min_compile_time_secs', 0)\n"
+        "print(repr(float(jax.jit(lambda x: jnp.sin(x) * jnp.exp(x))(0.3))))\n"
+    )
+
+    def py(**env):
+        p = subprocess.run(
+            [sys.executable, "-c", code],
+            env={**CLEAN, **env},
+            capture_output=True,
+            text=True,
+            timeout=120,
+            cwd=ROOT,
+        )
+        assert p.returncode == 0, p.stderr[-2000:]
+        return p.stdout.split()
+
+    folder = tmp_path / "mine"
+    first, second = py(WMRJAX_CACHE=str(folder)), py(WMRJAX_CACHE=str(folder))
+    assert first == second and first[0] == str(folder)
+    assert any(f.name.endswith("-cache") for f in folder.iterdir())
+    assert py(XDG_CACHE_HOME=str(tmp_path / "xdg"))[0] == str(tmp_path / "xdg" / "wmrjax" / "xla")
+    off = py(WMRJAX_CACHE="off", XDG_CACHE_HOME=str(tmp_path / "never"))
+    assert off[0] == "None" and off[1] == first[1] and not (tmp_path / "never").exists()

@@ -13,20 +13,37 @@ Importing wmrjax changes nothing global.  A script, the CLI, the tests and the b
   added to XLA_FLAGS unless they already name it): the reductions over a member's small axes,
   with the member axis last (`rollout.sweep`), then run in XLA's own loops, about 5× faster in
   float32 on this machine (issue 13, benchmarks/RESULTS.md).  Like the device count it can only
-  take effect before the backend has started.
+  take effect before the backend has started;
+- `cache` keeps JAX's persistent compilation cache in a folder, so that a program compiled
+  once (the same config up to the values of its arrays: gains, rates, robot parameters, the
+  reference's numbers) loads in a fraction of a second in any later process instead of
+  compiling again (2–4 s for a sweep here; issue 13).  By default the folder is WMRJAX_CACHE,
+  else $XDG_CACHE_HOME/wmrjax/xla (~/.cache/wmrjax/xla); `cache=False` or WMRJAX_CACHE=off
+  turns it off, as the benchmarks do to time cold compiles.  JAX keys each entry by the
+  program, the jax version, the devices and XLA_FLAGS, and the cache is size-capped with
+  least-recently-used eviction under a file lock (`CACHE_MAX_BYTES`), so that processes
+  running at once share it safely.  A folder that cannot be created leaves the cache off.
 """
 
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 import jax
 
 YNN_OFF = "--xla_cpu_experimental_ynn_fusion_type="
+CACHE_MAX_BYTES = 2 * 1024**3
 
 
-def setup(x64: bool = True, cpu_devices: int | None = None, ynn: bool = False) -> dict:
-    """Set float64, the CPU device count and XLA's CPU fusions; returns what is now asked."""
+def setup(
+    x64: bool = True,
+    cpu_devices: int | None = None,
+    ynn: bool = False,
+    cache: str | os.PathLike | bool | None = None,
+) -> dict:
+    """Set float64, the CPU device count, XLA's CPU fusions and the compilation cache; returns
+    what is now asked."""
     jax.config.update("jax_enable_x64", bool(x64))
     flags = os.environ.get("XLA_FLAGS", "")
     if not ynn and "xla_cpu_experimental_ynn_fusion_type" not in flags:
@@ -42,7 +59,37 @@ def setup(x64: bool = True, cpu_devices: int | None = None, ynn: bool = False) -
         except RuntimeError:  # the backend is already up: keep its devices
             pass
     ynn_off = YNN_OFF in os.environ.get("XLA_FLAGS", "").split()
-    return dict(x64=bool(jax.config.jax_enable_x64), cpu_devices=cpu_devices, ynn=not ynn_off)
+    return dict(
+        x64=bool(jax.config.jax_enable_x64),
+        cpu_devices=cpu_devices,
+        ynn=not ynn_off,
+        cache=_compilation_cache(cache),
+    )
+
+
+def _compilation_cache(cache) -> str | None:
+    """Point JAX's persistent compilation cache at `cache` (module docstring); its folder or
+    None when it is off."""
+    if cache is None:
+        env = os.environ.get("WMRJAX_CACHE")
+        if env is not None:
+            cache = False if env.strip().lower() in ("", "0", "off", "false", "no") else env
+        else:
+            base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+            cache = Path(base) / "wmrjax" / "xla"
+    if cache is False:
+        jax.config.update("jax_enable_compilation_cache", False)
+        return None
+    folder = Path(cache).expanduser()
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        jax.config.update("jax_enable_compilation_cache", False)
+        return None
+    jax.config.update("jax_enable_compilation_cache", True)
+    jax.config.update("jax_compilation_cache_dir", str(folder))
+    jax.config.update("jax_compilation_cache_max_size", CACHE_MAX_BYTES)
+    return str(folder)
 
 
 def require_dtype(dtype: str, source: str) -> None:
