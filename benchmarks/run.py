@@ -188,11 +188,17 @@ def numpy_check(periods: int, members: int = 1024):
     t0 = time.perf_counter()
     scalar = [numpy_loop.run(dict(p, eta=e), net, periods)["mse"] for e in etas]
     t_scalar = time.perf_counter() - t0
-    t_vec = []
-    for _ in range(3):  # best of 3, as wmrjax's times are best of several calls
+    # the vectorised loop and wmrjax's sweeps (`time_sweep`'s workload) timed in alternation,
+    # 3 rounds, so that the machine's drifting load falls on all three alike: best of the
+    # rounds for numpy, best of 5 calls a round for wmrjax
+    sweeps = {d: compile_sweep(d, members, periods) for d in ("float32", "float64")}
+    t_vec, t_wm = [], {d: [] for d in sweeps}
+    for _ in range(3):
         t0 = time.perf_counter()
         vec = numpy_vectorised.run(p, net, periods, etas)["mse"]
         t_vec.append(time.perf_counter() - t0)
+        for d, (compiled, arg, _) in sweeps.items():
+            t_wm[d].append(best_time(compiled, arg, repeats=5))
     t_vec = min(t_vec)
     wm = np.asarray(sweep_fn(pb)(jax.numpy.asarray(etas)))
     scalar = np.asarray(scalar)
@@ -201,6 +207,8 @@ def numpy_check(periods: int, members: int = 1024):
         members=members,
         numpy_scalar_periods_per_s=members * periods / t_scalar,
         numpy_vectorised_periods_per_s=members * periods / t_vec,
+        wmrjax_f32_periods_per_s=members * periods / min(t_wm["float32"]),
+        wmrjax_f64_periods_per_s=members * periods / min(t_wm["float64"]),
         max_rel_diff_vectorised_vs_scalar=float(np.max(np.abs(vec - scalar) / scalar)),
         max_rel_diff_wmrjax_vs_scalar=float(np.max(np.abs(wm - scalar) / scalar)),
         mse_member0=float(scalar[0]),
@@ -420,6 +428,9 @@ def main():
     mem = [] if args.quick else [(h, peak_memory(h, 64)) for h in (1000, 10000, 100000)]
     f32 = next(r for r in rows if r["dtype"] == "float32" and r["members"] == 1024)
     f64 = next(r for r in rows if r["dtype"] == "float64" and r["members"] == 1024)
+    # the like-for-like ratios and the JSON line: the speeds timed beside numpy (`numpy_check`)
+    f32 = dict(f32, periods_per_s=check["wmrjax_f32_periods_per_s"])
+    f64 = dict(f64, periods_per_s=check["wmrjax_f64_periods_per_s"])
     acc = float32_accuracy()
     xla, hand = xla_counts("float32"), hand_counts()
     peak = attainable_flops("float32")
@@ -473,8 +484,10 @@ def main():
         "at a time (`benchmarks/numpy_loop.py`), the numpy loop vectorised over the members "
         "(`benchmarks/numpy_vectorised.py`), and wmrjax. numpy runs on one core (its elementwise "
         f"kernels are single-threaded); wmrjax on {f64['devices']} devices (one per core). "
-        "Times: the scalar loop once (a minute), the vectorised loop the best of 3 runs, wmrjax "
-        "the best of 5 calls after its compilation.",
+        "Times: the scalar loop once (a minute); the vectorised loop and wmrjax's float64 and "
+        "float32 sweeps in alternation, 3 rounds, so that the machine's load falls on them "
+        "alike: numpy the best of its 3 runs, wmrjax the best of its 15 calls (5 a round) "
+        "(so wmrjax's speeds here are not the table's above, timed apart).",
         "",
         "| implementation | cores | control periods / s | wmrjax float64 is |",
         "|---|---|---|---|",
