@@ -331,21 +331,31 @@ def hand_counts(n: int = 10, hidden: int = 16) -> dict:
 
 
 def attainable_flops(dtype: str = "float32") -> float:
-    """The flop rate a simple jitted kernel reaches on this machine: a fused multiply-add
-    iterated over a (2048, 1024) array (long enough for every core and vector lane), flops / s."""
+    """The flop rate a simple jitted kernel reaches on this machine, flops / s: 16 chained
+    multiply-adds per element in one fusion, over 2**17 elements per device (in each core's L2),
+    on every device at once as the sweeps are, iterated 50 times; the best of 5 calls.  (An
+    earlier version ran one multiply-add per pass over an 8 MB array on one device: that timed
+    the memory, not the arithmetic, of one core.)"""
     import jax
     import jax.numpy as jnp
+    import numpy as np
+    from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-    x = jnp.linspace(0.0, 1.0, 2048 * 1024, dtype=dtype).reshape(2048, 1024)
-    a, b, iters = jnp.asarray(0.999, dtype), jnp.asarray(1e-3, dtype), 200
+    mesh = Mesh(np.array(jax.devices()), ("d",))
+    n, chain, iters = 1 << 17, 16, 50
+    x = jnp.linspace(0.0, 1.0, mesh.size * n, dtype=dtype).reshape(mesh.size * 64, n // 64)
+    x = jax.device_put(x, NamedSharding(mesh, PartitionSpec("d")))
+    a, b = jnp.asarray(0.999, dtype), jnp.asarray(1e-3, dtype)
 
-    @jax.jit
-    def kernel(x):
-        return jax.lax.fori_loop(0, iters, lambda i, y: y * a + b, x)
+    def body(i, y):
+        for _ in range(chain):
+            y = y * a + b
+        return y
 
+    kernel = jax.jit(lambda x: jax.lax.fori_loop(0, iters, body, x))
     jax.block_until_ready(kernel(x))
-    best = min(_timed(kernel, x) for _ in range(3))
-    return 2 * x.size * iters / best
+    best = min(_timed(kernel, x) for _ in range(5))
+    return 2 * chain * x.size * iters / best
 
 
 def _timed(f, x) -> float:
@@ -433,8 +443,9 @@ def main():
     f64 = dict(f64, periods_per_s=check["wmrjax_f64_periods_per_s"])
     acc = float32_accuracy()
     xla, hand = xla_counts("float32"), hand_counts()
-    peak = attainable_flops("float32")
-    achieved = hand["flops"] * f32["periods_per_s"]
+    peak = {d: attainable_flops(d) for d in ("float32", "float64")}
+    achieved = {"float32": hand["flops"] * f32["periods_per_s"]}
+    achieved["float64"] = hand["flops"] * f64["periods_per_s"]
     vec, sca = check["numpy_vectorised_periods_per_s"], check["numpy_scalar_periods_per_s"]
 
     lines = [
@@ -508,7 +519,7 @@ def main():
         "integrates cos θ and sin θ as states (`platform.period`): the same ODE, another RK4 "
         "truncation error.",
         "",
-        "## Roofline (float32, 1024 members)",
+        "## Roofline (1024 members)",
         "",
         f"- Flops of one member-period, by hand from the equations (`hand_counts`): "
         f"{hand['flops']}: {hand['network']} for the network's training, Adam and Jacobian, "
@@ -522,10 +533,15 @@ def main():
         f"transcendentals come out at {xla['transcendentals']:.0f} per period against "
         f"{hand['transcendentals']} by hand), so the hand count of the equations is the one "
         "used below.",
-        f"- Attainable: a jitted fused multiply-add over a (2048, 1024) array reached "
-        f"{peak / 1e9:.1f} GFLOP/s on this machine in the same run (`attainable_flops`).",
+        "- Attainable: a jitted kernel of 16 chained multiply-adds per element, over 2^17 "
+        f"elements per device on all {f32['devices']} devices (`attainable_flops`), reached "
+        f"{peak['float32'] / 1e9:.1f} GFLOP/s in float32 and {peak['float64'] / 1e9:.1f} in "
+        "float64 on this machine in the same run.",
         f"- Achieved: {hand['flops']} flops × {f32['periods_per_s']:.3g} periods / s = "
-        f"{achieved / 1e9:.1f} GFLOP/s, **{achieved / peak:.0%} of the attainable rate**.",
+        f"{achieved['float32'] / 1e9:.1f} GFLOP/s in float32, "
+        f"**{achieved['float32'] / peak['float32']:.0%} of the attainable rate**; float64, "
+        f"× {f64['periods_per_s']:.3g} = {achieved['float64'] / 1e9:.1f} GFLOP/s, "
+        f"**{achieved['float64'] / peak['float64']:.0%}** (the speeds timed beside numpy).",
         "",
         "## Float32 against float64, every shipped run config",
         "",
