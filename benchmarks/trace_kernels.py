@@ -1,0 +1,82 @@
+"""Where the compiled loop spends its time, kernel by kernel: the 1024-member, 200-period sweep of
+`run.compile_sweep` run once under JAX's profiler, with XLA's CPU kernels traced
+(`--xla_cpu_enable_xprof_traceme=true`), and each kernel's total time printed in ns per
+member-period of one core (the devices' times summed, divided by members × periods), with how
+often it ran per period and per device.  Run by hand:
+
+    python benchmarks/trace_kernels.py [--float64] [--top N]
+
+The tracing adds a fixed cost to every kernel launch, so the small kernels (the substeps' ~20
+per substep) read high, and the times add up to more than the untraced loop's; the large
+per-period kernels (Adam, the network) are timed about as they run.  A kernel's name is XLA's
+(the ops it fused); `--hlo FILE` writes the optimised HLO, to look a name up.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import glob
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--float64", action="store_true")
+    ap.add_argument("--top", type=int, default=25)
+    ap.add_argument("--hlo", type=Path, help="write the optimised HLO here")
+    args = ap.parse_args(argv)
+    os.environ["XLA_FLAGS"] = (
+        os.environ.get("XLA_FLAGS", "") + " --xla_cpu_enable_xprof_traceme=true"
+    ).strip()
+    import jax
+
+    import wmrjax
+
+    wmrjax.setup(cache=False)
+    from jax._src.lib import _profile_data
+
+    sys.path.insert(0, str(HERE))
+    import run as bench
+
+    dtype, M, N = ("float64" if args.float64 else "float32"), 1024, 200
+    compiled, etas, _ = bench.compile_sweep(dtype, M, N)
+    if args.hlo:
+        args.hlo.write_text(compiled.as_text())
+    jax.block_until_ready(compiled(etas))
+    with tempfile.TemporaryDirectory() as folder:
+        jax.profiler.start_trace(folder)
+        jax.block_until_ready(compiled(etas))
+        jax.profiler.stop_trace()
+        trace = glob.glob(f"{folder}/**/*.xplane.pb", recursive=True)[0]
+        profile = _profile_data.ProfileData.from_file(trace)
+        total, calls = collections.Counter(), collections.Counter()
+        for plane in profile.planes:
+            for line in plane.lines:
+                for ev in line.events:
+                    total[ev.name] += ev.duration_ns
+                    calls[ev.name] += 1
+    devices = len(jax.devices())
+    # XLA's kernels: fusions, copies and the like, not the runtime's wrappers or while loops
+    kernels = {
+        k: v
+        for k, v in total.items()
+        if not k.startswith(("$", "Thunk", "Pjit", "while", "conditional"))
+        and calls[k] >= N * devices
+    }
+    per = M * N  # member-periods; the kernels' times are summed over the devices (cores)
+    print(f"{dtype}, {M} members on {devices} devices, {N} periods: {len(kernels)} kernels")
+    print(f"{'ns / member-period':>18}  {'runs / period':>13}  kernel")
+    for name, ns in sorted(kernels.items(), key=lambda kv: -kv[1])[: args.top]:
+        print(f"{ns / per:18.1f}  {calls[name] / (N * devices):13.0f}  {name}")
+    print(f"{sum(kernels.values()) / per:18.1f}  {'':13s}  all {len(kernels)} kernels")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
