@@ -17,12 +17,12 @@ Importing wmrjax changes nothing global.  A script, the CLI, the tests and the b
 - `cache` keeps JAX's persistent compilation cache in a folder, so that a program compiled
   once (the same config up to the values of its arrays: gains, rates, robot parameters, the
   reference's numbers) loads in a fraction of a second in any later process instead of
-  compiling again (2–4 s for a sweep here; issue 13).  By default the folder is WMRJAX_CACHE,
-  else $XDG_CACHE_HOME/wmrjax/xla (~/.cache/wmrjax/xla); `cache=False` or WMRJAX_CACHE=off
-  turns it off, as the benchmarks do to time cold compiles.  JAX keys each entry by the
-  program, the jax version, the devices and XLA_FLAGS, and the cache is size-capped with
-  least-recently-used eviction under a file lock (`CACHE_MAX_BYTES`), so that processes
-  running at once share it safely.  A folder that cannot be created leaves the cache off.
+  compiling again (2–4 s for a sweep here; issue 13).  By default (or `cache=True`) the folder
+  is WMRJAX_CACHE, else $XDG_CACHE_HOME/wmrjax/xla (~/.cache/wmrjax/xla); `cache=False` or
+  WMRJAX_CACHE=off turns it off, as the benchmarks do to time cold compiles.  JAX keys each
+  entry by the program, the jax version, the devices and XLA_FLAGS, and the cache is
+  size-capped with least-recently-used eviction under a file lock (`CACHE_MAX_BYTES`), so that
+  processes running at once share it safely.  A folder that cannot be created leaves it off.
 """
 
 from __future__ import annotations
@@ -70,7 +70,7 @@ def setup(
 def _compilation_cache(cache) -> str | None:
     """Point JAX's persistent compilation cache at `cache` (module docstring); its folder or
     None when it is off."""
-    if cache is None:
+    if cache is None or cache is True:
         env = os.environ.get("WMRJAX_CACHE")
         if env is not None:
             cache = False if env.strip().lower() in ("", "0", "off", "false", "no") else env

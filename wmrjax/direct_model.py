@@ -114,13 +114,13 @@ def adam(lr, b1: float = 0.9, b2: float = 0.999, eps: float = 1e-8):
         mu = jax.tree.map(lambda g, m: (1 - b1) * g + b1 * m, g, state.mu)
         nu = jax.tree.map(lambda g, v: (1 - b2) * g**2 + b2 * v, g, state.nu)
 
-        c1, c2 = 1 - b1**count, 1 - b2**count
+        c1, c2 = 1 - b1**count, 1 - b2**count  # the bias corrections 1 − β₁ᵗ, 1 − β₂ᵗ
         dtype = jax.tree.leaves(mu)[0].dtype
         root_c2 = jnp.sqrt(c2.astype(dtype))
-        a, e = lr * root_c2 / c1.astype(dtype), eps * root_c2
+        alpha_t, eps_hat = lr * root_c2 / c1.astype(dtype), eps * root_c2
 
         def step(m, v):
-            return -a * m / (_sqrt(v) + e)
+            return -alpha_t * m / (_sqrt(v) + eps_hat)
 
         return jax.tree.map(step, mu, nu), AdamState(count, mu, nu)
 
