@@ -200,7 +200,8 @@ def numpy_check(periods: int, members: int = 1024):
         for d, (compiled, arg, _) in sweeps.items():
             t_wm[d].append(best_time(compiled, arg, repeats=5))
     t_vec = min(t_vec)
-    wm = np.asarray(sweep_fn(pb)(jax.numpy.asarray(etas)))
+    compiled, arg, _ = sweeps["float64"]  # the same problem: its MSE at numpy's own η array
+    wm = np.asarray(compiled(jax.device_put(jax.numpy.asarray(etas), arg.sharding)))
     scalar = np.asarray(scalar)
     return dict(
         periods=periods,
