@@ -10,6 +10,8 @@ difference of the members' MSEs.
     python benchmarks/experiments.py at c5d207d       # an earlier commit's package
     python benchmarks/experiments.py --ynn vmap       # with XLA's YNNPACK fusions left on
 
+`--noise STD` gives both the velocity measurement noise STD (m/s and rad/s) of
+`sim.velocity_noise`, so that every period draws it (the default workload has none).
 `--ynn` runs both with `wmrjax.setup(ynn=True)`, XLA's CPU defaults (the flag is read once per
 process, so it applies to the package and the variant alike).  Two variants of the earlier,
 member-first package (`elementwise`, `unrolled-linear`: the network's layers without `dot`)
@@ -200,7 +202,14 @@ def kernels(hlo: str) -> dict:
 def main(argv=None) -> int:
     argv = list(argv if argv is not None else sys.argv[1:])
     ynn = "--ynn" in argv
-    variant = " ".join(a for a in argv if a != "--ynn").split() or ["base"]
+    argv = [a for a in argv if a != "--ynn"]
+    overrides = ()
+    if "--noise" in argv:
+        i = argv.index("--noise")
+        std = float(argv[i + 1])
+        overrides = (f"sim.velocity_noise=[{std}, {std}]",)
+        del argv[i : i + 2]
+    variant = " ".join(argv).split() or ["base"]
     import numpy as np
 
     import wmrjax
@@ -218,11 +227,11 @@ def main(argv=None) -> int:
     # the package and the variant compiled in this one process, then timed in alternation, so
     # that the machine's drifting load falls on both alike; ratio = variant / package
     dtypes, M, N, rounds = ("float32", "float64"), 1024, 200, 6
-    base = {d: bench.compile_sweep(d, M, N) for d in dtypes}
+    base = {d: bench.compile_sweep(d, M, N, overrides=overrides) for d in dtypes}
     pkg = package_at(variant[1]) if variant[0] == "at" else None
     patch(variant)
     layout = "vmap" if variant[0] == "vmap" else "members-last"
-    var = {d: bench.compile_sweep(d, M, N, pkg, layout) for d in dtypes}
+    var = {d: bench.compile_sweep(d, M, N, pkg, layout, overrides) for d in dtypes}
     for d in dtypes:
         tb, tv = [], []
         for _ in range(rounds):
@@ -232,6 +241,7 @@ def main(argv=None) -> int:
         row = dict(
             variant=" ".join(variant),
             ynn=ynn,
+            noise=overrides[0] if overrides else None,
             dtype=d,
             package_periods_per_s=M * N / min(tb),
             variant_periods_per_s=M * N / min(tv),

@@ -35,15 +35,16 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 
 
-def problem(dtype: str, periods: int, pkg=None):
+def problem(dtype: str, periods: int, pkg=None, overrides=()):
     """(config, problem) of the benchmark's workload; `pkg` the package module (by default
-    wmrjax; `experiments.py` passes an earlier commit's copy to time it beside this one)."""
+    wmrjax; `experiments.py` passes an earlier commit's copy to time it beside this one);
+    `overrides` more config overrides (`experiments.py --noise`)."""
     if pkg is None:
         import wmrjax as pkg
 
     cfg = pkg.load(
         ROOT / "configs" / "table1.toml",
-        [f"sim.dtype='{dtype}'", "network.warmup=0", f"sim.duration={periods * 0.05}"],
+        [f"sim.dtype='{dtype}'", "network.warmup=0", f"sim.duration={periods * 0.05}", *overrides],
     )
     return cfg, pkg.to_problem(cfg)
 
@@ -75,7 +76,9 @@ def sweep_fn(pb, pkg=None, layout: str = "members-last"):
     return jax.jit(jax.vmap(one))
 
 
-def compile_sweep(dtype: str, members: int, periods: int, pkg=None, layout="members-last"):
+def compile_sweep(
+    dtype: str, members: int, periods: int, pkg=None, layout="members-last", overrides=()
+):
     """(compiled sweep, its η argument, compile seconds) of the `time_sweep` workload."""
     import jax
     import jax.numpy as jnp
@@ -83,7 +86,7 @@ def compile_sweep(dtype: str, members: int, periods: int, pkg=None, layout="memb
 
     from wmrjax.studies import sweep
 
-    _, pb = problem(dtype, periods, pkg)
+    _, pb = problem(dtype, periods, pkg, overrides)
     eta = pb.gains.law.eta
     etas = eta * jnp.linspace(0.5, 2.0, members, dtype=eta.dtype)[:, None]
     m = sweep.mesh()

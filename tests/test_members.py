@@ -119,3 +119,20 @@ def test_helpers_are_the_products_member_by_member():
     J = members.jacfwd(f, v)
     for m in range(5):
         np.testing.assert_allclose(J[..., m], jax.jacfwd(f)(v[:, m]), rtol=1e-14)
+
+
+@pytest.mark.parametrize(
+    "case",
+    [
+        ("table1",),  # the network's warm-up trains each member's copy of the shared draw
+        ("circle", "adaptation.jacobian=nominal", "sim.velocity_noise=[0.01,0.01]"),
+        ("figure8", "controller.type=dynamic_nn"),  # its weights drawn once, tuned per member
+    ],
+    ids=lambda c: "-".join(c),
+)
+def test_sweep_with_a_shared_seed_equals_vmap(case):
+    """A seed all members share keeps a member axis of 1, so its draws (the network's weights,
+    the warm-up's excitation, the noise) are made once; each member still learns on its own."""
+    pb = problem(case[0], "sim.duration=2", *case[1:])
+    varying, fixed = _batch(pb, 3, [lambda p: p.platform.robot.m, lambda p: p.q0])
+    _compare(*_both(varying, fixed))

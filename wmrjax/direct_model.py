@@ -176,6 +176,9 @@ class Network(AbstractJacobian):
 
     def init(self, pb, key):
         params = init_params(key, self.inputs, self.hidden, pb.s0.dtype)
+        # drawn once where the members share the seed (a member axis of 1), but each member
+        # trains its own copy: a gradient of a shared leaf would sum over the members
+        params = jax.tree.map(lambda x: members.spread(x, pb.members), params)
         state = NetState(params, self.opt().init(params))
         if self.warmup > 0:
             data = excitation_samples(pb, self, members.fold_in(key, 1), self.warmup)
@@ -212,8 +215,9 @@ def excitation_samples(pb, net: Network, key: Array, periods: int) -> dict:
     u = per_member(lambda k: jax.random.uniform(k, (periods // net.hold + 1, 2), dtype), key)
     lo, hi = net.excitation.u_range[0], net.excitation.u_range[1]
     cmds = stack([lo + (hi - lo) * u[:, 0], net.excitation.w_max * (2 * u[:, 1] - 1)], 1)
-    s0 = members.spread(pb.s0, members.members_of(key))  # each member's, as the scan carries it
+    s0 = members.spread(pb.s0, pb.members)  # each member's, as the scan carries it
     state0 = platform.init(members.key(pb.seed), s0, s0[3:])  # at rest: e_c(−1) = 0
+    state0 = jax.tree.map(lambda x: members.spread(x, pb.members), state0)
 
     def body(c, k):
         s, st = c

@@ -63,12 +63,6 @@ def select(index: Array, cases) -> Array:
     )
 
 
-def members_of(seed: Array) -> tuple:
-    """The member axes of a run: () for one run, (M,) for a members-last batch; read from its
-    seed (or its key array), which `rollout.sweep` gives to every member."""
-    return jnp.shape(seed)
-
-
 def key(seed: Array) -> Array:
     """`jax.random.key(seed)`, or one key per member for a members-last batch of seeds."""
     return jax.random.key(seed) if jnp.ndim(seed) == 0 else jax.vmap(jax.random.key)(seed)

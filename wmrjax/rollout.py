@@ -20,6 +20,7 @@ the member axis last (`members`).  `run` returns a `Rollout(metrics, final, log)
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any, NamedTuple
 
@@ -52,6 +53,7 @@ class Problem(eqx.Module):
     n: int = eqx.field(static=True)  # substeps per period
     N: int = eqx.field(static=True)  # periods
     integrator: str = eqx.field(static=True, default="rk4")
+    members: tuple = eqx.field(static=True, default=())  # (M,) members last (`sweep`); ()
 
     @property
     def s0(self) -> Array:
@@ -132,8 +134,8 @@ def _accumulate(acc: Acc, e_tr, v_c, s, v_made) -> Acc:
 def init(pb: Problem, record: tuple = ()) -> Carry:
     """The carry before period 0."""
     dtype = pb.s0.dtype
-    key = members.key(pb.seed)  # one per member, members last (`sweep`)
-    z = jnp.zeros(members.members_of(pb.seed), dtype)
+    key = members.key(pb.seed)  # members last: one per member, or one of axis 1 if shared
+    z = jnp.zeros(pb.members, dtype)
     q_r, v_r, w_r = evaluate(z, pb.ref)
     gains = pb.gains.init()
     v_c0 = backstepping(tracking_error(pb.q0, q_r), v_r, w_r, gains.K)
@@ -182,8 +184,7 @@ def run(pb: Problem, log: bool = True, record: tuple = (), checkpoint: bool = Fa
     blocks (`_scan_checkpointed`), so reverse-mode differentiation through the rollout keeps
     memory growing as √N, not N."""
     carry = init(pb, record)
-    batch = members.members_of(pb.seed)
-    carry = jax.tree.map(lambda x: members.spread(x, batch), carry)  # members last: each its own
+    carry = jax.tree.map(lambda x: members.spread(x, pb.members), carry)  # each member its own
 
     def body(c, k):
         c1, entry = step(pb, c, k, record)
@@ -205,11 +206,11 @@ def sweep(varying: Problem, fixed: Problem, **kw) -> Rollout:
     `varying` holds the leaves that differ between members, each with a leading member axis;
     `fixed` the rest (`eqx.partition`).  The loop runs once on arrays whose member axis is last
     (`members`): the varying leaves' axis is moved there, and every shared leaf gets a member
-    axis of size 1, which broadcasts over the members without being copied for each, except a
-    shared reference kind, which stays one `lax.switch` branch, and the seed, which is given to
-    every member, since the run's key arrays tell it how many members it has (`init`).  The
-    result has the member axis first, as vmap's has; its numbers are vmap's up to the last bits
-    of another summation order (tests/test_members.py)."""
+    axis of size 1, which broadcasts over the members without being copied for each (a shared
+    seed too: its random draws are made once), except a shared reference kind, which stays one
+    `lax.switch` branch; `Problem.members` says how many members there are.  The result has
+    the member axis first, as vmap's has; its numbers are vmap's up to the last bits of another
+    summation order (tests/test_members.py)."""
     M = jax.tree.leaves(varying)[0].shape[0]
 
     def member_axis(x):
@@ -217,11 +218,9 @@ def sweep(varying: Problem, fixed: Problem, **kw) -> Rollout:
 
     last = jax.tree.map(lambda x: jnp.moveaxis(x, 0, -1), varying)
     shared = jax.tree.map(member_axis, fixed)
-    if fixed.seed is not None:
-        shared = eqx.tree_at(lambda p: p.seed, shared, jnp.broadcast_to(fixed.seed, (M,)))
     if getattr(fixed.ref, "kind", None) is not None:
         shared = eqx.tree_at(lambda p: p.ref.kind, shared, fixed.ref.kind)
-    out = run(eqx.combine(last, shared), **kw)
+    out = run(dataclasses.replace(eqx.combine(last, shared), members=(M,)), **kw)
     return jax.tree.map(lambda x: jnp.moveaxis(members.spread(x, (M,)), -1, 0), out)
 
 
