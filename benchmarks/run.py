@@ -259,6 +259,8 @@ def xla_counts(dtype: str = "float32", members: int = 1024) -> dict:
     loop (`rollout.sweep`'s layout).  XLA counts a loop's body once, whatever its trip count, so
     one control period (`rollout.step`, whose substep scan it also counts once) is analysed, and
     (n − 1) more substeps (the PD torque and one RK4 step of `robot.dynamics_cs`) are added."""
+    import dataclasses
+
     import equinox as eqx
     import jax
     import jax.numpy as jnp
@@ -282,8 +284,8 @@ def xla_counts(dtype: str = "float32", members: int = 1024) -> dict:
     shared = eqx.tree_at(lambda p: p.ref.kind, shared, pb.ref.kind)
 
     def with_member(e, q0):
-        seeds = jnp.broadcast_to(pb.seed, (M,))
-        return eqx.tree_at(lambda p: (p.gains.law.eta, p.q0, p.seed), shared, (e, q0, seeds))
+        q = eqx.tree_at(lambda p: (p.gains.law.eta, p.q0), shared, (e, q0))
+        return dataclasses.replace(q, members=(M,))
 
     def init(e, q0):
         q = with_member(e, q0)
