@@ -196,7 +196,10 @@ def kernels(hlo: str) -> dict:
 
     every = [b for lines in comps.values() for b in bodies(lines)]
     period = max(every, key=lambda b: count(b)["kernels"])
-    return dict(period=count(period), substep=count(bodies(comps[period])[0]))
+    substep = bodies(comps[period])[0]
+    return dict(
+        period=count(period), substep=count(substep), period_body=period, substep_body=substep
+    )
 
 
 def main(argv=None) -> int:

@@ -10,6 +10,11 @@ The tracing adds a fixed cost to every kernel launch, so the small kernels (the 
 per substep) read high, and the times add up to more than the untraced loop's; the large
 per-period kernels (Adam, the network) are timed about as they run.  A kernel's name is XLA's
 (the ops it fused); `--hlo FILE` writes the optimised HLO, to look a name up.
+
+`--compile` profiles the cold compile instead (`wmrjax.setup(cache=False)`): the XLA stages'
+times, and the time spent emitting the kernels of each part of the program (the entry
+computation, which initialises the carry, the control period's loop body, the substep's, other
+loops), summed over the compiler's threads.
 """
 
 from __future__ import annotations
@@ -30,6 +35,7 @@ def main(argv=None) -> int:
     ap.add_argument("--float64", action="store_true")
     ap.add_argument("--top", type=int, default=25)
     ap.add_argument("--hlo", type=Path, help="write the optimised HLO here")
+    ap.add_argument("--compile", action="store_true", help="profile the compile, not the run")
     args = ap.parse_args(argv)
     os.environ["XLA_FLAGS"] = (
         os.environ.get("XLA_FLAGS", "") + " --xla_cpu_enable_xprof_traceme=true"
@@ -39,28 +45,20 @@ def main(argv=None) -> int:
     import wmrjax
 
     wmrjax.setup(cache=False)
-    from jax._src.lib import _profile_data
-
     sys.path.insert(0, str(HERE))
     import run as bench
 
     dtype, M, N = ("float64" if args.float64 else "float32"), 1024, 200
+    if args.compile:
+        return compile_profile(dtype, M, N, bench)
     compiled, etas, _ = bench.compile_sweep(dtype, M, N)
     if args.hlo:
         args.hlo.write_text(compiled.as_text())
     jax.block_until_ready(compiled(etas))
-    with tempfile.TemporaryDirectory() as folder:
-        jax.profiler.start_trace(folder)
-        jax.block_until_ready(compiled(etas))
-        jax.profiler.stop_trace()
-        trace = glob.glob(f"{folder}/**/*.xplane.pb", recursive=True)[0]
-        profile = _profile_data.ProfileData.from_file(trace)
-        total, calls = collections.Counter(), collections.Counter()
-        for plane in profile.planes:
-            for line in plane.lines:
-                for ev in line.events:
-                    total[ev.name] += ev.duration_ns
-                    calls[ev.name] += 1
+    total, calls = collections.Counter(), collections.Counter()
+    for ev in profiled(lambda: jax.block_until_ready(compiled(etas))):
+        total[ev.name] += ev.duration_ns
+        calls[ev.name] += 1
     devices = len(jax.devices())
     # XLA's kernels: fusions, copies and the like, not the runtime's wrappers or while loops
     kernels = {
@@ -75,6 +73,58 @@ def main(argv=None) -> int:
     for name, ns in sorted(kernels.items(), key=lambda kv: -kv[1])[: args.top]:
         print(f"{ns / per:18.1f}  {calls[name] / (N * devices):13.0f}  {name}")
     print(f"{sum(kernels.values()) / per:18.1f}  {'':13s}  all {len(kernels)} kernels")
+    return 0
+
+
+def profiled(f) -> list:
+    """Every event JAX's profiler recorded while f() ran (XLA's and the runtime's)."""
+    import jax
+    from jax._src.lib import _profile_data
+
+    with tempfile.TemporaryDirectory() as folder:
+        jax.profiler.start_trace(folder)
+        f()
+        jax.profiler.stop_trace()
+        trace = glob.glob(f"{folder}/**/*.xplane.pb", recursive=True)[0]
+        profile = _profile_data.ProfileData.from_file(trace)
+        return [ev for plane in profile.planes for line in plane.lines for ev in line.events]
+
+
+def compile_profile(dtype: str, M: int, N: int, bench) -> int:
+    """The cold compile of the sweep under the profiler: XLA's stages, then the kernels' emission
+    time by the part of the program that runs them."""
+    import re
+
+    from experiments import kernels
+
+    out = {}
+    events = profiled(lambda: out.setdefault("c", bench.compile_sweep(dtype, M, N)))
+    compiled, _, seconds = out["c"]
+    print(f"{dtype}, {M} members: compile_sweep {seconds:.2f} s (tracing and lowering included)")
+    stages = ("PjRtCpuClient::Compile", "CpuCompiler::RunBackend", "Codegen")
+    for name in stages:
+        print(f"{sum(e.duration_ns for e in events if e.name == name) / 1e9:8.2f} s  {name}")
+    part, comp = {}, None  # kernel name -> the computation that holds it
+    for line in compiled.as_text().splitlines():
+        head = re.match(r"^(ENTRY )?%(\S+) .*\{$", line)
+        if head:
+            comp = "entry" if head.group(1) else head.group(2)
+        elif (m := re.match(r"\s*(?:ROOT )?%(\S+) = ", line)) and comp:
+            part[m.group(1)] = comp
+    loops = kernels(compiled.as_text())
+    names = {loops["period_body"]: "period loop", loops["substep_body"]: "substep loop"}
+    ns, count = collections.Counter(), collections.Counter()
+    for e in events:
+        if e.name == "FusionCompiler::Compile":
+            module = dict(e.stats).get("module", "")
+            kernel = module.removeprefix("__compute_module_").removesuffix("_kernel_module")
+            where = part.get(kernel, "?")
+            where = "entry" if where == "entry" else names.get(where, "other loops")
+            ns[where] += e.duration_ns
+            count[where] += 1
+    print("kernel emission (MLIR to LLVM IR), summed over the compiler's threads:")
+    for where in ("entry", "period loop", "substep loop", "other loops"):
+        print(f"{ns[where] / 1e6:8.0f} ms  {count[where]:4d} kernels  {where}")
     return 0
 
 
