@@ -29,6 +29,11 @@ are in the history at commit f185c5c; the package now computes its layers that w
 - `columns`: the 2×2 products B̄ τ and B̄⁻¹ τ̄ of each substep written as columns, not `dot`;
 - `kernels [REV]`: not a timing: the kernels XLA runs in a control period's and a substep's loop
   body of the float32 sweep (the package's, or commit REV's), from its optimised HLO;
+- `flag NAME=VALUE`: the package compiled with the XLA option NAME (a DebugOptions field, as
+  in XLA_FLAGS without the dashes) set for that compile alone (`Lowered.compile`'s
+  compiler_options), so that a flag is timed beside the package in one process (the package
+  itself compiles with `wmrjax.setup()`'s XLA_FLAGS: `flag xla_cpu_prefer_vector_width=256`
+  times LLVM's default width against the package's 512);
 - `at REV`: the package as it was at commit REV (`git archive`, imported under another name);
   the ratio then says how much faster the package is than it was (< 1: faster now).
 What they did is in benchmarks/RESULTS.md ("Ideas tested for speed").
@@ -140,7 +145,7 @@ def patch(variant: list[str]) -> None:
             return step
 
         itg.INTEGRATORS["rk4"] = rk4
-    elif variant[0] not in ("base", "at", "vmap"):
+    elif variant[0] not in ("base", "at", "vmap", "flag"):
         raise SystemExit(f"experiments.py: unknown variant {' '.join(variant)!r}")
 
 
@@ -234,7 +239,8 @@ def main(argv=None) -> int:
     pkg = package_at(variant[1]) if variant[0] == "at" else None
     patch(variant)
     layout = "vmap" if variant[0] == "vmap" else "members-last"
-    var = {d: bench.compile_sweep(d, M, N, pkg, layout, overrides) for d in dtypes}
+    options = dict([variant[1].split("=", 1)]) if variant[0] == "flag" else None
+    var = {d: bench.compile_sweep(d, M, N, pkg, layout, overrides, options) for d in dtypes}
     for d in dtypes:
         tb, tv = [], []
         for _ in range(rounds):

@@ -77,9 +77,16 @@ def sweep_fn(pb, pkg=None, layout: str = "members-last"):
 
 
 def compile_sweep(
-    dtype: str, members: int, periods: int, pkg=None, layout="members-last", overrides=()
+    dtype: str,
+    members: int,
+    periods: int,
+    pkg=None,
+    layout="members-last",
+    overrides=(),
+    options=None,
 ):
-    """(compiled sweep, its η argument, compile seconds) of the `time_sweep` workload."""
+    """(compiled sweep, its η argument, compile seconds) of the `time_sweep` workload;
+    `options`: XLA compiler options for this compile alone (`experiments.py flag`)."""
     import jax
     import jax.numpy as jnp
     from jax.sharding import NamedSharding, PartitionSpec
@@ -94,7 +101,7 @@ def compile_sweep(
         etas = jax.device_put(etas, NamedSharding(m, PartitionSpec("members")))
     f = sweep_fn(pb, pkg, layout)
     t0 = time.perf_counter()
-    compiled = f.lower(etas).compile()
+    compiled = f.lower(etas).compile(options)
     return compiled, etas, time.perf_counter() - t0
 
 

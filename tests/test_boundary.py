@@ -84,3 +84,23 @@ def test_setup_keeps_the_compilation_cache_where_asked(tmp_path):
     assert py(XDG_CACHE_HOME=str(tmp_path / "xdg"))[0] == str(tmp_path / "xdg" / "wmrjax" / "xla")
     off = py(WMRJAX_CACHE="off", XDG_CACHE_HOME=str(tmp_path / "never"))
     assert off[0] == "None" and off[1] == first[1] and not (tmp_path / "never").exists()
+
+
+def test_setup_asks_for_512_bit_vectors_unless_xla_flags_name_a_width():
+    code = (
+        "import os, wmrjax\n"
+        "print(wmrjax.setup(cache=False)['vector_width'], os.environ['XLA_FLAGS'])"
+    )
+
+    def py(**env):
+        p = subprocess.run(
+            [sys.executable, "-c", code], env={**CLEAN, **env}, capture_output=True, text=True,
+            timeout=120, cwd=ROOT,
+        )  # fmt: skip
+        assert p.returncode == 0, p.stderr[-2000:]
+        return p.stdout.split()
+
+    width, *flags = py()
+    assert width == "512" and "--xla_cpu_prefer_vector_width=512" in flags
+    width, *flags = py(XLA_FLAGS="--xla_cpu_prefer_vector_width=256")
+    assert width == "256" and "--xla_cpu_prefer_vector_width=512" not in flags

@@ -14,6 +14,12 @@ Importing wmrjax changes nothing global.  A script, the CLI, the tests and the b
   with the member axis last (`rollout.sweep`), then run in XLA's own loops, about 5× faster in
   float32 on this machine (issue 13, benchmarks/RESULTS.md).  Like the device count it can only
   take effect before the backend has started;
+- `vector_width=512` asks XLA's CPU code generator for 512-bit vectors
+  (`--xla_cpu_prefer_vector_width=512`, added to XLA_FLAGS unless they already name it; None
+  leaves LLVM's choice, 256 bits on these Intel cores): members last, the loops run over the
+  members, and with AVX-512 the wider vectors made the sweep 1.1–1.2× faster in both dtypes,
+  with the same numbers (benchmarks/RESULTS.md); where the CPU has no AVX-512 it is capped at
+  what it has;
 - `cache` keeps JAX's persistent compilation cache in a folder, so that a program compiled
   once (the same config up to the values of its arrays: gains, rates, robot parameters, the
   reference's numbers) loads in a fraction of a second in any later process instead of
@@ -33,6 +39,7 @@ from pathlib import Path
 import jax
 
 YNN_OFF = "--xla_cpu_experimental_ynn_fusion_type="
+WIDTH = "--xla_cpu_prefer_vector_width="
 CACHE_MAX_BYTES = 2 * 1024**3
 
 
@@ -41,13 +48,17 @@ def setup(
     cpu_devices: int | None = None,
     ynn: bool = False,
     cache: str | os.PathLike | bool | None = None,
+    vector_width: int | None = 512,
 ) -> dict:
-    """Set float64, the CPU device count, XLA's CPU fusions and the compilation cache; returns
-    what is now asked."""
+    """Set float64, the CPU device count, XLA's CPU fusions and vector width and the compilation
+    cache; returns what is now asked."""
     jax.config.update("jax_enable_x64", bool(x64))
     flags = os.environ.get("XLA_FLAGS", "")
     if not ynn and "xla_cpu_experimental_ynn_fusion_type" not in flags:
         os.environ["XLA_FLAGS"] = f"{flags} {YNN_OFF}".strip()
+    flags = os.environ.get("XLA_FLAGS", "")
+    if vector_width is not None and WIDTH.strip("-=") not in flags:
+        os.environ["XLA_FLAGS"] = f"{flags} {WIDTH}{int(vector_width)}".strip()
     preset = "JAX_NUM_CPU_DEVICES" in os.environ or "device_count" in os.environ.get(
         "XLA_FLAGS", ""
     )
@@ -59,10 +70,12 @@ def setup(
         except RuntimeError:  # the backend is already up: keep its devices
             pass
     ynn_off = YNN_OFF in os.environ.get("XLA_FLAGS", "").split()
+    width = [f for f in os.environ.get("XLA_FLAGS", "").split() if f.startswith(WIDTH)]
     return dict(
         x64=bool(jax.config.jax_enable_x64),
         cpu_devices=cpu_devices,
         ynn=not ynn_off,
+        vector_width=int(width[-1].removeprefix(WIDTH)) if width else None,
         cache=_compilation_cache(cache),
     )
 
