@@ -113,18 +113,25 @@ def compile_profile(dtype: str, M: int, N: int, bench) -> int:
             part[m.group(1)] = comp
     loops = kernels(compiled.as_text())
     names = {loops["period_body"]: "period loop", loops["substep_body"]: "substep loop"}
-    ns, count = collections.Counter(), collections.Counter()
+    ns, count, each = collections.Counter(), collections.Counter(), []
     for e in events:
         if e.name == "FusionCompiler::Compile":
-            module = dict(e.stats).get("module", "")
+            stats = dict(e.stats)
+            module = stats.get("module", "")
             kernel = module.removeprefix("__compute_module_").removesuffix("_kernel_module")
             where = part.get(kernel, "?")
             where = "entry" if where == "entry" else names.get(where, "other loops")
             ns[where] += e.duration_ns
             count[where] += 1
+            each.append((int(stats.get("op_count", 0)), e.duration_ns / 1e6))
     print("kernel emission (MLIR to LLVM IR), summed over the compiler's threads:")
     for where in ("entry", "period loop", "substep loop", "other loops"):
         print(f"{ns[where] / 1e6:8.0f} ms  {count[where]:4d} kernels  {where}")
+    each.sort()
+    ms = sorted(t for _, t in each)
+    print(f"per kernel: {ms[0]:.1f} … {ms[-1]:.1f} ms, median {ms[len(ms) // 2]:.1f}; the five of")
+    print("fewest ops: " + ", ".join(f"{n} ops {t:.1f} ms" for n, t in each[:5]))
+    print("most ops:   " + ", ".join(f"{n} ops {t:.1f} ms" for n, t in each[-5:]))
     return 0
 
 

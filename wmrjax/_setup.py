@@ -17,9 +17,9 @@ Importing wmrjax changes nothing global.  A script, the CLI, the tests and the b
 - `vector_width=512` asks XLA's CPU code generator for 512-bit vectors
   (`--xla_cpu_prefer_vector_width=512`, added to XLA_FLAGS unless they already name it; None
   leaves LLVM's choice, 256 bits on these Intel cores): members last, the loops run over the
-  members, and with AVX-512 the wider vectors made the sweep 1.1–1.2× faster in both dtypes,
-  with the same numbers (benchmarks/RESULTS.md); where the CPU has no AVX-512 it is capped at
-  what it has;
+  members, and with AVX-512 the wider vectors made the sweep 1.03–1.24× faster in both
+  dtypes (four paired runs), with the same numbers (benchmarks/RESULTS.md); where the CPU has
+  no AVX-512 it is capped at what it has;
 - `cache` keeps JAX's persistent compilation cache in a folder, so that a program compiled
   once (the same config up to the values of its arrays: gains, rates, robot parameters, the
   reference's numbers) loads in a fraction of a second in any later process instead of
