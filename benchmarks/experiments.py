@@ -27,6 +27,8 @@ are in the history at commit f185c5c; the package now computes its layers that w
 - `stage-barrier`: each RK4 stage behind `lax.optimization_barrier`, so that XLA computes it once
   instead of in every component's kernel;
 - `columns`: the 2×2 products B̄ τ and B̄⁻¹ τ̄ of each substep written as columns, not `dot`;
+- `rolled-threefry`: `jax.random`'s hash lowered as JAX's own CPU rule, a loop of 5 iterations,
+  instead of `wmrjax.setup()`'s unrolled one (the same bits);
 - `kernels [REV]`: not a timing: the kernels XLA runs in a control period's and a substep's loop
   body of the float32 sweep (the package's, or commit REV's), from its optimised HLO;
 - `flag NAME=VALUE`: the package compiled with the XLA option NAME (a DebugOptions field, as
@@ -145,6 +147,13 @@ def patch(variant: list[str]) -> None:
             return step
 
         itg.INTEGRATORS["rk4"] = rk4
+    elif variant[0] == "rolled-threefry":
+        from jax._src.random import threefry2x32 as jax_threefry
+        from jax.extend.random import threefry2x32_p
+        from jax.interpreters import mlir
+
+        rule = jax_threefry._threefry2x32_cpu_lowering_rule
+        mlir.register_lowering(threefry2x32_p, rule, platform="cpu")
     elif variant[0] not in ("base", "at", "vmap", "flag"):
         raise SystemExit(f"experiments.py: unknown variant {' '.join(variant)!r}")
 

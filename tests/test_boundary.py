@@ -104,3 +104,29 @@ def test_setup_asks_for_512_bit_vectors_unless_xla_flags_name_a_width():
     assert width == "512" and "--xla_cpu_prefer_vector_width=512" in flags
     width, *flags = py(XLA_FLAGS="--xla_cpu_prefer_vector_width=256")
     assert width == "256" and "--xla_cpu_prefer_vector_width=512" not in flags
+
+
+def test_unrolled_threefry_draws_jax_s_own_bits():
+    """`setup()` lowers the Threefry hash unrolled on the CPU: no loop in the program, and every
+    kind of draw bit for bit what JAX's own lowering gives."""
+    code = (
+        "import jax, jax.numpy as jnp, numpy as np, wmrjax\n"
+        "wmrjax.setup(cache=False, unrolled_threefry=False)\n"
+        "def draws(k):\n"
+        "    return (jax.random.uniform(k, (1000,)), jax.random.normal(k, (7, 3), jnp.float32),\n"
+        "            jax.random.key_data(jax.random.split(jax.random.fold_in(k, 3), 5)),\n"
+        "            jax.random.bits(k, (4097,), jnp.uint32), jax.random.randint(k, (9,), 0, 99))\n"
+        "k = jax.random.key(1234)\n"
+        "own = [np.asarray(x) for x in jax.jit(draws)(k)]\n"
+        "wmrjax.setup(cache=False)\n"
+        "jax.clear_caches()\n"
+        "f = jax.jit(draws)\n"
+        "assert ' while(' not in f.lower(k).compile().as_text()\n"
+        "assert all(np.array_equal(a, np.asarray(b)) for a, b in zip(own, f(k)))\n"
+        "print('ok')"
+    )
+    p = subprocess.run(
+        [sys.executable, "-c", code], env=CLEAN, capture_output=True, text=True, timeout=120,
+        cwd=ROOT,
+    )  # fmt: skip
+    assert p.returncode == 0 and "ok" in p.stdout, p.stderr[-2000:]

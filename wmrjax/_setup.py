@@ -20,6 +20,12 @@ Importing wmrjax changes nothing global.  A script, the CLI, the tests and the b
   members, and with AVX-512 the wider vectors made the sweep 1.03–1.24× faster in both
   dtypes (four paired runs), with the same numbers (benchmarks/RESULTS.md); where the CPU has
   no AVX-512 it is capped at what it has;
+- `unrolled_threefry=True` lowers JAX's Threefry-2x32 hash (every `jax.random` draw) on the
+  CPU as its 20 rounds written out (`threefry2x32`) instead of JAX's CPU default, a loop of 5
+  iterations: XLA fuses the unrolled hash into one kernel, where each iteration of the loop ran
+  3 kernels and 13 copies.  The bits are the same (tests/test_boundary.py); a sweep's program
+  has 98 kernels instead of 158, and a noisy sweep, which draws in every period, runs faster
+  (benchmarks/RESULTS.md).  It stays for the rest of the process;
 - `cache` keeps JAX's persistent compilation cache in a folder, so that a program compiled
   once (the same config up to the values of its arrays: gains, rates, robot parameters, the
   reference's numbers) loads in a fraction of a second in any later process instead of
@@ -49,6 +55,7 @@ def setup(
     ynn: bool = False,
     cache: str | os.PathLike | bool | None = None,
     vector_width: int | None = 512,
+    unrolled_threefry: bool = True,
 ) -> dict:
     """Set float64, the CPU device count, XLA's CPU fusions and vector width and the compilation
     cache; returns what is now asked."""
@@ -69,6 +76,12 @@ def setup(
             jax.config.update("jax_num_cpu_devices", int(cpu_devices))
         except RuntimeError:  # the backend is already up: keep its devices
             pass
+    if unrolled_threefry:
+        from jax.extend.random import threefry2x32_p
+        from jax.interpreters import mlir
+
+        rule = mlir.lower_fun(threefry2x32, multiple_results=True)
+        mlir.register_lowering(threefry2x32_p, rule, platform="cpu")
     ynn_off = YNN_OFF in os.environ.get("XLA_FLAGS", "").split()
     width = [f for f in os.environ.get("XLA_FLAGS", "").split() if f.startswith(WIDTH)]
     return dict(
@@ -76,8 +89,28 @@ def setup(
         cpu_devices=cpu_devices,
         ynn=not ynn_off,
         vector_width=int(width[-1].removeprefix(WIDTH)) if width else None,
+        unrolled_threefry=bool(unrolled_threefry),
         cache=_compilation_cache(cache),
     )
+
+
+def threefry2x32(k1, k2, x1, x2):
+    """The Threefry-2x32 block cipher of 20 rounds (Salmon et al., "Parallel random numbers: as
+    easy as 1, 2, 3", SC 2011) on uint32 arrays: key (k1, k2), counter (x1, x2); the hash
+    `jax.random` is built on, written out round by round."""
+    import numpy as np
+
+    ks = (k1, k2, k1 ^ k2 ^ np.uint32(0x1BD11BDA))  # the key schedule's parity word
+    rotations = ((13, 15, 26, 6), (17, 29, 16, 24))
+    x1, x2 = x1 + ks[0], x2 + ks[1]
+    for i in range(5):  # five groups of four rounds, the key injected after each group
+        for r in rotations[i % 2]:
+            x1 = x1 + x2
+            x2 = (x2 << np.uint32(r)) | (x2 >> np.uint32(32 - r))
+            x2 = x1 ^ x2
+        x1 = x1 + ks[(i + 1) % 3]
+        x2 = x2 + ks[(i + 2) % 3] + np.uint32(i + 1)
+    return x1, x2
 
 
 def _compilation_cache(cache) -> str | None:
