@@ -57,8 +57,8 @@ def setup(
     vector_width: int | None = 512,
     unrolled_threefry: bool = True,
 ) -> dict:
-    """Set float64, the CPU device count, XLA's CPU fusions and vector width and the compilation
-    cache; returns what is now asked."""
+    """Set float64, the CPU device count, XLA's CPU fusions and vector width, the CPU lowering
+    of the Threefry hash and the compilation cache; returns what is now asked."""
     jax.config.update("jax_enable_x64", bool(x64))
     flags = os.environ.get("XLA_FLAGS", "")
     if not ynn and "xla_cpu_experimental_ynn_fusion_type" not in flags:

@@ -53,7 +53,7 @@ class Problem(eqx.Module):
     n: int = eqx.field(static=True)  # substeps per period
     N: int = eqx.field(static=True)  # periods
     integrator: str = eqx.field(static=True, default="rk4")
-    members: tuple = eqx.field(static=True, default=())  # (M,) members last (`sweep`); ()
+    members: tuple = eqx.field(static=True, default=())  # (M,): M members last (`sweep`)
 
     @property
     def s0(self) -> Array:
