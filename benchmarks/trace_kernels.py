@@ -14,7 +14,9 @@ per-period kernels (Adam, the network) are timed about as they run.  A kernel's 
 `--compile` profiles the cold compile instead (`wmrjax.setup(cache=False)`): the XLA stages'
 times, and the time spent emitting the kernels of each part of the program (the entry
 computation, which initialises the carry, the control period's loop body, the substep's, other
-loops), summed over the compiler's threads.
+loops), summed over the compiler's threads, and the optimised program's fusion and loop
+counts; `--rolled-threefry` compiles with JAX's own CPU lowering of the Threefry hash instead
+of `wmrjax.setup()`'s unrolled one.
 """
 
 from __future__ import annotations
@@ -36,6 +38,9 @@ def main(argv=None) -> int:
     ap.add_argument("--top", type=int, default=25)
     ap.add_argument("--hlo", type=Path, help="write the optimised HLO here")
     ap.add_argument("--compile", action="store_true", help="profile the compile, not the run")
+    ap.add_argument(
+        "--rolled-threefry", action="store_true", help="JAX's own CPU lowering of the hash"
+    )
     args = ap.parse_args(argv)
     os.environ["XLA_FLAGS"] = (
         os.environ.get("XLA_FLAGS", "") + " --xla_cpu_enable_xprof_traceme=true"
@@ -44,7 +49,7 @@ def main(argv=None) -> int:
 
     import wmrjax
 
-    wmrjax.setup(cache=False)
+    wmrjax.setup(cache=False, unrolled_threefry=not args.rolled_threefry)
     sys.path.insert(0, str(HERE))
     import run as bench
 
@@ -101,17 +106,19 @@ def compile_profile(dtype: str, M: int, N: int, bench) -> int:
     events = profiled(lambda: out.setdefault("c", bench.compile_sweep(dtype, M, N)))
     compiled, _, seconds = out["c"]
     print(f"{dtype}, {M} members: compile_sweep {seconds:.2f} s (tracing and lowering included)")
+    hlo = compiled.as_text()
+    print(f"optimised HLO: {hlo.count(' fusion(')} fusions, {hlo.count(' while(')} while loops")
     stages = ("PjRtCpuClient::Compile", "CpuCompiler::RunBackend", "Codegen")
     for name in stages:
         print(f"{sum(e.duration_ns for e in events if e.name == name) / 1e9:8.2f} s  {name}")
     part, comp = {}, None  # kernel name -> the computation that holds it
-    for line in compiled.as_text().splitlines():
+    for line in hlo.splitlines():
         head = re.match(r"^(ENTRY )?%(\S+) .*\{$", line)
         if head:
             comp = "entry" if head.group(1) else head.group(2)
         elif (m := re.match(r"\s*(?:ROOT )?%(\S+) = ", line)) and comp:
             part[m.group(1)] = comp
-    loops = kernels(compiled.as_text())
+    loops = kernels(hlo)
     names = {loops["period_body"]: "period loop", loops["substep_body"]: "substep loop"}
     ns, count, each = collections.Counter(), collections.Counter(), []
     for e in events:

@@ -29,7 +29,7 @@ Importing wmrjax changes nothing global.  A script, the CLI, the tests and the b
 - `cache` keeps JAX's persistent compilation cache in a folder, so that a program compiled
   once (the same config up to the values of its arrays: gains, rates, robot parameters, the
   reference's numbers) loads in a fraction of a second in any later process instead of
-  compiling again (2–4 s for a sweep here; issue 13).  By default (or `cache=True`) the folder
+  compiling again (about 2 s for a sweep here; issue 13).  By default (or `cache=True`) the folder
   is WMRJAX_CACHE, else $XDG_CACHE_HOME/wmrjax/xla (~/.cache/wmrjax/xla); `cache=False` or
   WMRJAX_CACHE=off turns it off, as the benchmarks do to time cold compiles.  JAX keys each
   entry by the program, the jax version, the devices and XLA_FLAGS, and the cache is
@@ -47,6 +47,7 @@ import jax
 YNN_OFF = "--xla_cpu_experimental_ynn_fusion_type="
 WIDTH = "--xla_cpu_prefer_vector_width="
 CACHE_MAX_BYTES = 2 * 1024**3
+_threefry_unrolled = False  # registered by an earlier setup() of this process
 
 
 def setup(
@@ -76,12 +77,14 @@ def setup(
             jax.config.update("jax_num_cpu_devices", int(cpu_devices))
         except RuntimeError:  # the backend is already up: keep its devices
             pass
-    if unrolled_threefry:
+    global _threefry_unrolled
+    if unrolled_threefry and not _threefry_unrolled:
         from jax.extend.random import threefry2x32_p
         from jax.interpreters import mlir
 
         rule = mlir.lower_fun(threefry2x32, multiple_results=True)
         mlir.register_lowering(threefry2x32_p, rule, platform="cpu")
+        _threefry_unrolled = True
     ynn_off = YNN_OFF in os.environ.get("XLA_FLAGS", "").split()
     width = [f for f in os.environ.get("XLA_FLAGS", "").split() if f.startswith(WIDTH)]
     return dict(
@@ -89,7 +92,7 @@ def setup(
         cpu_devices=cpu_devices,
         ynn=not ynn_off,
         vector_width=int(width[-1].removeprefix(WIDTH)) if width else None,
-        unrolled_threefry=bool(unrolled_threefry),
+        unrolled_threefry=_threefry_unrolled,
         cache=_compilation_cache(cache),
     )
 
