@@ -24,7 +24,7 @@ Importing wmrjax changes nothing global.  A script, the CLI, the tests and the b
   CPU as its 20 rounds written out (`threefry2x32`) instead of JAX's CPU default, a loop of 5
   iterations: XLA fuses the unrolled hash into one kernel, where each iteration of the loop ran
   3 kernels and 13 copies.  The bits are the same (tests/test_boundary.py); a sweep's program
-  has 98 kernels instead of 158, and a noisy sweep, which draws in every period, runs faster
+  has 98 kernels instead of 158 and compiles a little faster, at the same speed
   (benchmarks/RESULTS.md).  It stays for the rest of the process;
 - `cache` keeps JAX's persistent compilation cache in a folder, so that a program compiled
   once (the same config up to the values of its arrays: gains, rates, robot parameters, the
