@@ -12,6 +12,8 @@ difference of the members' MSEs.
 
 `--noise STD` gives both the velocity measurement noise STD (m/s and rad/s) of
 `sim.velocity_noise`, so that every period draws it (the default workload has none).
+`--seeds` gives every member its own network seed too, so that each draws its own numbers (as
+a sweep over seeds, the robustness study's, does).
 `--ynn` runs both with `wmrjax.setup(ynn=True)`, XLA's CPU defaults (the flag is read once per
 process, so it applies to the package and the variant alike).  Two variants of the earlier,
 member-first package (`elementwise`, `unrolled-linear`: the network's layers without `dot`)
@@ -226,6 +228,8 @@ def main(argv=None) -> int:
         std = float(argv[i + 1])
         overrides = (f"sim.velocity_noise=[{std}, {std}]",)
         del argv[i : i + 2]
+    seeds = "--seeds" in argv
+    argv = [a for a in argv if a != "--seeds"]
     variant = " ".join(argv).split() or ["base"]
     import numpy as np
 
@@ -244,12 +248,12 @@ def main(argv=None) -> int:
     # the package and the variant compiled in this one process, then timed in alternation, so
     # that the machine's drifting load falls on both alike; ratio = variant / package
     dtypes, M, N, rounds = ("float32", "float64"), 1024, 200, 6
-    base = {d: bench.compile_sweep(d, M, N, overrides=overrides) for d in dtypes}
+    base = {d: bench.compile_sweep(d, M, N, overrides=overrides, seeds=seeds) for d in dtypes}
     pkg = package_at(variant[1]) if variant[0] == "at" else None
     patch(variant)
     layout = "vmap" if variant[0] == "vmap" else "members-last"
     options = dict([variant[1].split("=", 1)]) if variant[0] == "flag" else None
-    var = {d: bench.compile_sweep(d, M, N, pkg, layout, overrides, options) for d in dtypes}
+    var = {d: bench.compile_sweep(d, M, N, pkg, layout, overrides, options, seeds) for d in dtypes}
     for d in dtypes:
         tb, tv = [], []
         for _ in range(rounds):
@@ -260,6 +264,7 @@ def main(argv=None) -> int:
             variant=" ".join(variant),
             ynn=ynn,
             noise=overrides[0] if overrides else None,
+            seeds=seeds,
             dtype=d,
             package_periods_per_s=M * N / min(tb),
             variant_periods_per_s=M * N / min(tv),

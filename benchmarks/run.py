@@ -49,31 +49,38 @@ def problem(dtype: str, periods: int, pkg=None, overrides=()):
     return cfg, pkg.to_problem(cfg)
 
 
-def sweep_fn(pb, pkg=None, layout: str = "members-last"):
+def sweep_fn(pb, pkg=None, layout: str = "members-last", seeds: bool = False):
     """jit(etas (M, 3) -> MSE (M,)): the package's `rollout.sweep` (members last), or, with
-    layout="vmap" or a package from before it, `jax.vmap` of `rollout.run`."""
+    layout="vmap" or a package from before it, `jax.vmap` of `rollout.run`; seeds=True gives
+    member m the seed m too (its own random draws, as a sweep over seeds has)."""
     import equinox as eqx
     import jax
+    import jax.numpy as jnp
 
     if pkg is None:
         import wmrjax as pkg
 
     def eta_of(p):
-        return p.gains.law.eta
+        return (p.gains.law.eta, p.seed) if seeds else p.gains.law.eta
+
+    def values(etas):
+        if etas is True:  # the mask of the varying leaves
+            return (True, True) if seeds else True
+        return (etas, jnp.arange(etas.shape[0], dtype=pb.seed.dtype)) if seeds else etas
 
     if layout == "members-last" and hasattr(pkg.rollout, "sweep"):
-        varies = eqx.tree_at(eta_of, jax.tree.map(lambda _: False, pb), True)
+        varies = eqx.tree_at(eta_of, jax.tree.map(lambda _: False, pb), values(True))
         varying, fixed = eqx.partition(pb, varies)
 
         def many(etas):
-            return pkg.rollout.sweep(eqx.tree_at(eta_of, varying, etas), fixed, log=False)
+            return pkg.rollout.sweep(eqx.tree_at(eta_of, varying, values(etas)), fixed, log=False)
 
         return jax.jit(lambda etas: many(etas).metrics.mse)
 
-    def one(eta):
-        return pkg.rollout.run(eqx.tree_at(eta_of, pb, eta), log=False).metrics.mse
+    def one(v):
+        return pkg.rollout.run(eqx.tree_at(eta_of, pb, v), log=False).metrics.mse
 
-    return jax.jit(jax.vmap(one))
+    return jax.jit(lambda etas: jax.vmap(one)(values(etas)))
 
 
 def compile_sweep(
@@ -84,9 +91,11 @@ def compile_sweep(
     layout="members-last",
     overrides=(),
     options=None,
+    seeds=False,
 ):
     """(compiled sweep, its η argument, compile seconds) of the `time_sweep` workload;
-    `options`: XLA compiler options for this compile alone (`experiments.py flag`)."""
+    `options`: XLA compiler options for this compile alone (`experiments.py flag`); `seeds`:
+    `sweep_fn`'s."""
     import jax
     import jax.numpy as jnp
     from jax.sharding import NamedSharding, PartitionSpec
@@ -99,7 +108,7 @@ def compile_sweep(
     m = sweep.mesh()
     if members % m.size == 0:  # shard the members over the devices, as `wmrjax sweep` does
         etas = jax.device_put(etas, NamedSharding(m, PartitionSpec("members")))
-    f = sweep_fn(pb, pkg, layout)
+    f = sweep_fn(pb, pkg, layout, seeds)
     t0 = time.perf_counter()
     compiled = f.lower(etas).compile(options)
     return compiled, etas, time.perf_counter() - t0
