@@ -7,6 +7,7 @@ import jax
 import numpy as np
 
 import wmrjax
+from wmrjax.platform import period
 from wmrjax.rollout import run
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -29,6 +30,11 @@ def run_log(pb, record=()):
 @eqx.filter_jit
 def run_metrics(pb):
     return run(pb, log=False)
+
+
+# one period of the PD platform (`platform.period`), compiled once per platform structure: run
+# eagerly, each call traced and compiled the period's scan anew (about 0.4 s a call)
+period_jit = eqx.filter_jit(period)
 
 
 def tree_allclose(a, b, rtol=1e-12, atol=1e-12):

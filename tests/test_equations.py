@@ -10,7 +10,7 @@ import numpy as np
 import optax
 import pytest
 import scipy.signal
-from helpers import problem, run_log
+from helpers import period_jit, problem, run_log
 from scipy.integrate import solve_ivp
 
 from wmrjax import direct_model, metrics, robot
@@ -50,7 +50,7 @@ def test_disturbance_drives_eq25_with_its_sign_inside_its_window_only():
     plat = _open_loop(pb, d)
     s = s0
     for k in range(10):  # 1 s in periods of 0.1 s, 10 substeps each
-        s = period(plat, s, jnp.zeros(2), jnp.zeros(2), jnp.asarray(0.1 * k), pb.Ts, pb.n)[0]
+        s = period_jit(plat, s, jnp.zeros(2), jnp.zeros(2), jnp.asarray(0.1 * k), pb.Ts, pb.n)[0]
     ref = solve_ivp(
         lambda t, z: np.asarray(robot.dynamics(jnp.asarray(z), jnp.zeros(2), jnp.asarray(d), rob)),
         (0.0, 1.0),
@@ -71,7 +71,7 @@ def test_disturbance_drives_eq25_with_its_sign_inside_its_window_only():
     quiet = _open_loop(pb, [0.0, 0.0])
     for t0, acts in ((0.0, False), (1.95, True), (3.0, False)):
         a_, b_ = (
-            period(p, s0, jnp.zeros(2), jnp.zeros(2), jnp.asarray(t0), pb.Ts, pb.n)[0]
+            period_jit(p, s0, jnp.zeros(2), jnp.zeros(2), jnp.asarray(t0), pb.Ts, pb.n)[0]
             for p in (off, quiet)
         )
         assert bool(jnp.any(a_ != b_)) == acts, t0

@@ -7,7 +7,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import problem, run_metrics
+from helpers import period_jit, problem, run_metrics
 
 from wmrjax import direct_model, jacobians, rollout
 from wmrjax.adaptation import gain_gradient
@@ -16,6 +16,7 @@ from wmrjax.platform import period
 from wmrjax.references import evaluate
 
 RNG = np.random.default_rng(42)
+exact_jit = eqx.filter_jit(jacobians.exact)  # compiled once, as `period_jit`
 
 
 def random_case(pb, rng=RNG):
@@ -33,13 +34,13 @@ def test_exact_matches_central_differences():
     for _ in range(8):
         s, e_prev, v_c = random_case(pb)
         t0 = jnp.asarray(RNG.uniform(0, 10))
-        J, (s1, _, _) = jacobians.exact(pb.platform, s, e_prev, v_c, t0, pb.Ts, pb.n, "rk4")
+        J, (s1, _, _) = exact_jit(pb.platform, s, e_prev, v_c, t0, pb.Ts, pb.n, "rk4")
         h = 1e-6
         fd = np.stack(
             [
                 (
-                    period(pb.platform, s, e_prev, v_c + h * d, t0, pb.Ts, pb.n)[0][:3]
-                    - period(pb.platform, s, e_prev, v_c - h * d, t0, pb.Ts, pb.n)[0][:3]
+                    period_jit(pb.platform, s, e_prev, v_c + h * d, t0, pb.Ts, pb.n)[0][:3]
+                    - period_jit(pb.platform, s, e_prev, v_c - h * d, t0, pb.Ts, pb.n)[0][:3]
                 )
                 / (2 * h)
                 for d in jnp.eye(2)
@@ -49,7 +50,8 @@ def test_exact_matches_central_differences():
         # rtol 1e-6 of the matrix: FD round-off (eps·|x|/h ≈ 1e-10) swamps the tiny entries
         np.testing.assert_allclose(J, fd, rtol=1e-6, atol=1e-6 * np.max(np.abs(J)))
         assert np.linalg.norm(J - fd) < 1e-6 * np.linalg.norm(J)
-        np.testing.assert_array_equal(s1, period(pb.platform, s, e_prev, v_c, t0, pb.Ts, pb.n)[0])
+        s1_alone = period_jit(pb.platform, s, e_prev, v_c, t0, pb.Ts, pb.n)[0]
+        np.testing.assert_array_equal(s1, s1_alone)
 
 
 @pytest.mark.parametrize("inputs", ["increment", "command"])
@@ -76,46 +78,50 @@ def test_nn_jacobian_matches_central_differences_of_the_network(inputs):
         np.testing.assert_allclose(J, fd, rtol=1e-7, atol=1e-12)
 
 
+@eqx.filter_jit
+def _eq37_both_ways(pb, s, e_prev, t, K, Jn):
+    """(Eq. 37 with J exact, autodiff of F; Eq. 37 with J = Jn, autodiff of its linear model)
+    at one state, compiled once for the five cases."""
+    gamma = pb.gains.law.gamma
+    q_r, v_r, w_r = evaluate(t, pb.ref)
+    q_r1, _, _ = evaluate(t + pb.Ts, pb.ref)
+    e_p = tracking_error(s[:3], q_r)
+
+    def next_pose(K):
+        v_c = backstepping(e_p, v_r, w_r, K)
+        return period(pb.platform, s, e_prev, v_c, t, pb.Ts, pb.n)[0][:3]
+
+    q1 = next_pose(K)
+
+    def F(K):
+        e = tracking_error(next_pose(K), q_r1)
+        e = T_e(q1[2]) @ T_e(next_pose(K)[2]).T @ e  # hold T_e at its value
+        return 0.5 * jnp.sum(gamma * e**2)
+
+    v_c = backstepping(e_p, v_r, w_r, K)
+    J, _ = jacobians.exact(pb.platform, s, e_prev, v_c, t, pb.Ts, pb.n, "rk4")
+    e1 = tracking_error(q1, q_r1)
+    exact = gain_gradient(e1, q1[2], J, e_p, v_r, gamma), jax.grad(F)(K)
+
+    # the same identity for any J, through the one-period linear model q1 + J Δv_c
+    def F_lin(Kp):
+        q = q1 + Jn @ (backstepping(e_p, v_r, w_r, Kp) - v_c)
+        e = T_e(q1[2]) @ (q_r1 - q)
+        return 0.5 * jnp.sum(gamma * e**2)
+
+    return exact, (gain_gradient(e1, q1[2], Jn, e_p, v_r, gamma), jax.grad(F_lin)(K))
+
+
 def test_eq37_equals_autodiff_of_F_through_the_period():
     """With J exact and T_e held (as Eq. 32 does), Eq. 37 is the exact gradient of F(k+1)."""
     pb = problem("table1")
-    gamma = pb.gains.law.gamma
     for _ in range(5):
         s, e_prev, _ = random_case(pb)
         t = jnp.asarray(RNG.uniform(0, 20))
-        q_r, v_r, w_r = evaluate(t, pb.ref)
-        q_r1, _, _ = evaluate(t + pb.Ts, pb.ref)
-        e_p = tracking_error(s[:3], q_r)
         K = jnp.asarray(RNG.uniform([0.5, 20, 1], [3, 150, 6]))
-
-        def next_pose(K):
-            v_c = backstepping(e_p, v_r, w_r, K)
-            return period(pb.platform, s, e_prev, v_c, t, pb.Ts, pb.n)[0][:3]
-
-        q1 = next_pose(K)
-
-        def F(K):
-            e = tracking_error(next_pose(K), q_r1)
-            e = T_e(q1[2]) @ T_e(next_pose(K)[2]).T @ e  # hold T_e at its value
-            return 0.5 * jnp.sum(gamma * e**2)
-
-        v_c = backstepping(e_p, v_r, w_r, K)
-        J, _ = jacobians.exact(pb.platform, s, e_prev, v_c, t, pb.Ts, pb.n, "rk4")
-        g = gain_gradient(tracking_error(q1, q_r1), q1[2], J, e_p, v_r, gamma)
-        np.testing.assert_allclose(g, jax.grad(F)(K), rtol=1e-9, atol=1e-14)
-
-        # the same identity for any J, through the one-period linear model q1 + J Δv_c
         Jn = jnp.asarray(RNG.normal(size=(3, 2)))
-
-        def F_lin(Kp):
-            q = q1 + Jn @ (backstepping(e_p, v_r, w_r, Kp) - v_c)
-            e = T_e(q1[2]) @ (q_r1 - q)
-            return 0.5 * jnp.sum(gamma * e**2)
-
-        e1 = tracking_error(q1, q_r1)
-        np.testing.assert_allclose(
-            gain_gradient(e1, q1[2], Jn, e_p, v_r, gamma), jax.grad(F_lin)(K), rtol=1e-9, atol=1e-14
-        )
+        for eq37, autodiff in _eq37_both_ways(pb, s, e_prev, t, K, Jn):
+            np.testing.assert_allclose(eq37, autodiff, rtol=1e-9, atol=1e-14)
 
 
 def ratio_theory(Ts, tau):
@@ -187,7 +193,13 @@ def test_analytic_against_exact_where_eq52_holds_and_where_it_breaks():
 
 
 def held_out_errors(pb):
-    carry = eqx.filter_jit(rollout.init)(pb)
+    pred, jac = _held_out_relative_errors(pb)
+    return np.median(pred), np.median(jac)
+
+
+@eqx.filter_jit
+def _held_out_relative_errors(pb):
+    carry = rollout.init(pb)
     net = pb.gains.source
     model = eqx.combine(carry.sources[0].params, net.static(pb.s0.dtype))
     d = direct_model.excitation_samples(pb, net, jax.random.key(99), 500)
@@ -200,9 +212,9 @@ def held_out_errors(pb):
     Jx = jax.vmap(
         lambda v, s: jacobians.exact(pb.platform, s, jnp.zeros(2), v, 0.0, pb.Ts, pb.n, "rk4")[0]
     )(d["v_c"], d["s"])
-    pred = np.linalg.norm(yh - y, axis=1) / np.linalg.norm(y, axis=1)
-    jac = np.linalg.norm(Jn - Jx, axis=(1, 2)) / np.linalg.norm(Jx, axis=(1, 2))
-    return np.median(pred), np.median(jac)
+    pred = jnp.linalg.norm(yh - y, axis=1) / jnp.linalg.norm(y, axis=1)
+    jac = jnp.linalg.norm(Jn - Jx, axis=(1, 2)) / jnp.linalg.norm(Jx, axis=(1, 2))
+    return pred, jac
 
 
 def test_network_after_warmup_predicts_held_out_periods():

@@ -39,8 +39,9 @@ def test_period_integrates_the_identified_model():
     s0 = np.array([0.1, -0.2, 0.4, 0.2, -0.3])
     v_c = np.array([0.5, 0.8])
     s, Ts = jnp.asarray(s0), float(pb.Ts)
+    period = jax.jit(lambda s, v_c, t: pb.platform.period((), s, v_c, t, pb.Ts, pb.n)[0])
     for k in range(round(1.0 / Ts)):  # 1 s
-        s = pb.platform.period((), s, jnp.asarray(v_c), jnp.asarray(Ts * k), pb.Ts, pb.n)[0]
+        s = period(s, jnp.asarray(v_c), jnp.asarray(Ts * k))
     ref = solve_ivp(_model(PIONEER, v_c), (0, 1.0), s0, method="DOP853", rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(np.asarray(s), ref.y[:, -1], atol=1e-8)
 

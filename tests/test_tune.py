@@ -5,10 +5,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import CONFIGS, cfg, run_log
+from helpers import CONFIGS, cfg, period_jit, run_log
 
 from wmrjax.config import to_problem
-from wmrjax.platform import period
 from wmrjax.progress import Bar
 from wmrjax.rollout import run
 from wmrjax.studies import robustness, tune
@@ -115,9 +114,10 @@ def test_one_period_delay_applies_the_previous_command():
     s, sent = np.asarray(log["s"]), np.asarray(log["v_c"])  # the log holds the commands sent
     # period 0 sends the command made at 0 (nothing older exists), period 1 that one again
     np.testing.assert_array_equal(sent[1], sent[0])
-    s1, e1, _ = period(pb.platform, s[0], sent[0] - s[0, 3:], sent[0], 0.0, pb.Ts, pb.n)
-    s2, e2, _ = period(pb.platform, s1, e1, sent[0], pb.Ts, pb.Ts, pb.n)
-    s3, _, _ = period(pb.platform, s2, e2, sent[2], 2 * pb.Ts, pb.Ts, pb.n)
+    t = jnp.asarray(pb.Ts) * jnp.arange(3)
+    s1, e1, _ = period_jit(pb.platform, s[0], sent[0] - s[0, 3:], sent[0], t[0], pb.Ts, pb.n)
+    s2, e2, _ = period_jit(pb.platform, s1, e1, sent[0], t[1], pb.Ts, pb.n)
+    s3, _, _ = period_jit(pb.platform, s2, e2, sent[2], t[2], pb.Ts, pb.n)
     # and what period 2 sent is what the controller made at sample 1, from s[1]
     from wmrjax.controllers import backstepping, tracking_error
     from wmrjax.references import evaluate
