@@ -33,7 +33,7 @@ def run_metrics(pb):
 
 
 # one period of the PD platform (`platform.period`), compiled once per platform structure: run
-# eagerly, each call traced and compiled the period's scan anew (about 0.4 s a call)
+# eagerly, each call traced and compiled the period's scan anew
 period_jit = eqx.filter_jit(period)
 
 

@@ -101,7 +101,7 @@ def _eq37_both_ways(pb, s, e_prev, t, K, Jn):
     v_c = backstepping(e_p, v_r, w_r, K)
     J, _ = jacobians.exact(pb.platform, s, e_prev, v_c, t, pb.Ts, pb.n, "rk4")
     e1 = tracking_error(q1, q_r1)
-    exact = gain_gradient(e1, q1[2], J, e_p, v_r, gamma), jax.grad(F)(K)
+    with_exact_J = gain_gradient(e1, q1[2], J, e_p, v_r, gamma), jax.grad(F)(K)
 
     # the same identity for any J, through the one-period linear model q1 + J Δv_c
     def F_lin(Kp):
@@ -109,7 +109,7 @@ def _eq37_both_ways(pb, s, e_prev, t, K, Jn):
         e = T_e(q1[2]) @ (q_r1 - q)
         return 0.5 * jnp.sum(gamma * e**2)
 
-    return exact, (gain_gradient(e1, q1[2], Jn, e_p, v_r, gamma), jax.grad(F_lin)(K))
+    return with_exact_J, (gain_gradient(e1, q1[2], Jn, e_p, v_r, gamma), jax.grad(F_lin)(K))
 
 
 def test_eq37_equals_autodiff_of_F_through_the_period():
