@@ -1,6 +1,8 @@
 """`trig.cos_sin` against the C library (numpy's cos and sin): its stated accuracy, its
 derivative, its non-finite inputs, and float32 left to XLA."""
 
+from fractions import Fraction
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -25,10 +27,13 @@ def test_within_two_ulp_of_the_c_library(limit):
 
 
 def test_the_split_of_pi_over_2():
-    # P1 and P2 carry 33 significant bits, so n P1 and n P2 are exact for |n| < 2^20
+    # P1 and P2 carry at most 33 significant bits (20 trailing zeros of the 52 stored), so
+    # n P1 and n P2 are exact for |n| < 2^20: checked in exact rational arithmetic too
     for p in (P1, P2):
         mantissa = int(float.hex(p).split(".")[1].split("p")[0], 16)
-        assert mantissa % 2**19 == 0
+        assert mantissa % 2**20 == 0
+        ns = [2**20 - 1, -(2**20 - 1), *np.random.default_rng(1).integers(-(2**20), 2**20, 2000)]
+        assert all(Fraction(int(n) * p) == int(n) * Fraction(p) for n in ns)
     assert abs((P1 + P2 + P3) - np.pi / 2) < 1e-16
 
 

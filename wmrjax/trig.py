@@ -15,8 +15,8 @@ vectorises:
 
     n = round(x · 2/π),  r = x − n (P₁ + P₂ + P₃) ∈ [−π/4, π/4]          (Cody & Waite 1980)
 
-with π/2 split into P₁ and P₂ of 33 significant bits, so that n P₁ and n P₂ are exact for
-|n| < 2²⁰ (|x| < 1.6e6 rad), and P₃ the rest; then sin r and cos r by their Taylor series to
+with π/2 split into P₁ and P₂ of 31 and 32 significant bits, so that n P₁ and n P₂ are exact
+for |n| < 2²⁰ (|x| < 1.6e6 rad), and P₃ the rest; then sin r and cos r by their Taylor series to
 r¹⁷ and r¹⁸ (the first omitted terms are below 1e-19 on |r| ≤ π/4), and the quadrant n mod 4
 picks ±sin r or ±cos r.  Within 2 ulp of the C library's values for |x| ≤ 1e7, and bit for bit
 equal to them for about two thirds of arguments (`tests/test_trig.py`); ±∞ and NaN give NaN.
@@ -33,7 +33,7 @@ import jax
 import jax.numpy as jnp
 from jax import Array
 
-# π/2 = P1 + P2 + P3: P1 and P2 with 33 significant bits each, P3 the remainder (to 1e-37)
+# π/2 = P1 + P2 + P3: P1 and P2 with 31 and 32 significant bits, P3 the remainder (to 1e-37)
 P1 = float.fromhex("0x1.921fb54400000p+0")
 P2 = float.fromhex("0x1.0b4611a600000p-34")
 P3 = 2.0222662487959506e-21
