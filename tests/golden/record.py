@@ -135,6 +135,17 @@ def compare(new: dict, old: dict) -> list[str]:
     return diffs
 
 
+def by_part(diffs: list[str]) -> list[tuple]:
+    """(part, how many differ, the largest relative difference, its key) per part."""
+    parts: dict = {}
+    for d in diffs:
+        k = d.split(": ")[0]
+        rel = float(d.rsplit("(rel ", 1)[1][:-1]) if d.endswith(")") else math.inf
+        n, top, at = parts.get(k.split(".")[0], (0, -1.0, ""))
+        parts[k.split(".")[0]] = (n + 1, *((rel, k) if rel > top else (top, at)))
+    return [(p, *v) for p, v in sorted(parts.items())]
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--write", action="store_true", help="record golden.json anew")
@@ -157,6 +168,8 @@ def main(argv=None) -> int:
     print(f"{len(new)} numbers compared with {GOLDEN.name}: {len(diffs)} differ")
     for d in diffs[:200]:
         print("  " + d)
+    for part, n, rel, k in by_part(diffs):  # every difference counted, not only the 200 above
+        print(f"{part}: {n} differ, the largest by {rel:.2e} ({k})")
     return 1 if diffs else 0
 
 
