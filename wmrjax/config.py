@@ -93,12 +93,10 @@ def _or_one(v, cfg):  # a reference key its kind does not use: any positive plac
     return 1.0 if v is None else v
 
 
-def _kind_index(v, cfg):
-    import jax.numpy as jnp
-
+def _kind_index(v, cfg):  # a static int: only this kind's path is compiled (`references`)
     from .references import KINDS
 
-    return jnp.asarray(KINDS.index(v), jnp.int32)
+    return KINDS.index(v)
 
 
 def _seed(v, cfg):

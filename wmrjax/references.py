@@ -8,8 +8,11 @@ unicycle kinematics, with the derivatives taken by forward-mode autodiff of p:
 Eq. 26, and logs are unwrapped on the host (`metrics.unwrap`), so the winding of a multi-lap circle
 costs nothing.
 
-The kind is an integer array leaf chosen with `lax.switch`, so a sweep may mix kinds.  Every array
-may carry a trailing member axis (`members`).  Keys:
+The kind is an index into KINDS.  One kind for the whole run or batch is a Python int, a static
+leaf: only its path is traced and compiled (under `lax.switch` on a traced index XLA compiled all
+five, about 0.3 s of a cold compile, `benchmarks/RESULTS.md`), so another kind compiles anew.  A
+sweep may mix kinds: an int array with a member axis then evaluates every kind and selects (a 0-d
+array, `lax.switch`).  Every array may carry a trailing member axis (`members`).  Keys:
     linear   p = p0 + v t (cos φ, sin φ)
     sinusoid p = p0 + (v t, A sin(2π t / P))
     circle   p = p0 + r (sin(v t / r), 1 − cos(v t / r))          (starts at p0 heading +x)
@@ -32,7 +35,7 @@ KINDS = ("linear", "sinusoid", "circle", "square", "figure8")
 class Reference(eqx.Module):
     """All path parameters as array leaves; each kind reads the ones it needs."""
 
-    kind: Array  # int index into KINDS
+    kind: int | Array  # index into KINDS: an int (static), or an int array (a kind per member)
     p0: Array  # origin / start point (2,)
     speed: Array  # v [m/s]
     heading: Array  # φ [rad] (linear)
@@ -109,8 +112,11 @@ _PATHS = tuple(map(_widened, (_linear, _sinusoid, _circle, _square, _figure8)))
 
 
 def path(t: Array, ref: Reference) -> Array:
-    """p(t) = (x_r, y_r).  A kind per member (members last) evaluates every kind and selects,
-    as `jax.vmap` of `lax.switch` with a batched index does."""
+    """p(t) = (x_r, y_r).  A static kind evaluates its path alone; a kind per member (members
+    last) evaluates every kind and selects, as `jax.vmap` of `lax.switch` with a batched index
+    does."""
+    if isinstance(ref.kind, int):
+        return ref.p0 + _PATHS[ref.kind](t, ref)
     if jnp.ndim(ref.kind) == 0:
         return ref.p0 + lax.switch(ref.kind, _PATHS, t, ref)
     ps = [f(t, ref) for f in _PATHS]

@@ -57,7 +57,7 @@ def _set(batch, axis: Axis, vals: np.ndarray, base):
 def chunk_problem(base, sw: Sweep, values: dict, idx: np.ndarray):
     """(batch, varies): the Problem of members idx, where only the leaves that some axis sets
     carry a leading member axis (`varies` marks them), so the rest stay unbatched in the vmap
-    (a reference kind shared by all members stays one `lax.switch` branch, for instance)."""
+    (a reference kind shared by all members stays one static kind, for instance)."""
     n = len(idx)
     batch, varies = base, jax.tree.map(lambda _: False, base)
     for a in sw.axes:
