@@ -1,5 +1,6 @@
 """References are consistent with unicycle kinematics (MODEL.md, "Reference trajectories")."""
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -53,3 +54,18 @@ def test_square_is_closed_with_constant_speed_and_quarter_arcs():
     # the corner arcs take 2πρ/v of the lap
     arc_share = np.mean(np.asarray(w_r) > 0.3)
     np.testing.assert_allclose(arc_share, 2 * np.pi * 0.5 / (lap * 0.3), atol=2e-3)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_a_static_kind_traces_its_path_alone_and_equals_the_switch(kind):
+    """A config's kind is an int: its program has no branch of the other kinds (no `cond`), and
+    its reference is the one `lax.switch` over a traced 0-d kind gives, to the last bits."""
+    ref = problem(kind).ref
+    assert isinstance(ref.kind, int)
+    switched = eqx.tree_at(lambda r: r.kind, ref, jnp.asarray(ref.kind, jnp.int32))
+    ts = jnp.linspace(0.3, 37.7, 23)
+    static, traced = (jax.vmap(lambda t, r=r: evaluate(t, r)) for r in (ref, switched))
+    assert "cond" not in str(jax.make_jaxpr(static)(ts))
+    assert "cond" in str(jax.make_jaxpr(traced)(ts))
+    for x, y in zip(jax.tree.leaves(jax.jit(static)(ts)), jax.tree.leaves(jax.jit(traced)(ts))):
+        np.testing.assert_allclose(x, y, rtol=1e-14, atol=1e-15)
