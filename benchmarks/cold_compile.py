@@ -1,0 +1,103 @@
+"""Cold compile time of `run.py`'s 1024-member, 200-period sweep, the package against the
+package as it was at an earlier commit, each in fresh processes (issue 13):
+
+    python benchmarks/cold_compile.py REV [--rounds 6] [--members 1024]
+
+A process compiles once, with the compilation cache off (`wmrjax.setup(cache=False)`), and
+times tracing, lowering and XLA's compile apart (`jit(f).trace`, `.lower`, `.compile`), so the
+one-time costs of a process fall on every measurement alike.  Each round runs, for float64 and
+then float32, REV's process and then the package's, so that a drifting load falls on both.
+Prints one JSON line per process, then per dtype the range and median of tracing plus lowering
+and of the whole compile for each side, and in how many rounds the package's was the shorter.
+`experiments.py` times a variant beside the package in one process instead (its second compile
+skips what the first paid once).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+
+
+def child(rev: str, dtype: str, members: int) -> dict:
+    """One cold compile of the sweep in this process; rev '-' is the package itself."""
+    sys.path.insert(0, str(HERE))
+    import jax
+    import jax.numpy as jnp
+    import run
+    from jax.sharding import NamedSharding, PartitionSpec
+
+    import wmrjax
+    from wmrjax.studies import sweep
+
+    wmrjax.setup(cache=False)
+    if rev == "-":
+        pkg = None
+    else:
+        from experiments import package_at
+
+        pkg = package_at(rev)
+    _, pb = run.problem(dtype, 200, pkg)
+    eta = pb.gains.law.eta
+    etas = eta * jnp.linspace(0.5, 2.0, members, dtype=eta.dtype)[:, None]
+    m = sweep.mesh()
+    if members % m.size == 0:
+        etas = jax.device_put(etas, NamedSharding(m, PartitionSpec("members")))
+    f = run.sweep_fn(pb, pkg, "members-last", False)
+    t0 = time.perf_counter()
+    traced = f.trace(etas)
+    t1 = time.perf_counter()
+    lowered = traced.lower()
+    t2 = time.perf_counter()
+    lowered.compile()
+    t3 = time.perf_counter()
+    return dict(rev=rev, dtype=dtype, trace=t1 - t0, lower=t2 - t1, xla=t3 - t2, total=t3 - t0)
+
+
+def spread(xs: list) -> str:
+    return f"{min(xs):.2f}–{max(xs):.2f} s (median {statistics.median(xs):.2f})"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("rev", help="the earlier commit to compile beside the package")
+    ap.add_argument("--rounds", type=int, default=6)
+    ap.add_argument("--members", type=int, default=1024)
+    ap.add_argument("--child", nargs=2, metavar=("REV", "DTYPE"), help=argparse.SUPPRESS)
+    a = ap.parse_args(argv)
+    if a.child:
+        print(json.dumps(child(a.child[0], a.child[1], a.members)))
+        return 0
+    rows = []
+    for _ in range(a.rounds):
+        for dtype in ("float64", "float32"):
+            for rev in (a.rev, "-"):
+                cmd = [sys.executable, __file__, a.rev, "--members", str(a.members)]
+                out = subprocess.run(
+                    cmd + ["--child", rev, dtype], capture_output=True, text=True, check=True
+                )
+                rows.append(json.loads(out.stdout.strip().splitlines()[-1]))
+                print(json.dumps(rows[-1]), flush=True)
+    for dtype in ("float64", "float32"):
+        here = [r for r in rows if r["dtype"] == dtype]
+        side = {rev: [r for r in here if r["rev"] == rev] for rev in (a.rev, "-")}
+        for rev, name in ((a.rev, f"at {a.rev}"), ("-", "package")):
+            tl = [r["trace"] + r["lower"] for r in side[rev]]
+            print(
+                f"{dtype} {name}: trace+lower {spread(tl)}, "
+                f"whole compile {spread([r['total'] for r in side[rev]])}"
+            )
+        shorter = sum(p["total"] < q["total"] for p, q in zip(side["-"], side[a.rev]))
+        print(f"{dtype}: the package's compile the shorter in {shorter} of {a.rounds} rounds")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
