@@ -34,6 +34,10 @@ are in the history at commit f185c5c; the package now computes its layers that w
 - `stand-in-trig`: not a method but a bound: every cos_sin replaced by 1 − x²/2 and x − x³/6,
   wrong numbers at a multiply-add's cost, in both dtypes; what a cheaper cosine and sine could
   buy at most (the MSE difference it prints is the stand-ins' error);
+- `stand-in-lift`: a bound, as `stand-in-trig` but for the plant's lift alone
+  (`platform._lift`, the cos θ and sin θ that start each period's integration, 2 of the 6
+  kernels that evaluate a series in float64): what carrying them over from the period before
+  could buy at most;
 - `rolled-threefry`: `jax.random`'s hash lowered as JAX's own CPU rule, a loop of 5 iterations,
   instead of `wmrjax.setup()`'s unrolled one (the same bits);
 - `kernels [REV]`: not a timing: the kernels XLA runs in a control period's and a substep's loop
@@ -154,6 +158,14 @@ def patch(variant: list[str]) -> None:
             return step
 
         itg.INTEGRATORS["rk4"] = rk4
+    elif variant[0] == "stand-in-lift":  # a bound: the lift's cos and sin at a multiply-add's cost
+        import wmrjax.platform as pl
+
+        def lift(s):
+            z = s[2] * s[2]
+            return (s[0], s[1], s[2], s[3], s[4], 1 - 0.5 * z, s[2] - s[2] * z / 6)
+
+        pl._lift = lift
     elif variant[0] == "rolled-threefry":
         from jax._src.random import threefry2x32 as jax_threefry
         from jax.extend.random import threefry2x32_p
