@@ -10,7 +10,7 @@ costs nothing.
 
 The kind is an index into KINDS.  One kind for the whole run or batch is a Python int, a static
 leaf: only its path is traced and compiled (under `lax.switch` on a traced index XLA compiled all
-five, 0.1–0.4 s of a cold compile, `benchmarks/RESULTS.md`), so another kind compiles anew.  A
+five, 0.2–0.4 s of a cold compile, `benchmarks/RESULTS.md`), so another kind compiles anew.  A
 sweep may mix kinds: an int array with a member axis then evaluates every kind and selects (a 0-d
 array, `lax.switch`).  Every array may carry a trailing member axis (`members`).  Keys:
     linear   p = p0 + v t (cos φ, sin φ)
