@@ -59,7 +59,7 @@ def test_square_is_closed_with_constant_speed_and_quarter_arcs():
 @pytest.mark.parametrize("kind", KINDS)
 def test_a_static_kind_traces_its_path_alone_and_equals_the_switch(kind):
     """A config's kind is an int: its program has no branch of the other kinds (no `cond`), and
-    its reference is the one `lax.switch` over a traced 0-d kind gives, to the last bits."""
+    its reference is the one `lax.switch` over a traced 0-d kind gives, to 1e-14."""
     ref = problem(kind).ref
     assert isinstance(ref.kind, int)
     switched = eqx.tree_at(lambda r: r.kind, ref, jnp.asarray(ref.kind, jnp.int32))

@@ -9,10 +9,11 @@ Eq. 26, and logs are unwrapped on the host (`metrics.unwrap`), so the winding of
 costs nothing.
 
 The kind is an index into KINDS.  One kind for the whole run or batch is a Python int, a static
-leaf: only its path is traced and compiled (under `lax.switch` on a traced index XLA compiled all
-five, 0.2–0.4 s of a cold compile, `benchmarks/RESULTS.md`), so another kind compiles anew.  A
-sweep may mix kinds: an int array with a member axis then evaluates every kind and selects (a 0-d
-array, `lax.switch`).  Every array may carry a trailing member axis (`members`).  Keys:
+leaf: only its path is traced and compiled (under `lax.switch` on a traced index every program
+traced, lowered and compiled all five: 0.2–0.4 s more of a cold compile, benchmarks/RESULTS.md),
+so another kind compiles anew.  A sweep may mix kinds: an int array with a member axis then
+evaluates every kind and selects (a 0-d array, `lax.switch`).  Every array may carry a trailing
+member axis (`members`).  Keys:
     linear   p = p0 + v t (cos φ, sin φ)
     sinusoid p = p0 + (v t, A sin(2π t / P))
     circle   p = p0 + r (sin(v t / r), 1 − cos(v t / r))          (starts at p0 heading +x)
@@ -33,7 +34,7 @@ KINDS = ("linear", "sinusoid", "circle", "square", "figure8")
 
 
 class Reference(eqx.Module):
-    """All path parameters as array leaves; each kind reads the ones it needs."""
+    """The kind and all path parameters (array leaves); each kind reads the ones it needs."""
 
     kind: int | Array  # index into KINDS: an int (static), or an int array (a kind per member)
     p0: Array  # origin / start point (2,)

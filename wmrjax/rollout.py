@@ -209,9 +209,8 @@ def sweep(varying: Problem, fixed: Problem, **kw) -> Rollout:
     axis of size 1, which broadcasts over the members without being copied for each (a shared
     seed too: its random draws are made once), except a shared reference kind, which stays one
     kind (an int: its path alone is compiled, `references`); `Problem.members` says how many
-    members there are.  The result has
-    the member axis first, as vmap's has; its numbers are vmap's up to the last bits of another
-    summation order (tests/test_members.py)."""
+    members there are.  The result has the member axis first, as vmap's has; its numbers are
+    vmap's up to the last bits of another summation order (tests/test_members.py)."""
     M = jax.tree.leaves(varying)[0].shape[0]
 
     def member_axis(x):
