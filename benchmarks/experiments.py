@@ -86,7 +86,7 @@ def patch(variant: list[str]) -> None:
             copied = jax.tree.map(lambda x: jnp.broadcast_to(x, (M, *jnp.shape(x))), fixed)
             both = eqx.combine(varying, copied)
             varies = jax.tree.map(lambda _: True, both)
-            if fixed.ref.kind is not None:  # a shared kind stays one lax.switch branch
+            if fixed.ref.kind is not None:  # a shared kind stays one kind (static)
                 both = eqx.tree_at(lambda p: p.ref.kind, both, fixed.ref.kind)
                 varies = eqx.tree_at(lambda p: p.ref.kind, varies, False)
             return original(*eqx.partition(both, varies), **kw)
