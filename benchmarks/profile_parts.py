@@ -95,7 +95,7 @@ def main(vmap: bool = False, dtype: str = "float32"):
 
         s0 = s0.T
         P = jax.tree.map(lambda x: jnp.moveaxis(x, 0, -1), P)
-        pb = eqx.tree_at(lambda p: p.ref.kind, shared(pb), pb.ref.kind)
+        pb = shared(pb)  # the reference kind, a static int, stays one kind
         vc, e0 = shared(vc), jnp.zeros((2, B), dt)  # e0: a scan carry, each member's own
     pl, Ts = pb.platform, pb.Ts
     bench(

@@ -297,7 +297,6 @@ def xla_counts(dtype: str = "float32", members: int = 1024) -> dict:
     # (in period 0 of a sweep the plant is still common to all members)
     s0 = pb.q0[:, None] + 0.01 * (line - 0.5)
     shared = jax.tree.map(lambda x: x[..., None] if eqx.is_array(x) else x, pb)  # as sweep does
-    shared = eqx.tree_at(lambda p: p.ref.kind, shared, pb.ref.kind)
 
     def with_member(e, q0):
         q = eqx.tree_at(lambda p: (p.gains.law.eta, p.q0), shared, (e, q0))

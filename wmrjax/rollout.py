@@ -207,9 +207,9 @@ def sweep(varying: Problem, fixed: Problem, **kw) -> Rollout:
     `fixed` the rest (`eqx.partition`).  The loop runs once on arrays whose member axis is last
     (`members`): the varying leaves' axis is moved there, and every shared leaf gets a member
     axis of size 1, which broadcasts over the members without being copied for each (a shared
-    seed too: its random draws are made once), except a shared reference kind, which stays one
-    kind (an int: its path alone is compiled, `references`); `Problem.members` says how many
-    members there are.  The result has the member axis first, as vmap's has; its numbers are
+    seed too: its random draws are made once), except a shared reference kind, a static int
+    that stays one kind (its path alone is compiled, `references`); `Problem.members` says how
+    many members there are.  The result has the member axis first, as vmap's has; its numbers are
     vmap's up to the last bits of another summation order (tests/test_members.py)."""
     M = jax.tree.leaves(varying)[0].shape[0]
 
@@ -217,9 +217,7 @@ def sweep(varying: Problem, fixed: Problem, **kw) -> Rollout:
         return x[..., None] if eqx.is_array(x) else x
 
     last = jax.tree.map(lambda x: jnp.moveaxis(x, 0, -1), varying)
-    shared = jax.tree.map(member_axis, fixed)
-    if getattr(fixed.ref, "kind", None) is not None:
-        shared = eqx.tree_at(lambda p: p.ref.kind, shared, fixed.ref.kind)
+    shared = jax.tree.map(member_axis, fixed)  # a static int (a shared reference kind) as it is
     out = run(dataclasses.replace(eqx.combine(last, shared), members=(M,)), **kw)
     return jax.tree.map(lambda x: jnp.moveaxis(members.spread(x, (M,)), -1, 0), out)
 
