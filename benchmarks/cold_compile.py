@@ -2,6 +2,7 @@
 package as it was at an earlier commit, each in fresh processes (issue 13):
 
     python benchmarks/cold_compile.py REV [--rounds 6] [--members 1024]
+    python benchmarks/cold_compile.py REV --profile [--float32]   # where REV's tracing goes
 
 A process compiles once, with the compilation cache off (`wmrjax.setup(cache=False)`), and
 times tracing, lowering and XLA's compile apart (`jit(f).trace`, `.lower`, `.compile`), so the
@@ -9,8 +10,10 @@ one-time costs of a process fall on every measurement alike.  Each round runs, f
 then float32, REV's process and then the package's, so that a drifting load falls on both.
 Prints one JSON line per process, then per dtype the range and median of tracing plus lowering
 and of the whole compile for each side, and in how many rounds the package's was the shorter.
-`experiments.py` times a variant beside the package in one process instead (its second compile
-skips what the first paid once).
+`--profile` instead traces and lowers REV's sweep once (REV '-': the package's; float64 unless
+`--float32`) under cProfile and prints the package's functions that took longest, cumulatively
+(the profiler slows tracing about twofold).  `experiments.py` times a variant beside the
+package in one process instead (its second compile skips what the first paid once).
 """
 
 from __future__ import annotations
@@ -26,8 +29,9 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 
 
-def child(rev: str, dtype: str, members: int) -> dict:
-    """One cold compile of the sweep in this process; rev '-' is the package itself."""
+def child(rev: str, dtype: str, members: int, profile: bool = False) -> dict:
+    """One cold compile of the sweep in this process; rev '-' is the package itself; `profile`:
+    trace and lower it under cProfile and print where the package's time went."""
     sys.path.insert(0, str(HERE))
     import jax
     import jax.numpy as jnp
@@ -51,6 +55,15 @@ def child(rev: str, dtype: str, members: int) -> dict:
     if members % m.size == 0:
         etas = jax.device_put(etas, NamedSharding(m, PartitionSpec("members")))
     f = run.sweep_fn(pb, pkg, "members-last", False)
+    if profile:
+        import cProfile
+        import pstats
+
+        with cProfile.Profile() as prof:
+            f.trace(etas).lower()
+        stats = pstats.Stats(prof).sort_stats("cumulative")
+        stats.print_stats(r"wmrjax(_at)?/(?!_setup)", 25)  # the package's own functions
+        return {}
     t0 = time.perf_counter()
     traced = f.trace(etas)
     t1 = time.perf_counter()
@@ -70,8 +83,13 @@ def main(argv=None) -> int:
     ap.add_argument("rev", help="the earlier commit to compile beside the package")
     ap.add_argument("--rounds", type=int, default=6)
     ap.add_argument("--members", type=int, default=1024)
+    ap.add_argument("--profile", action="store_true", help="cProfile REV's tracing and lowering")
+    ap.add_argument("--float32", action="store_true", help="with --profile: the float32 sweep")
     ap.add_argument("--child", nargs=2, metavar=("REV", "DTYPE"), help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
+    if a.profile:
+        child(a.rev, "float32" if a.float32 else "float64", a.members, profile=True)
+        return 0
     if a.child:
         print(json.dumps(child(a.child[0], a.child[1], a.members)))
         return 0
