@@ -20,7 +20,12 @@ for |n| < 2²⁰ (|x| < 1.6e6 rad), and P₃ the rest; then sin r and cos r by t
 r¹⁷ and r¹⁸ (the first omitted terms are below 1e-19 on |r| ≤ π/4), and the quadrant n mod 4
 picks ±sin r or ±cos r.  Within 2 ulp of the C library's values for |x| ≤ 1e7, and bit for bit
 equal to them for about two thirds of arguments (`tests/test_trig.py`); ±∞ and NaN give NaN.
-The derivative is d(cos, sin) = (−sin x, cos x) dx, with these values (custom JVP).
+The derivative is d(cos, sin) = (−sin x, cos x) dx, with these values (custom JVP).  The series
+is its own `jax.jit`, so that a program traces and lowers it once per argument shape and calls
+it (XLA inlines the calls): a control period calls `cos_sin` ten times, and written out at each
+call the series was a third of the float64 sweep's lowered program (4098 lines of StableHLO, 3242
+with it called; `python benchmarks/cold_compile.py c7eea98`: a fresh process's compile 2.09 s
+against 2.25 s, medians of 8, benchmarks/RESULTS.md).
 
 In float32 (the speed mode) it is `jnp.cos` and `jnp.sin`, unchanged.
 """
@@ -52,6 +57,11 @@ def _horner(coefficients: list, z: Array) -> Array:
 
 @jax.custom_jvp
 def _cos_sin64(x: Array) -> tuple[Array, Array]:
+    return _series(x)
+
+
+@jax.jit  # traced and lowered once per shape, not at each of a period's ten calls
+def _series(x: Array) -> tuple[Array, Array]:
     n = jnp.round(x * TWO_OVER_PI)
     r = ((x - n * P1) - n * P2) - n * P3
     z = r * r
