@@ -40,6 +40,10 @@ are in the history at commit f185c5c; the package now computes its layers that w
   could buy at most;
 - `rolled-threefry`: `jax.random`'s hash lowered as JAX's own CPU rule, a loop of 5 iterations,
   instead of `wmrjax.setup()`'s unrolled one (the same bits);
+- `padded-threefry`: the unrolled hash as one jitted function of 64 counters, every draw of
+  64 or fewer numbers flattened and padded to it, so that a program lowers the hash once for
+  all of its small draws (the network's initial weights, the key splits) instead of once per
+  shape (the same bits);
 - `kernels [REV]`: not a timing: the kernels XLA runs in a control period's and a substep's loop
   body of the float32 sweep (the package's, or commit REV's), from its optimised HLO;
 - `flag NAME=VALUE`: the package compiled with the XLA option NAME (a DebugOptions field, as
@@ -173,6 +177,23 @@ def patch(variant: list[str]) -> None:
 
         rule = jax_threefry._threefry2x32_cpu_lowering_rule
         mlir.register_lowering(threefry2x32_p, rule, platform="cpu")
+    elif variant[0] == "padded-threefry":  # the hash lowered once for every small draw
+        import numpy as np
+        from jax.extend.random import threefry2x32_p
+        from jax.interpreters import mlir
+
+        from wmrjax._setup import threefry2x32
+
+        hash64 = jax.jit(threefry2x32)
+
+        def rule(*words):  # the same bits: the hash is elementwise in (key, counter)
+            shape = jnp.broadcast_shapes(*(w.shape for w in words))
+            n = int(np.prod(shape))
+            size = max(n, 64)
+            flat = [jnp.pad(jnp.broadcast_to(w, shape).reshape(-1), (0, size - n)) for w in words]
+            return tuple(y[:n].reshape(shape) for y in hash64(*flat))
+
+        mlir.register_lowering(threefry2x32_p, mlir.lower_fun(rule, multiple_results=True), "cpu")
     elif variant[0] == "libm-trig":  # float64 cos and sin by XLA's own (the C library's)
         import wmrjax.trig
 

@@ -15,11 +15,12 @@ timing it counts the costly elementwise ops over the members in the kernels of e
 with XLA's own float64 cosine and sine instead of `wmrjax.trig`'s.
 
 `--compile` profiles the cold compile instead (`wmrjax.setup(cache=False)`): the XLA stages'
-times, and the time spent emitting the kernels of each part of the program (the entry
-computation, which initialises the carry, the control period's loop body, the substep's, other
-loops), summed over the compiler's threads, and the optimised program's fusion and loop
-counts; `--rolled-threefry` compiles with JAX's own CPU lowering of the Threefry hash instead
-of `wmrjax.setup()`'s unrolled one.
+times (among them the SPMD partitioner, which splits the program over the devices, and Shardy's
+sharding propagation within it), and the time spent emitting the kernels of each part of the
+program (the entry computation, which initialises the carry, the control period's loop body,
+the substep's, other loops), summed over the compiler's threads, and the optimised program's
+fusion and loop counts; `--rolled-threefry` compiles with JAX's own CPU lowering of the
+Threefry hash instead of `wmrjax.setup()`'s unrolled one.
 """
 
 from __future__ import annotations
@@ -157,9 +158,18 @@ def compile_profile(dtype: str, M: int, N: int, bench) -> int:
     print(f"{dtype}, {M} members: compile_sweep {seconds:.2f} s (tracing and lowering included)")
     hlo = compiled.as_text()
     print(f"optimised HLO: {hlo.count(' fusion(')} fusions, {hlo.count(' while(')} while loops")
-    stages = ("PjRtCpuClient::Compile", "CpuCompiler::RunBackend", "Codegen")
+    # XLA's whole compile, its CPU backend, LLVM's code generation, and of the HLO passes before
+    # the backend the SPMD partitioner (over the devices) with Shardy's propagation inside it
+    stages = (
+        "PjRtCpuClient::Compile",
+        "CpuCompiler::RunBackend",
+        "Codegen",
+        "spmd-partitioner",
+        "shardy-xla",
+    )
     for name in stages:
-        print(f"{sum(e.duration_ns for e in events if e.name == name) / 1e9:8.2f} s  {name}")
+        ns = sum(e.duration_ns for e in events if e.name.split(" (")[0] == name)
+        print(f"{ns / 1e9:8.2f} s  {name}")
     part, comp = {}, None  # kernel name -> the computation that holds it
     for line in hlo.splitlines():
         head = re.match(r"^(ENTRY )?%(\S+) .*\{$", line)
