@@ -7,8 +7,9 @@ package as it was at an earlier commit, each in fresh processes (issue 13):
 
 A process compiles once, with the compilation cache off (`wmrjax.setup(cache=False)`), and
 times tracing, lowering and XLA's compile apart (`jit(f).trace`, `.lower`, `.compile`), so the
-one-time costs of a process fall on every measurement alike.  Each round runs, for float64 and
-then float32, REV's process and then the package's, so that a drifting load falls on both.
+one-time costs of a process fall on every measurement alike, and counts the lowered program's
+lines (StableHLO).  Each round runs, for float64 and then float32, REV's process and then the
+package's, so that a drifting load falls on both.
 Prints one JSON line per process, then per dtype the range and median of tracing plus lowering
 and of the whole compile for each side, and in how many rounds the package's was the shorter.
 `--profile` instead traces and lowers REV's sweep once (REV '-': the package's; float64 unless
@@ -87,7 +88,10 @@ def child(
     t2 = time.perf_counter()
     lowered.compile()
     t3 = time.perf_counter()
-    return dict(rev=rev, dtype=dtype, trace=t1 - t0, lower=t2 - t1, xla=t3 - t2, total=t3 - t0)
+    lines = lowered.as_text().count("\n")  # the size of the lowered program (StableHLO)
+    return dict(
+        rev=rev, dtype=dtype, trace=t1 - t0, lower=t2 - t1, xla=t3 - t2, total=t3 - t0, lines=lines
+    )
 
 
 def spread(xs: list) -> str:
