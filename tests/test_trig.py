@@ -1,6 +1,7 @@
 """`trig.cos_sin` against the C library (numpy's cos and sin): its stated accuracy, its
 derivative, its non-finite inputs, and float32 left to XLA."""
 
+import re
 from fractions import Fraction
 
 import jax
@@ -74,3 +75,17 @@ def test_float32_is_xla_s_own():
     c, s = f(x)
     assert c.dtype == jnp.float32
     assert np.array_equal(c, jnp.cos(x)) and np.array_equal(s, jnp.sin(x))
+
+
+def test_the_series_is_lowered_once_per_shape_and_called():
+    # ten calls on two shapes lower the series twice (`_series`, `_series_0`, ...) and call it
+    # ten times, and each call gives what a call alone gives
+    rng = np.random.default_rng(2)
+    vs = [jnp.asarray(rng.uniform(-10, 10, 7 if i % 2 else 9)) for i in range(10)]
+    many = jax.jit(lambda *vs: [cos_sin(v) for v in vs])
+    text = many.lower(*vs).as_text()
+    assert len(re.findall(r"func\.func private @_series\w*\(", text)) == 2
+    assert text.count("call @_series") == 10
+    for (c, s), v in zip(many(*vs), vs):
+        c1, s1 = f(v)
+        assert np.array_equal(c, c1) and np.array_equal(s, s1)
