@@ -158,8 +158,8 @@ def compile_profile(dtype: str, M: int, N: int, bench) -> int:
     print(f"{dtype}, {M} members: compile_sweep {seconds:.2f} s (tracing and lowering included)")
     hlo = compiled.as_text()
     print(f"optimised HLO: {hlo.count(' fusion(')} fusions, {hlo.count(' while(')} while loops")
-    # XLA's whole compile, its CPU backend, LLVM's code generation, and of the HLO passes before
-    # the backend the SPMD partitioner (over the devices) with Shardy's propagation inside it
+    # XLA's whole compile, its CPU backend, LLVM's code generation; then, among the HLO passes
+    # before the backend, the SPMD partitioner (over the devices) and Shardy's propagation in it
     stages = (
         "PjRtCpuClient::Compile",
         "CpuCompiler::RunBackend",
