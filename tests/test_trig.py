@@ -78,7 +78,7 @@ def test_float32_is_xla_s_own():
 
 
 def test_the_series_is_lowered_once_per_shape_and_called():
-    # ten calls on two shapes lower the series twice (`_series`, `_series_0`, ...) and call it
+    # ten calls on two shapes lower the series twice (`_series`, `_series_1`) and call it
     # ten times, and each call gives what a call alone gives
     rng = np.random.default_rng(2)
     vs = [jnp.asarray(rng.uniform(-10, 10, 7 if i % 2 else 9)) for i in range(10)]
