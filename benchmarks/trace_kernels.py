@@ -193,6 +193,9 @@ def compile_profile(dtype: str, M: int, N: int, bench) -> int:
     print("kernel emission (MLIR to LLVM IR), summed over the compiler's threads:")
     for where in ("entry", "period loop", "substep loop", "other loops"):
         print(f"{ns[where] / 1e6:8.0f} ms  {count[where]:4d} kernels  {where}")
+    if not each:  # `--xla_cpu_use_fusion_emitters=false`: the older emitter writes LLVM IR itself
+        print("  (no fusion emitter ran: XLA's fusion emitters are off)")
+        return 0
     each.sort()
     ms = sorted(t for _, t in each)
     print(f"per kernel: {ms[0]:.1f} … {ms[-1]:.1f} ms, median {ms[len(ms) // 2]:.1f}; the five of")
