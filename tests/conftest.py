@@ -1,4 +1,5 @@
 import collections
+import os
 import sys
 from pathlib import Path
 
@@ -6,7 +7,9 @@ import pytest
 
 import wmrjax
 
-wmrjax.setup()  # float64 and one CPU device per core, as the CLI runs
+# float64 and a CPU device per core, with stock XLA: the library's default.  The CLI's tests run
+# the `wmrjax` script, which adds the CPU tuning, and the golden record is made with it.
+wmrjax.setup(cpu_devices=os.cpu_count() or 1)
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).parent))

@@ -1,5 +1,6 @@
 """The library boundary: importing wmrjax changes no global setting; float64 needs setup()."""
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -86,10 +87,47 @@ def test_setup_keeps_the_compilation_cache_where_asked(tmp_path):
     assert off[0] == "None" and off[1] == first[1] and not (tmp_path / "never").exists()
 
 
-def test_setup_asks_for_512_bit_vectors_unless_xla_flags_name_a_width():
+MINE = "--xla_cpu_enable_fast_math=false"  # a flag of the user's own
+
+
+def test_default_setup_leaves_xla_and_jax_random_as_stock():
+    """The default `setup()` adds no XLA flag and registers no lowering: a `jax.random` program
+    lowers to the text stock JAX gives it; the CPU tuning does change it (so the test can tell)."""
     code = (
-        "import os, wmrjax\n"
-        "print(wmrjax.setup(cache=False)['vector_width'], os.environ['XLA_FLAGS'])"
+        "import os, jax\n"
+        "jax.config.update('jax_enable_x64', True)\n"
+        "def draws(k):\n"
+        "    return jax.random.uniform(k, (1000,)), jax.random.normal(jax.random.split(k)[1])\n"
+        "def text():\n"
+        "    jax.clear_caches()\n"
+        "    return jax.jit(draws).lower(jax.random.key(7)).as_text()\n"
+        "stock = text()\n"
+        "import wmrjax\n"
+        "wmrjax.setup(cache=False)\n"
+        f"assert os.environ.get('XLA_FLAGS') == {MINE!r}, os.environ.get('XLA_FLAGS')\n"
+        "assert text() == stock\n"
+        "wmrjax.setup(cache=False, cpu_tuning=True)\n"
+        "assert text() != stock\n"
+        "print('ok')"
+    )
+    p = subprocess.run(
+        [sys.executable, "-c", code], env={**CLEAN, "XLA_FLAGS": MINE}, capture_output=True,
+        text=True, timeout=120, cwd=ROOT,
+    )  # fmt: skip
+    assert p.returncode == 0 and "ok" in p.stdout, p.stderr[-2000:]
+
+
+def test_cpu_tuning_keeps_the_user_s_flags_and_drops_unknown_ones():
+    """`setup(cpu_tuning=True)` adds the tuning's flags, except one the user named (kept as set)
+    or one this jaxlib refuses (left out with one warning, never a crash)."""
+    code = (
+        "import os, warnings, wmrjax, wmrjax.cpu_tuning as t\n"
+        "t.FLAGS = t.FLAGS + ('--xla_cpu_no_such_flag_of_wmrjax=1',)\n"
+        "with warnings.catch_warnings(record=True) as w:\n"
+        "    warnings.simplefilter('always')\n"
+        "    print(wmrjax.setup(cache=False, cpu_tuning=True)['cpu_devices'])\n"
+        "print(len(w), os.environ['XLA_FLAGS'])\n"
+        "import jax; jax.devices()"
     )
 
     def py(**env):
@@ -100,25 +138,28 @@ def test_setup_asks_for_512_bit_vectors_unless_xla_flags_name_a_width():
         assert p.returncode == 0, p.stderr[-2000:]
         return p.stdout.split()
 
-    width, *flags = py()
-    assert width == "512" and "--xla_cpu_prefer_vector_width=512" in flags
-    width, *flags = py(XLA_FLAGS="--xla_cpu_prefer_vector_width=256")
-    assert width == "256" and "--xla_cpu_prefer_vector_width=512" not in flags
+    devices, warned, *flags = py()
+    assert int(devices) == (os.cpu_count() or 1)
+    assert warned == "1" and "--xla_cpu_prefer_vector_width=512" in flags
+    assert not any("no_such_flag" in f for f in flags)
+    _, _, *flags = py(XLA_FLAGS="--xla_cpu_prefer_vector_width=256", WMRJAX_CPU_DEVICES="3")
+    assert "--xla_cpu_prefer_vector_width=256" in flags
+    assert "--xla_cpu_prefer_vector_width=512" not in flags
 
 
 def test_unrolled_threefry_draws_jax_s_own_bits():
-    """`setup()` lowers the Threefry hash unrolled on the CPU: no loop in the program, and every
-    kind of draw bit for bit what JAX's own lowering gives."""
+    """The CPU tuning lowers the Threefry hash unrolled: no loop in the program, and every kind
+    of draw bit for bit what JAX's own lowering gives."""
     code = (
         "import jax, jax.numpy as jnp, numpy as np, wmrjax\n"
-        "wmrjax.setup(cache=False, unrolled_threefry=False)\n"
+        "wmrjax.setup(cache=False)\n"
         "def draws(k):\n"
         "    return (jax.random.uniform(k, (1000,)), jax.random.normal(k, (7, 3), jnp.float32),\n"
         "            jax.random.key_data(jax.random.split(jax.random.fold_in(k, 3), 5)),\n"
         "            jax.random.bits(k, (4097,), jnp.uint32), jax.random.randint(k, (9,), 0, 99))\n"
         "k = jax.random.key(1234)\n"
         "own = [np.asarray(x) for x in jax.jit(draws)(k)]\n"
-        "wmrjax.setup(cache=False)\n"
+        "wmrjax.setup(cache=False, cpu_tuning=True)\n"
         "jax.clear_caches()\n"
         "f = jax.jit(draws)\n"
         "assert ' while(' not in f.lower(k).compile().as_text()\n"

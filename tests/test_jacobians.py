@@ -312,7 +312,7 @@ def test_the_comparison_runs_every_seed_and_says_which_one_the_figure_shows(tmp_
     assert f"network seed 3, rank {study.rank(nn[0], nn)} of 3" in res["shown"]
     assert study.rank(0.3, [0.3, 0.1, 0.3, 0.2]) == 3 and study.rank(0.1, [0.3, 0.1, 0.2]) == 1
     # the vmapped seed is the seed run alone
-    alone = jacobians.compare(simulate(c, record_jacobians=True)["log"], c.adaptation.gamma)
+    alone = study.compare(simulate(c, record_jacobians=True)["log"], c.adaptation.gamma)
     for name, stats in alone.items():
         for k, v in stats.items():
             if not isinstance(v, dict):

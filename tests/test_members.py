@@ -11,6 +11,8 @@ M = 2 and M = 3 are the sizes of the component axes, where an array broadcast ag
 axis would pass silently.
 """
 
+import dataclasses
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -136,3 +138,15 @@ def test_sweep_with_a_shared_seed_equals_vmap(case):
     pb = problem(case[0], "sim.duration=2", *case[1:])
     varying, fixed = _batch(pb, 3, [lambda p: p.platform.robot.m, lambda p: p.q0])
     _compare(*_both(varying, fixed))
+
+
+def test_a_shared_leaf_without_its_member_axis_is_refused():
+    """A shared (3,) leaf with M = 3 members would broadcast against the member axis silently:
+    `rollout.run` refuses it while tracing, naming the leaf; with its axis of 1 it runs."""
+    pb = problem("circle", "sim.duration=0.2")
+    last = jax.tree.map(lambda x: x[..., None] if eqx.is_array(x) else x, pb)
+    last = dataclasses.replace(last, members=(3,))
+    planted = eqx.tree_at(lambda p: p.gains.K0, last, pb.gains.K0)  # (3,): no member axis
+    with pytest.raises(ValueError, match=r"Problem\.gains\.K0 has shape \(3,\); expected \(3, 1\)"):
+        eqx.filter_eval_shape(lambda p: run(p, log=False), planted)
+    eqx.filter_eval_shape(lambda p: run(p, log=False), last)

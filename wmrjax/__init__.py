@@ -16,8 +16,8 @@ Reproduces Mohareri, Dhaouadi & Rad (Neurocomputing 2012).  The flow:
   (`members`), as the sweeps and studies run them;
 - each study (`wmrjax.studies`) has `run(spec, workdir) -> Result` and `report(Result) -> str`.
 
-Importing wmrjax changes no global setting; call `wmrjax.setup()` once for float64, one CPU
-device per core and XLA's CPU fusions that suit the members-last loops (see `_setup`).
+Importing wmrjax changes no global setting; call `wmrjax.setup()` once for float64 and the
+compilation cache, and `setup(cpu_tuning=True)` for the CPU tuning the CLI runs with (`_setup`).
 """
 
 from ._setup import setup

@@ -26,6 +26,7 @@ import equinox as eqx
 import jax.numpy as jnp
 import optax
 from jax import Array
+from jaxtyping import Float
 
 from .controllers import T_e, dvc_dK
 from .jacobians import AbstractJacobian
@@ -33,11 +34,11 @@ from .members import vecmat
 
 
 class Adaptation(eqx.Module):
-    gamma: Array  # cost weights (γ_x, γ_y, γ_θ)
-    eta: Array  # learning rates (η_x, η_y, η_θ)
-    beta: Array  # momentum (β_x, β_y, β_θ)
-    K_min: Array  # lower bounds of the gains
-    K_max: Array  # upper bounds of the gains
+    gamma: Float[Array, "3"]  # cost weights (γ_x, γ_y, γ_θ)
+    eta: Float[Array, "3"]  # learning rates (η_x, η_y, η_θ)
+    beta: Float[Array, "3"]  # momentum (β_x, β_y, β_θ)
+    K_min: Float[Array, "3"]  # lower bounds of the gains
+    K_max: Float[Array, "3"]  # upper bounds of the gains
 
 
 def cost(e_p: Array, gamma: Array) -> Array:
@@ -87,7 +88,7 @@ class AbstractGains(eqx.Module):
 
 
 class Fixed(AbstractGains):
-    K0: Array
+    K0: Float[Array, "3"]
 
     def init(self):
         return GainState(self.K0, ())
@@ -97,7 +98,7 @@ class Fixed(AbstractGains):
 
 
 class Adaptive(AbstractGains):
-    K0: Array
+    K0: Float[Array, "3"]
     law: Adaptation
     source: AbstractJacobian
 

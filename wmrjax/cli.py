@@ -4,11 +4,12 @@ the config has been validated; bad input exits with status 2 and one line on std
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
-from . import io
-from .config import ConfigError
+from . import _setup, io, limits
+from .config import ConfigError, keys_markdown, load, parse_override
 
 NOT_OK = 3  # exit status: the results are written and say status = diverged (a run) or
 # stopped (tuning met a non-finite loss or gradient and kept the last finite step)
@@ -260,9 +261,6 @@ def _figure_names():
 
 
 def _load(args):
-    from . import limits
-    from .config import load
-
     cfg = load(args.config, args.set)  # validated before anything is written
     if args.command == "tune":
         tc = cfg.tune
@@ -317,13 +315,10 @@ def _robustness(args):
 
 
 def _study(args):
-    from .config import parse_override
     from .studies.study import Study
 
     for s in args.set:
         parse_override(s)
-    from . import limits
-
     st = Study(args.set)
     for name in ("table1", "disturbance"):  # validate the overrides before anything runs
         limits.check(st.cfg(name), recorded=3)
@@ -331,11 +326,10 @@ def _study(args):
 
 
 def _only(args):
-    from .config import ConfigError as CE
-
     bad = [n for n in args.only or () if n not in _figure_names()]
     if bad:
-        raise CE(f"--only {bad[0]}: unknown figure (expected one of: {', '.join(_figure_names())})")
+        names = ", ".join(_figure_names())
+        raise ConfigError(f"--only {bad[0]}: unknown figure (expected one of: {names})")
     return args.only
 
 
@@ -413,15 +407,15 @@ def _prepare(args):
 
 
 def main(argv=None) -> int:
+    """Run one command; the exit status.  A process that has not called `wmrjax.setup()` gets
+    its default (float64 and the compilation cache); the `wmrjax` script sets up first, with
+    the CPU tuning (`entry`)."""
     import importlib
 
     args = _parser().parse_args(argv)
-    from ._setup import setup
-
-    setup()
+    if not _setup.state:
+        _setup.setup()
     if args.command == "keys":
-        from .config import keys_markdown
-
         print(keys_markdown(), end="")
         return 0
     try:
@@ -436,5 +430,17 @@ def main(argv=None) -> int:
     return NOT_OK if res.get("status") in ("diverged", "stopped") else 0
 
 
+def entry() -> int:
+    """The `wmrjax` script: `setup(cpu_tuning=True)` (WMRJAX_CPU_TUNING=0: without the tuning),
+    then `main`."""
+    tuned = os.environ.get("WMRJAX_CPU_TUNING", "1").strip().lower() not in ("0", "off", "false")
+    try:
+        _setup.setup(cpu_tuning=tuned)
+    except ValueError as e:
+        print(f"wmrjax: error: {e}", file=sys.stderr)
+        return 2
+    return main()
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(entry())

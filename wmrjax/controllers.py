@@ -15,6 +15,7 @@ from __future__ import annotations
 import equinox as eqx
 import jax.numpy as jnp
 from jax import Array
+from jaxtyping import Float
 
 from .members import matvec, stack
 from .robot import B_bar_inv, Robot
@@ -24,8 +25,8 @@ from .trig import cos_sin
 class VelocityLoop(eqx.Module):
     """The platform's built-in PD gains, K_P = diag(k_pu, k_pω), K_D = diag(k_du, k_dω)."""
 
-    kp: Array  # (2,)
-    kd: Array  # (2,)
+    kp: Float[Array, "2"]  # (2,)
+    kd: Float[Array, "2"]  # (2,)
 
 
 def wrap(angle: Array) -> Array:

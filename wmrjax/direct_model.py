@@ -34,6 +34,7 @@ import jax
 import jax.numpy as jnp
 import optax
 from jax import Array, lax
+from jaxtyping import Float
 
 from . import members
 from .controllers import T_e
@@ -143,8 +144,8 @@ def train_step(model, opt_state, x: Array, y: Array, opt: optax.GradientTransfor
 class Excitation(eqx.Module):
     """Warm-up commands: piecewise constant, u_c ~ U[u_range], ω_c ~ U[−ω_max, ω_max]."""
 
-    u_range: Array  # (2,) [m/s]
-    w_max: Array
+    u_range: Float[Array, "2"]  # (2,) [m/s]
+    w_max: Float[Array, ""]
 
 
 class NetState(NamedTuple):
@@ -158,7 +159,7 @@ class Network(AbstractJacobian):
     one step per period on the observed response, J its input Jacobian."""
 
     name: ClassVar[str] = "nn"
-    lr: Array  # learning rate of the online training
+    lr: Float[Array, ""]  # learning rate of the online training
     excitation: Excitation
     inputs: str = eqx.field(static=True, default="increment")
     optimizer: str = eqx.field(static=True, default="adam")  # or "sgd"

@@ -30,10 +30,11 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 from jax import Array, lax
+from jaxtyping import Float
 
 from .integrators import INTEGRATORS
 from .members import concatenate, matvec, norm2, outer, per_member, stack, vecmat
-from .platform import AbstractPlatform, Disturbance, _drop, _lift, disturbance_at, measured
+from .platform import AbstractPlatform, Disturbance, disturbance_at, drop, lift, measured
 from .robot import B_bar_inv, Robot, dynamics_cs
 
 N_INPUTS = 7  # 1, v_c (2), v̇_c (2), v (2)
@@ -48,15 +49,15 @@ class DynState(eqx.Module):
 class DynamicNN(AbstractPlatform):
     robot: Robot
     disturbance: Disturbance
-    K4: Array  # (2,) gains on e_c [N s/m, N m s]
-    F: Array  # tuning rate of Ŵ
-    G: Array  # tuning rate of V̂
-    kappa: Array  # e-modification gain
-    K_Z: Array  # gain of the robustifying term
-    Z_M: Array  # bound on the ideal weights' norm in the robustifying term
-    m0: Array  # the controller's nominal mass, inertia and CoM offset
-    I0: Array
-    a0: Array
+    K4: Float[Array, "2"]  # (2,) gains on e_c [N s/m, N m s]
+    F: Float[Array, ""]  # tuning rate of Ŵ
+    G: Float[Array, ""]  # tuning rate of V̂
+    kappa: Float[Array, ""]  # e-modification gain
+    K_Z: Float[Array, ""]  # gain of the robustifying term
+    Z_M: Float[Array, ""]  # bound on the ideal weights' norm in the robustifying term
+    m0: Float[Array, ""]  # the controller's nominal mass, inertia and CoM offset
+    I0: Float[Array, ""]
+    a0: Float[Array, ""]
     network: bool = eqx.field(static=True, default=True)
     hidden: int = eqx.field(static=True, default=10)
 
@@ -79,9 +80,9 @@ class DynamicNN(AbstractPlatform):
             step = INTEGRATORS[integrator](lambda zz, tt: dynamics_cs(zz, tau, d, rob))
             return (step(z, t, dt), tune(self, W, V, x, sig, e_c, dt)), tau
 
-        carry = (_lift(s), (state.W, state.V))
+        carry = (lift(s), (state.W, state.V))
         (z_next, (W, V)), taus = lax.scan(substep, carry, jnp.arange(n, dtype=s.dtype))
-        return _drop(z_next), DynState(W, V, v_c), taus
+        return drop(z_next), DynState(W, V, v_c), taus
 
     def log(self, state):
         return dict(W_norm=jnp.sqrt(norm2(state.W, 2) + norm2(state.V, 2)))

@@ -11,8 +11,10 @@ import subprocess
 import tempfile
 from pathlib import Path
 
+import jax
 import numpy as np
 
+from . import __version__
 from .config import ConfigError
 
 FIGURE_FORMATS = ("png", "pdf", "svg", "svgz", "eps", "ps", "jpg", "jpeg", "tif", "tiff", "webp")
@@ -129,10 +131,6 @@ def strict(x):
 
 def provenance() -> dict:
     """Package and jax versions and the git commit of the source tree, if it is a checkout."""
-    import jax
-
-    from . import __version__
-
     here = Path(__file__).resolve().parent
     try:
         commit = (

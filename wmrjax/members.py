@@ -1,25 +1,27 @@
-"""Members last: the array layout in which a sweep's closed loop runs (issue 13).
+"""Members last: the array layout in which a sweep's closed loop runs.
 
 Every function of the closed loop takes a member's array of shape S (one run) or S + (M,) (M
 members at once, the member axis last): it reads components by leading indices, stacks along
 the leading axis and reduces over its own leading axes only, so it computes the same numbers in
 either layout.  The small products of the equations (T_e e, B̄ τ, the network's layers) are the
-sums below, not `@`, which would treat a trailing member axis as a matrix dimension.
-
-Why: under `jax.vmap` the member axis comes first, so a (16, 4) weight of every member is an
-(M, 16, 4) array whose last axis of 4 is what XLA's CPU vectorises over; members last, the
-loops run over M (benchmarks/RESULTS.md).  `rollout.sweep` runs a batch this way.
+sums below, not `@`, which would treat a trailing member axis as a matrix dimension.  Members
+last, XLA's CPU loops run over the members rather than over a member's small axes.
 
 In a batch every array has the member axis, of size M or, where all members share it, of
 size 1 (`rollout.sweep` gives every shared leaf one), so that broadcasting always pairs member
 axes; only scalars (a Python number, a shared reference kind) may lack it.  A shared (3,) array
-without it would broadcast against the wrong axis, silently where M is 3.  `stack` and
-`concatenate` broadcast the member axes of their parts; a scan's carry starts at the batch's
-size (`spread`), since it cannot grow from 1 to M inside the loop.
+without it would broadcast against the wrong axis, so `check` refuses any leaf that is not its
+annotated one-run shape plus a member axis.  `stack` and `concatenate` broadcast the member axes
+of their parts; a scan's carry starts at the batch's size (`spread`).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import functools
+import re
+
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 from jax import Array
@@ -122,3 +124,45 @@ def jacfwd(f, x: Array, has_aux: bool = False):
         return jnp.moveaxis(cols, 0, 1), aux
     _, cols = jax.vmap(push, out_axes=(None, 0))(basis)
     return jnp.moveaxis(cols, 0, 1)
+
+
+@functools.cache
+def _one_run_shapes(cls) -> dict:
+    """{field: its one-run shape} of the fields whose annotation gives one (jaxtyping's
+    `Float[Array, "3"]`: (3,); `Float[Array, ""]`: a scalar)."""
+    out = {}
+    for f in dataclasses.fields(cls):
+        hint = f.type if isinstance(f.type, str) else getattr(f.type, "dim_str", None)
+        if isinstance(f.type, str):
+            m = re.search(r"\[Array, [\"']([0-9 ]*)[\"']\]", hint)
+            hint = m.group(1) if m else None
+        if hint is not None:
+            out[f.name] = tuple(int(d) for d in hint.split())
+    return out
+
+
+def check(tree, M: int, where: str = "Problem") -> None:
+    """Raise ValueError naming the first array leaf of a members-last tree that is not its
+    one-run shape (where its field's annotation gives one) with a trailing member axis of 1 or
+    M: a shared leaf without its member axis would broadcast against the wrong axis.  A scalar
+    whose field gives no shape (a shared reference kind) may lack the axis."""
+    if isinstance(tree, eqx.Module):
+        shapes = _one_run_shapes(type(tree))
+        for f in dataclasses.fields(tree):
+            v, at = getattr(tree, f.name), f"{where}.{f.name}"
+            if eqx.is_array(v):
+                one = shapes.get(f.name)
+                ok = (v.ndim >= 1 and v.shape[-1] in (1, M)) or (v.ndim == 0 and one is None)
+                if not ok or (one is not None and tuple(v.shape[:-1]) != one):
+                    expected = (
+                        "a trailing member axis" if one is None else f"{(*one, 1)} or {(*one, M)}"
+                    )
+                    raise ValueError(
+                        f"members last: {at} has shape {tuple(v.shape)}; expected {expected} "
+                        f"(its one-run shape with a member axis of 1 or {M})"
+                    )
+            elif isinstance(v, (eqx.Module, tuple, list)):
+                check(v, M, at)
+    elif isinstance(tree, (tuple, list)):
+        for i, v in enumerate(tree):
+            check(v, M, f"{where}[{i}]")

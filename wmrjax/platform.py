@@ -27,11 +27,13 @@ Every array may carry a trailing member axis (`members`).
 from __future__ import annotations
 
 import abc
+from typing import ClassVar
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 from jax import Array, lax
+from jaxtyping import Float
 
 from .controllers import VelocityLoop, pd_torque
 from .integrators import INTEGRATORS
@@ -43,9 +45,9 @@ from .trig import cos_sin
 class Disturbance(eqx.Module):
     """d = (d_u, d_ω) [N, N m] on the generalised axes of Eq. 25 while start ≤ t < end."""
 
-    start: Array
-    end: Array
-    d: Array  # (2,)
+    start: Float[Array, ""]
+    end: Float[Array, ""]
+    d: Float[Array, "2"]  # (2,)
 
 
 def disturbance_at(t: Array, dist: Disturbance) -> Array:
@@ -58,6 +60,7 @@ class AbstractPlatform(eqx.Module):
 
     robot: eqx.AbstractVar[Robot]
     disturbance: eqx.AbstractVar[Disturbance]
+    kind: ClassVar[str | None] = None  # its `[platform] kind` (None: chosen otherwise)
 
     @abc.abstractmethod
     def init(self, key: Array, s: Array, v_c_prev: Array):
@@ -72,15 +75,35 @@ class AbstractPlatform(eqx.Module):
         """Extra per-sample log entries of this platform's state (none by default)."""
         return {}
 
+    def nominal(self, error: Array) -> AbstractPlatform:
+        """The platform as a model-based user would model it (`jacobians.Nominal`): its mass
+        and inertia × (1 + error), no disturbance.  Not defined by default."""
+        raise NotImplementedError
 
-def _lift(s: Array) -> tuple:
+    def first_order(self, A: Array, Ts: Array) -> Array:
+        """A diag(T_s ∂v̇/∂v_c): A (3×2) with its columns scaled by the first-order response of
+        the velocity to the held command over one period (`jacobians.analytic`, Eq. 52).  Not
+        defined by default."""
+        raise NotImplementedError
+
+    @classmethod
+    def defines(cls, method: str) -> bool:
+        """Whether this platform type defines `nominal` or `first_order`."""
+        return getattr(cls, method) is not getattr(AbstractPlatform, method)
+
+
+def _undisturbed(platform: AbstractPlatform) -> AbstractPlatform:
+    return eqx.tree_at(lambda p: p.disturbance.d, platform, jnp.zeros_like(platform.disturbance.d))
+
+
+def lift(s: Array) -> tuple:
     """The state integrated by `robot.dynamics_cs`: the components of s, then cos θ and sin θ,
     as a tuple of scalars (`integrators`)."""
     c, sn = cos_sin(s[2])
     return (s[0], s[1], s[2], s[3], s[4], c, sn)
 
 
-def _drop(z: tuple) -> Array:
+def drop(z: tuple) -> Array:
     """s = (x, y, θ, u, ω) from the lifted state."""
     return stack(z[:5])
 
@@ -97,12 +120,25 @@ class PDLoop(AbstractPlatform):
     robot: Robot
     loop: VelocityLoop
     disturbance: Disturbance
+    kind: ClassVar[str] = "pd"
 
     def init(self, key, s, v_c_prev):
         return v_c_prev - s[3:]  # e_c(−1): no derivative kick when v_c_prev is the first command
 
     def period(self, state, s, v_c, t0, Ts, n, integrator="rk4", noise=None):
         return period(self, s, state, v_c, t0, Ts, n, integrator, noise)
+
+    def nominal(self, error):
+        r = self.robot
+        return eqx.tree_at(
+            lambda p: (p.robot.m, p.robot.I_c),
+            _undisturbed(self),
+            (r.m * (1.0 + error), r.I_c * (1.0 + error)),
+        )
+
+    def first_order(self, A, Ts):
+        """diag(T_s/m, T_s/(I_c + m a²)) K_P (Eq. 44, 48, 50 with ∫ dt = T_s)."""
+        return A * (Ts / M_bar_diag(self.robot))[None] * self.loop.kp[None]
 
 
 def period(
@@ -134,16 +170,26 @@ def period(
         step = INTEGRATORS[integrator](lambda zz, tt: dynamics_cs(zz, tau, d, rob))
         return (step(z, t, dt), e_c), tau
 
-    (z_next, e_last), taus = lax.scan(substep, (_lift(s), e_c_prev), jnp.arange(n, dtype=s.dtype))
-    return _drop(z_next), e_last, taus
+    (z_next, e_last), taus = lax.scan(substep, (lift(s), e_c_prev), jnp.arange(n, dtype=s.dtype))
+    return drop(z_next), e_last, taus
 
 
 class VelocityInput(AbstractPlatform):
     """The identified velocity-input model (module docstring); θ = (θ1 … θ6)."""
 
     robot: Robot  # its mass and inertia scale the disturbance; its geometry is drawn
-    theta: Array  # (6,)
+    theta: Float[Array, "6"]  # (6,)
     disturbance: Disturbance
+    kind: ClassVar[str] = "velocity_input"
+
+    def nominal(self, error):
+        """θ1 and θ2, its mass-like and inertia-like parameters, × (1 + error)."""
+        model = _undisturbed(self)
+        return eqx.tree_at(lambda p: p.theta, model, model.theta.at[:2].multiply(1.0 + error))
+
+    def first_order(self, A, Ts):
+        """u̇ and ω̇ take u_ref/θ1 and ω_ref/θ2: diag(T_s/θ1, T_s/θ2)."""
+        return A * (Ts / self.theta[:2])[None]
 
     def init(self, key, s, v_c_prev):
         return ()
@@ -165,8 +211,8 @@ class VelocityInput(AbstractPlatform):
         def substep(z, j):
             return step(z, t0 + j * dt, dt), None
 
-        z, _ = lax.scan(substep, _lift(s), jnp.arange(n, dtype=s.dtype))
-        return _drop(z), (), jnp.zeros((n, 2, *s.shape[1:]), s.dtype)  # no torques: it takes v_c
+        z, _ = lax.scan(substep, lift(s), jnp.arange(n, dtype=s.dtype))
+        return drop(z), (), jnp.zeros((n, 2, *s.shape[1:]), s.dtype)  # no torques: it takes v_c
 
 
 class Quiet(eqx.Module):
@@ -180,7 +226,7 @@ class VelocityNoise(eqx.Module):
     """Gaussian noise of std (σ_u, σ_ω) on the velocity measured at each substep; period k's
     draw comes from the run's key folded with 3, then k: (n, 2), members last (n, 2, M)."""
 
-    std: Array  # (2,)
+    std: Float[Array, "2"]  # (2,)
 
     def draw(self, key: Array, k: Array, n: int, dtype):
         def normal(key):

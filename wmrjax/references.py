@@ -9,10 +9,9 @@ Eq. 26, and logs are unwrapped on the host (`metrics.unwrap`), so the winding of
 costs nothing.
 
 The kind is an index into KINDS.  One kind for the whole run or batch is a Python int, a static
-leaf: only its path is traced and compiled (under `lax.switch` on a traced index every program
-traced, lowered and compiled all five: 0.2–0.4 s more of a cold compile, benchmarks/RESULTS.md),
-so another kind compiles anew.  A sweep may mix kinds: an int array with a member axis then
-evaluates every kind and selects (a 0-d array, `lax.switch`).  Every array may carry a trailing
+field: only its path is traced and compiled, so another kind compiles anew.  A sweep may mix
+kinds: an int array (a kind per member) then evaluates every kind and each member selects its
+own, as `jax.vmap` of `lax.switch` would.  Every array may carry a trailing
 member axis (`members`).  Keys:
     linear   p = p0 + v t (cos φ, sin φ)
     sinusoid p = p0 + (v t, A sin(2π t / P))
@@ -26,25 +25,34 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-from jax import Array, lax
+from jax import Array
+from jaxtyping import Float
 
 from .members import select, stack
 
-KINDS = ("linear", "sinusoid", "circle", "square", "figure8")
+# each kind and the parameters its path reads (every kind reads p0)
+PARAMETERS = {
+    "linear": ("speed", "heading"),
+    "sinusoid": ("speed", "amplitude", "period"),
+    "circle": ("speed", "radius"),
+    "square": ("speed", "side", "corner_radius"),
+    "figure8": ("amplitude", "period"),
+}
+KINDS = tuple(PARAMETERS)
 
 
 class Reference(eqx.Module):
     """The kind and all path parameters (array leaves); each kind reads the ones it needs."""
 
     kind: int | Array  # index into KINDS: an int (static), or an int array (a kind per member)
-    p0: Array  # origin / start point (2,)
-    speed: Array  # v [m/s]
-    heading: Array  # φ [rad] (linear)
-    amplitude: Array  # A [m] (sinusoid, figure8)
-    period: Array  # P [s] (sinusoid, figure8)
-    radius: Array  # r [m] (circle)
-    side: Array  # ℓ [m] (square)
-    corner_radius: Array  # ρ [m] (square)
+    p0: Float[Array, "2"]  # origin / start point (2,)
+    speed: Float[Array, ""]  # v [m/s]
+    heading: Float[Array, ""]  # φ [rad] (linear)
+    amplitude: Float[Array, ""]  # A [m] (sinusoid, figure8)
+    period: Float[Array, ""]  # P [s] (sinusoid, figure8)
+    radius: Float[Array, ""]  # r [m] (circle)
+    side: Float[Array, ""]  # ℓ [m] (square)
+    corner_radius: Float[Array, ""]  # ρ [m] (square)
 
 
 def _linear(t, r):
@@ -101,7 +109,7 @@ def _members(t, r) -> tuple:
 
 def _widened(f):
     """f with its p(t) broadcast over every member axis of the reference, so that all kinds give
-    one shape (`lax.switch` needs it; a kind reads only some of the parameters)."""
+    one shape (selecting between them needs it; a kind reads only some of the parameters)."""
 
     def g(t, r):
         return jnp.broadcast_to(f(t, r), (2, *_members(t, r)))
@@ -109,19 +117,16 @@ def _widened(f):
     return g
 
 
-_PATHS = tuple(map(_widened, (_linear, _sinusoid, _circle, _square, _figure8)))
+_PATHS = tuple(map(_widened, (_linear, _sinusoid, _circle, _square, _figure8)))  # KINDS' order
 
 
 def path(t: Array, ref: Reference) -> Array:
-    """p(t) = (x_r, y_r).  A static kind evaluates its path alone; a kind per member (members
-    last) evaluates every kind and selects, as `jax.vmap` of `lax.switch` with a batched index
-    does."""
-    if isinstance(ref.kind, int):
-        return ref.p0 + _PATHS[ref.kind](t, ref)
-    if jnp.ndim(ref.kind) == 0:
-        return ref.p0 + lax.switch(ref.kind, _PATHS, t, ref)
-    ps = [f(t, ref) for f in _PATHS]
-    kind = jnp.clip(ref.kind.astype(jnp.int32), 0, len(ps) - 1)  # as lax.switch clamps it
+    """p(t) = (x_r, y_r) of the kind, or of each member's kind (module docstring)."""
+    static = isinstance(ref.kind, int)
+    ps = [_PATHS[k](t, ref) for k in ((ref.kind,) if static else range(len(KINDS)))]
+    if static:
+        return ref.p0 + ps[0]
+    kind = jnp.clip(jnp.asarray(ref.kind).astype(jnp.int32), 0, len(ps) - 1)  # as switch clamps
     return ref.p0 + select(kind, ps)
 
 

@@ -18,6 +18,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 from jax import Array
+from jaxtyping import Float
 
 from .members import matvec, stack
 from .trig import cos_sin
@@ -26,12 +27,12 @@ from .trig import cos_sin
 class Robot(eqx.Module):
     """Physical parameters as array leaves, so they can be traced, vmapped and differentiated."""
 
-    m: Array  # mass [kg]
-    I_c: Array  # inertia about the centre of mass [kg m^2]
-    a: Array  # centre-of-mass offset ahead of the axle midpoint A [m]
-    R: Array  # wheel radius [m]
-    L: Array  # half the distance between the wheels [m]
-    tau_max: Array  # per-wheel torque limit [N m]; inf = none
+    m: Float[Array, ""]  # mass [kg]
+    I_c: Float[Array, ""]  # inertia about the centre of mass [kg m^2]
+    a: Float[Array, ""]  # centre-of-mass offset ahead of the axle midpoint A [m]
+    R: Float[Array, ""]  # wheel radius [m]
+    L: Float[Array, ""]  # half the distance between the wheels [m]
+    tau_max: Float[Array, ""]  # per-wheel torque limit [N m]; inf = none
 
 
 def S_A(theta: Array) -> Array:

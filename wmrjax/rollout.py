@@ -28,6 +28,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 from jax import Array, lax
+from jaxtyping import Float, Shaped
 
 from . import members
 from .adaptation import AbstractGains, GainState
@@ -45,11 +46,11 @@ class Problem(eqx.Module):
     ref: Reference
     gains: AbstractGains
     sensor: Quiet | VelocityNoise  # measurement noise on the velocity the loops see
-    q0: Array  # initial pose (x, y, θ)
-    v0: Array  # initial velocity (u, ω)
-    Ts: Array  # control period [s]
-    delay: Array  # 1.0: the command of period k is applied in period k+1 (0.0: none)
-    seed: Array  # seed of the network's weights, its excitation and the noise
+    q0: Float[Array, "3"]  # initial pose (x, y, θ)
+    v0: Float[Array, "2"]  # initial velocity (u, ω)
+    Ts: Float[Array, ""]  # control period [s]
+    delay: Float[Array, ""]  # 1.0: the command of period k is applied in period k+1 (0.0: none)
+    seed: Shaped[Array, ""]  # seed of the network's weights, its excitation and the noise
     n: int = eqx.field(static=True)  # substeps per period
     N: int = eqx.field(static=True)  # periods
     integrator: str = eqx.field(static=True, default="rk4")
@@ -183,6 +184,8 @@ def run(pb: Problem, log: bool = True, record: tuple = (), checkpoint: bool = Fa
     `record` logs J of each of these sources as J_<name>; checkpoint=True scans in checkpointed
     blocks (`_scan_checkpointed`), so reverse-mode differentiation through the rollout keeps
     memory growing as √N, not N."""
+    if pb.members:
+        members.check(pb, pb.members[-1])
     carry = init(pb, record)
     carry = jax.tree.map(lambda x: members.spread(x, pb.members), carry)  # each member its own
 

@@ -8,6 +8,10 @@ this file (`--write`) or compares them with it and prints every difference.
     python tests/golden/record.py            # compare (exit 1 on any difference)
     python tests/golden/record.py --write    # record anew (say why in the commit message)
     python tests/golden/record.py --only runs,table1
+    python tests/golden/record.py --stock --rtol 1e-9   # without the CPU tuning, to a tolerance
+
+The record is made as the `wmrjax` script runs, with the CPU tuning (`setup(cpu_tuning=True)`);
+`--stock` runs with stock JAX and XLA (`setup()`) and `--rtol` compares to a relative tolerance.
 
 Parts: `runs` (every shipped run config), `table1` (with its η study), `jacobians`, `claims`,
 `sweep` (configs/sweep_eta_gamma.toml), `tune` (configs/tune.toml, 5 steps), `robustness`
@@ -117,16 +121,16 @@ def collect(parts=PARTS) -> dict:
     return out
 
 
-def compare(new: dict, old: dict) -> list[str]:
+def compare(new: dict, old: dict, rtol: float = 0.0) -> list[str]:
     diffs = []
     for k in sorted(set(new) | set(old)):
         if k not in old or k not in new:
             diffs.append(f"{k}: {'new' if k not in old else 'missing'}")
             continue
         a, b = old[k], new[k]
-        same = a == b or (
-            isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b)
-        )
+        floats = isinstance(a, float) and isinstance(b, float)
+        same = a == b or (floats and math.isnan(a) and math.isnan(b))
+        same = same or (floats and math.isclose(a, b, rel_tol=rtol, abs_tol=1e-300))
         if not same:
             rel = ""
             if isinstance(a, (int, float)) and isinstance(b, (int, float)) and a:
@@ -150,12 +154,15 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--write", action="store_true", help="record golden.json anew")
     p.add_argument("--only", default=",".join(PARTS), help="comma-separated parts")
+    p.add_argument("--stock", action="store_true", help="without the CPU tuning")
+    p.add_argument("--rtol", type=float, default=0.0, help="relative tolerance (default: exact)")
     a = p.parse_args(argv)
     parts = tuple(a.only.split(","))
     import wmrjax
 
-    if hasattr(wmrjax, "setup"):
-        wmrjax.setup()
+    if a.stock and a.write:
+        p.error("the record is written with the CPU tuning, as the wmrjax script runs")
+    wmrjax.setup(cpu_tuning=not a.stock)
     new = collect(parts)
     if a.write:
         old = json.loads(GOLDEN.read_text()) if GOLDEN.exists() else {}
@@ -164,8 +171,9 @@ def main(argv=None) -> int:
         print(f"wrote {len(new)} numbers to {GOLDEN}")
         return 0
     old = {k: v for k, v in json.loads(GOLDEN.read_text()).items() if k.split(".")[0] in parts}
-    diffs = compare(new, old)
-    print(f"{len(new)} numbers compared with {GOLDEN.name}: {len(diffs)} differ")
+    diffs = compare(new, old, a.rtol)
+    how = f" beyond {a.rtol:g} relative" if a.rtol else ""
+    print(f"{len(new)} numbers compared with {GOLDEN.name}: {len(diffs)} differ{how}")
     for d in diffs[:200]:
         print("  " + d)
     for part, n, rel, k in by_part(diffs):  # every difference counted, not only the 200 above

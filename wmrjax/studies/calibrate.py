@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 from pathlib import Path
 
 import equinox as eqx
@@ -51,7 +52,7 @@ from .. import io, limits, rollout
 from ..config import ConfigError
 from ..progress import Bar
 from . import sweep
-from .sweep.spec import _axis
+from .sweep.spec import parse_axis
 
 NUMBERS = ("mse", "smc_u", "smc_w")  # Eqs. 64–66, in the order of `target`
 LABELS = ("MSE [m²]", "SMC_u", "SMC_ω")
@@ -139,7 +140,7 @@ def load(path) -> Calibration:
     base = C.load(base_path)  # an error in the base names the base
     base_pb = C.to_problem(base)
     axes = tuple(
-        _axis(src, i, t, "random", base, base_pb, path.parent) for i, t in enumerate(tables)
+        parse_axis(src, i, t, "random", base, base_pb, path.parent) for i, t in enumerate(tables)
     )
     names = [a.name for a in axes]
     if len(set(names)) != len(names):
@@ -536,8 +537,6 @@ def markdown(res: dict) -> str:
 def run(cal: Calibration, workdir: Path, quiet: bool = False, figure: Path | None = None) -> dict:
     """`wmrjax calibrate`: DIR/calibration.json and DIR/calibration.md, the sweeps under
     DIR/search/ and DIR/predict/ (rerunning the same command resumes them)."""
-    import time
-
     workdir = Path(workdir)
     t0 = time.perf_counter()
     with Bar("calibrate", quiet) as bar:

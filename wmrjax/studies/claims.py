@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import metrics
+from .. import io, metrics
 from ..progress import Bar
 from .study import CONTROLLERS, MODEL_ERRORS, PAPER_GAINS, PATHS, SEEDS, Study
 from .table1 import PAPER_TABLE1
@@ -224,8 +224,6 @@ def _table(results: list[dict]) -> str:
 
 def run(study: Study, workdir: Path, quiet: bool = True) -> dict:
     """`wmrjax claims`: every testable claim with its evidence and verdict; DIR/claims.json."""
-    from .. import io
-
     with Bar("claims", quiet) as study.bar:
         res = check(study)
     io.write_json(

@@ -1,5 +1,5 @@
 """`wmrjax jacobians`: the nominal-model, analytic (Eq. 52) and network sources against the exact
-one (an oracle) along a run that evaluates every source each period (`jacobians.compare`).
+one (an oracle) along a run that evaluates every source each period (`compare`).
 
 The network's Jacobian depends on its initial weights and its excitation, and the run (when the
 network drives the gains) on it, so the comparison runs every seed network.seed … +seeds−1 in one
@@ -10,14 +10,58 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .. import io, jacobians, plots
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .. import io, plots
+from ..adaptation import gain_gradient
 from ..config import Config
 from .run import simulate_seeds
 from .study import over_seeds, rank
 
 
+def compare(log: dict, gamma) -> dict:
+    """How `analytic` and `nn` compare with `exact` along a run logged with every source.
+
+    Per period: the relative Frobenius error ‖J − J_exact‖/‖J_exact‖; the gain gradient each J
+    would give (Eq. 37, with the run's own e_p(k), e_p(k+1), θ(k+1)); the cosine between that
+    gradient and the exact one; and, per gain, whether the update has the exact one's sign.
+    """
+    Je = np.asarray(log["J_exact"])
+    e_p, s, v_r = (np.asarray(log[k]) for k in ("e_p", "s", "v_r"))
+    grad = jax.vmap(gain_gradient, in_axes=(0, 0, 0, 0, 0, None))
+
+    def g(J):
+        return np.asarray(grad(e_p[1:], s[1:, 2], J[:-1], e_p[:-1], v_r[:-1], jnp.asarray(gamma)))
+
+    ge = g(Je)
+    out = {}
+    for name in [k[2:] for k in log if k.startswith("J_") and k != "J_exact"]:
+        J = np.asarray(log[f"J_{name}"])
+        rel = np.linalg.norm(J - Je, axis=(1, 2)) / np.linalg.norm(Je, axis=(1, 2))
+        gs = g(J)
+        cos = np.sum(gs * ge, 1) / (np.linalg.norm(gs, axis=1) * np.linalg.norm(ge, axis=1))
+        live = np.linalg.norm(ge, axis=1) > 0
+        same = np.sign(gs) == np.sign(ge)
+        out[name] = dict(
+            rel_frobenius_median=float(np.median(rel)),
+            rel_frobenius_mean=float(np.mean(rel)),
+            rel_frobenius_p90=float(np.percentile(rel, 90)),
+            gradient_cosine_median=float(np.median(cos[live])),
+            gradient_cosine_mean=float(np.mean(cos[live])),
+            same_sign_share=dict(
+                zip(("K_x", "K_y", "K_theta"), np.mean(same[live], 0).round(6).tolist())
+            ),
+            gradient_norm_ratio_median=float(
+                np.median(np.linalg.norm(gs[live], axis=1) / np.linalg.norm(ge[live], axis=1))
+            ),
+        )
+    return out
+
+
 def spread(per_seed: list[dict]) -> dict:
-    """{source: {statistic: {median, min, max}}} of `jacobians.compare` over seeds (a share per
+    """{source: {statistic: {median, min, max}}} of `compare` over seeds (a share per
     gain likewise)."""
     out = {}
     for name in per_seed[0]:
@@ -35,7 +79,7 @@ def run(cfg: Config, workdir: Path, seeds: int = 5) -> dict:
     workdir = Path(workdir)
     ids = [cfg.network.seed + i for i in range(seeds)]
     runs = simulate_seeds(cfg, ids, record_jacobians=True)
-    per_seed = [jacobians.compare(r["log"], cfg.adaptation.gamma) for r in runs]
+    per_seed = [compare(r["log"], cfg.adaptation.gamma) for r in runs]
     stats = spread(per_seed)
     nn = [s["nn"]["rel_frobenius_median"] for s in per_seed] if "nn" in per_seed[0] else None
     where = (

@@ -30,7 +30,8 @@ from .. import io, limits
 from ..config import ConfigError
 from ..progress import Bar
 from . import sweep
-from .study import over_seeds
+from .study import Study, over_seeds
+from .tune import tune
 
 FACTORS = {  # uncertainty key -> (config key, relative)
     "mass": ("robot.mass", True),
@@ -200,9 +201,6 @@ def _axes(st: Robustness) -> tuple:
 
 def gains(st: Robustness, bar: Bar | None = None) -> dict:
     """The tuned fixed gains and the dynamic-level NN's linear-tuned gains."""
-    from .study import Study
-    from .tune import tune
-
     nominal = C.load(
         st.base, [*st.sets, "adaptation.enabled=false", "controller.gains=[1.0, 120.0, 3.0]"]
     )

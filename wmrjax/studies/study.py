@@ -70,7 +70,8 @@ def _dynamic(gains) -> tuple:
 
 
 @eqx.filter_jit
-def _grid_mse(pb, K):
+def grid_mse(pb, K):
+    """The MSE of pb at each row of K (M, 3) as its initial gains, in one sweep."""
     return sweep_over(pb, lambda p: p.gains.K0, K, log=False).metrics.mse
 
 
@@ -138,7 +139,7 @@ class Study:
         grid = np.array(list(itertools.product(*GAIN_GRID.values())))
         pb = C.to_problem(self.cfg("table1", *LINEAR, *_dynamic((1.0, 1.0, 1.0))))
         self.bar.expect(1)
-        mse = np.asarray(_grid_mse(pb, jnp.asarray(grid, pb.gains.K0.dtype)))
+        mse = np.asarray(grid_mse(pb, jnp.asarray(grid, pb.gains.K0.dtype)))
         self.bar.step()
         mse = np.where(np.isfinite(mse), mse, np.inf)
         return tuple(float(k) for k in grid[int(np.argmin(mse))])

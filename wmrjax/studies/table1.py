@@ -21,13 +21,14 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
-from .. import rollout
+from .. import io, rollout
 from ..config import Config, to_problem
 from ..jacobians import label
 from ..metrics import PI
 from ..progress import Bar
 from .run import simulate
-from .study import SEEDS
+from .study import SEEDS, grid_mse
+from .tune import tune
 
 PAPER_TABLE1 = {
     "mse": (0.1335, 0.0545, 59.18),
@@ -104,15 +105,12 @@ def tuned_gains(cfg: Config, bar: Bar | None = None) -> dict:
     """The best fixed gains for this very run (the Table 1 sinusoid on this platform): the best
     MSE of `TUNE_GRID`, then `TUNE_STEPS` Adam steps of `wmrjax tune` (log space) from there.
     Tuned on the run it is judged on: the strongest fixed baseline, an oracle for this protocol."""
-    from .study import _grid_mse
-    from .tune import tune
-
     fixed = fixed_variant(cfg)
     pb = to_problem(fixed)
     grid = np.array(list(itertools.product(*TUNE_GRID.values())))
     bar = bar or Bar()
     bar.expect(1)
-    mse = np.asarray(_grid_mse(pb, jnp.asarray(grid, pb.gains.K0.dtype)))
+    mse = np.asarray(grid_mse(pb, jnp.asarray(grid, pb.gains.K0.dtype)))
     bar.step()
     mse = np.where(np.isfinite(mse), mse, np.inf)
     best = grid[int(np.argmin(mse))]
@@ -292,8 +290,6 @@ def _over_seeds(per: list, k: str) -> str:
 
 def run(cfg: Config, workdir: Path, study: bool = True, quiet: bool = True) -> dict:
     """`wmrjax table1`: DIR/table1.json, table1.md and the two runs' logs.npz."""
-    from .. import io
-
     workdir = Path(workdir)
     with Bar("table1", quiet) as bar:
         res = table1(cfg, study=study, bar=bar)

@@ -31,8 +31,9 @@ import numpy as np
 import optax
 
 from .. import config as C
-from .. import rollout
+from .. import io, rollout
 from ..progress import Bar
+from .run import run_and_write
 
 
 def _to_theta(name, x):
@@ -237,8 +238,7 @@ def tuned_config(cfg: C.Config, tuned: dict) -> C.Config:
 
 def run(cfg: C.Config, workdir: Path, quiet: bool = True) -> dict:
     """`wmrjax tune`: DIR/tune.json, loss.png and a run with the tuned values in DIR/run/."""
-    from .. import io, plots
-    from .run import run_and_write
+    from .. import plots
 
     initial_theta(cfg, cfg.tune.params)  # refuse starting values outside the domain early
     workdir = Path(workdir)

@@ -1,10 +1,16 @@
-"""Sweeps (`wmrjax sweep`): many closed-loop runs as one `jit(vmap(run))`, sharded, resumable.
+"""Sweeps (`wmrjax sweep`): many closed-loop runs in members-last loops (`rollout.sweep`),
+sharded over the devices, resumable.
 
 `spec` reads and validates a sweep file into a `Sweep` and draws its members; `engine` runs
 chunks of members sharded over the devices; `store` claims the output folder, keeps the chunks
 and writes the results.
 """
 
+from pathlib import Path
+
+import numpy as np
+
+from ... import io
 from .engine import TRACES, chunk_problem, mesh, run_sweep
 from .spec import METRICS, Axis, Sweep, lhs, load_sweep, members
 from .store import STATUS
@@ -17,9 +23,7 @@ __all__ = [
 
 def run(sw: Sweep, workdir, quiet: bool = False, figure=None) -> dict:
     """`wmrjax sweep`: run or resume the sweep in workdir, then its figure."""
-    from pathlib import Path
-
-    from ... import io, plots
+    from ... import plots  # matplotlib, only when a figure is asked for
 
     workdir = Path(workdir)
     table = run_sweep(sw, workdir, quiet=quiet)
@@ -36,8 +40,6 @@ def run(sw: Sweep, workdir, quiet: bool = False, figure=None) -> dict:
 
 
 def report(res: dict) -> str:
-    import numpy as np
-
     table = res["table"]
     n = len(table["member"])
     ok = table["status"] == "ok"
@@ -64,8 +66,6 @@ def _pi_table(table: dict, most: int = 60) -> str:
     """The adaptive members' PI against their η = 0 (fixed-gain) twins, as a markdown table;
     with a `network.seed` axis, one row per setting of the other axes: the median and range of
     the PI over the seeds, and how many seeds are not finite."""
-    import numpy as np
-
     skip = {"member", "status", "seconds", *METRICS, "PI_mse", "PI_smc_u", "PI_smc_w"}
     axes = [k for k in table if k not in skip and not k.startswith("final_")]
     pis = ("PI_mse", "PI_smc_u", "PI_smc_w")

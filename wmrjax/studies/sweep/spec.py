@@ -167,7 +167,7 @@ def load_sweep(path: str | Path) -> Sweep:
         raise _err(src, "[[axis]]", "expected at least one [[axis]] table")
     base_pb = C.to_problem(base)
     axes = tuple(
-        _axis(src, i, t, sw.mode, base, base_pb, path.parent) for i, t in enumerate(tables)
+        parse_axis(src, i, t, sw.mode, base, base_pb, path.parent) for i, t in enumerate(tables)
     )
     names = [a.name for a in axes]
     if len(set(names)) != len(names):
@@ -211,7 +211,8 @@ def load_sweep(path: str | Path) -> Sweep:
     return sweep
 
 
-def _axis(src, i, t, mode, base: C.Config, base_pb, folder: Path) -> Axis:
+def parse_axis(src, i, t, mode, base: C.Config, base_pb, folder: Path) -> Axis:
+    """The i-th [[axis]] table t of a sweep file, checked against its base config."""
     where = f"[[axis]] #{i + 1}"
     ax = C.section(src, where, t, AxisSection)
     key = ax.key
@@ -284,7 +285,7 @@ def _check_value(src, where, meta, base_value, index, value, relative):
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise _err(src, where, f"expected a number, got {value!r}")
         candidate = value * base_value if relative else value
-    C._value(src, where, meta, candidate)
+    C.value(src, where, meta, candidate)
 
 
 def _reference_axis(src, where, ax: AxisSection, mode, folder: Path) -> Axis:

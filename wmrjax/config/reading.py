@@ -1,0 +1,129 @@
+"""Reading a config: TOML files, `--set` overrides and the rules across keys, into a `Config`."""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from ..references import PARAMETERS
+from .keys import ConfigError, section
+from .sections import SECTIONS, Config, ReferenceConfig
+
+
+def _check_reference(src: str, ref: ReferenceConfig, table: dict):
+    needed = PARAMETERS[ref.kind]
+    allowed = set(needed) | {"kind", "origin"}
+    for k in table:
+        if k not in allowed:
+            raise ConfigError(
+                f"{src}: [reference] {k}: not a key of kind '{ref.kind}' "
+                f"(expected: {', '.join(sorted(allowed))})"
+            )
+    for k in needed:
+        if getattr(ref, k) is None:
+            doc = dataclasses.fields(ReferenceConfig)
+            doc = next(f.metadata["doc"] for f in doc if f.name == k)
+            raise ConfigError(
+                f"{src}: [reference] {k}: missing for kind '{ref.kind}' (expected {doc})"
+            )
+
+
+def from_dict(raw: dict, source: str = "<dict>") -> Config:
+    """Validate a raw TOML dict into a Config (raises ConfigError)."""
+    unknown = sorted(set(raw) - set(SECTIONS))
+    if unknown:
+        raise ConfigError(
+            f"{source}: [{unknown[0]}]: unknown section (expected one of: {', '.join(SECTIONS)})"
+        )
+    if "reference" not in raw:
+        raise ConfigError(f"{source}: [reference]: missing section (expected a reference path)")
+    sections = {name: section(source, f"[{name}]", raw[name], SECTIONS[name]) for name in raw}
+    _check_reference(source, sections["reference"], raw["reference"])
+    cfg = Config(**sections, source=source)
+    sim = cfg.sim
+    N = sim.duration / sim.control_period
+    if abs(N - round(N)) > 1e-9 * max(1.0, N) or round(N) < 1:
+        raise ConfigError(
+            f"{source}: [sim] duration: expected a whole number (≥ 1) of control "
+            f"periods of {sim.control_period} s, got {sim.duration}"
+        )
+    d = cfg.disturbance
+    if d.start > d.end:
+        raise ConfigError(
+            f"{source}: [disturbance] end: expected a window end ≥ start = {d.start} s, got {d.end}"
+        )
+    ad = cfg.adaptation
+    if cfg.controller.type == "dynamic_nn" and cfg.platform.kind != "pd":
+        raise ConfigError(
+            f"{source}: [platform] kind: expected 'pd' with [controller] type = 'dynamic_nn' "
+            f"(it drives the robot's torques itself), got {cfg.platform.kind!r}"
+        )
+    if cfg.controller.type == "dynamic_nn" and ad.enabled:
+        raise ConfigError(
+            f"{source}: [adaptation] enabled: expected false with [controller] "
+            "type = 'dynamic_nn' (its kinematic gains are held fixed)"
+        )
+    if any(lo > hi for lo, hi in zip(ad.gain_min, ad.gain_max)):
+        raise ConfigError(
+            f"{source}: [adaptation] gain_max: expected values ≥ gain_min "
+            f"{list(ad.gain_min)}, got {list(ad.gain_max)}"
+        )
+    if ad.enabled and not all(
+        lo <= k <= hi for lo, k, hi in zip(ad.gain_min, cfg.controller.gains, ad.gain_max)
+    ):
+        raise ConfigError(
+            f"{source}: [controller] gains: expected values within [gain_min, "
+            f"gain_max] of [adaptation], got {list(cfg.controller.gains)}"
+        )
+    return cfg
+
+
+def parse_override(text: str) -> tuple[str, str, Any]:
+    """'section.key=value' with value in TOML syntax (bare words are taken as strings)."""
+    if "=" not in text or "." not in text.split("=", 1)[0]:
+        raise ConfigError(f"--set {text}: expected section.key=value, e.g. sim.duration=10")
+    lhs, rhs = text.split("=", 1)
+    section, name = lhs.strip().split(".", 1)
+    try:
+        value = tomllib.loads(f"v = {rhs}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = rhs.strip()
+    return section, name, value
+
+
+def load(path: str | Path, overrides: list[str] = ()) -> Config:
+    """Read, override and validate a config file (raises ConfigError)."""
+    raw = read_toml(path)
+    src = str(path)
+    for text in overrides:
+        section, name, value = parse_override(text)
+        table = raw.setdefault(section, {})
+        if not isinstance(table, dict):
+            raise ConfigError(f"{src}: [{section}]: expected a table of keys")
+        if (section, name) == ("reference", "kind") and value in PARAMETERS:
+            # a new kind replaces the file's path: drop the keys only the old kind used
+            keep = set(PARAMETERS[value]) | {"origin"}
+            for k in [k for k in table if k not in keep]:
+                del table[k]
+        table[name] = value
+    if overrides:
+        src = f"{path} (with --set {' '.join(overrides)})"
+    return from_dict(raw, src)
+
+
+def read_toml(path: str | Path) -> dict:
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such file (expected a TOML config)") from None
+    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as e:
+        raise ConfigError(
+            f"{path}: cannot read it ({e.__class__.__name__}; expected a UTF-8 TOML file)"
+        ) from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{path}: TOML syntax error: {e}") from None

@@ -1,0 +1,109 @@
+"""Registry utilities over the keys: where a key lands in a Problem, whether it can be swept or
+tuned (and in which space), and the table of every key (`wmrjax keys`)."""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+
+from ..references import KINDS, PARAMETERS
+from .keys import all_positive, nonneg, positive, unit_interval
+from .problem import placed
+from .reading import from_dict
+from .sections import KEYS, ReferenceConfig
+
+
+def leaf(pb, path: str):
+    """The Problem field at a `to` path, or None where this Problem's variants have none."""
+    x = pb
+    for part in path.split("."):
+        if not hasattr(x, part):
+            return None
+        x = getattr(x, part)
+    return x
+
+
+def set_leaf(pb, path: str, value):
+    return eqx.tree_at(lambda p: leaf(p, path), pb, value)
+
+
+def traced(name: str, pb) -> tuple[bool, str]:
+    """(can be swept, why not): a key whose value is an array leaf of this Problem."""
+    meta = KEYS[name]
+    if meta["to"] is None:
+        return False, "selects a variant or is no part of a run"
+    if meta["fixed"]:
+        return False, meta["fixed"]
+    x = leaf(pb, meta["to"])
+    if x is None:
+        return False, "has no effect in this config (its variant is not in use)"
+    section, field_name = name.split(".", 1)
+    if section == "reference" and field_name != "origin":
+        kind = KINDS[int(pb.ref.kind)]
+        if field_name not in PARAMETERS[kind]:
+            return False, f"has no effect on a '{kind}' reference"
+    if not eqx.is_array(x):
+        return False, "changes array shapes or the compiled program"
+    return True, ""
+
+
+POSITIVE = (positive, all_positive, nonneg)
+
+
+def transform(name: str):
+    """(to θ, from θ, the domain a start must lie in) for tuning a key: log space for a positive
+    key, logit space for one in [0, 1), none for a real one."""
+    check = KEYS[name]["check"]
+    if check is unit_interval:
+        return (lambda x: jnp.log(x / (1 - x))), jax.nn.sigmoid, "in (0, 1), in logit space"
+    if check in POSITIVE:
+        return jnp.log, jnp.exp, "positive, in log space"
+    return (lambda x: x), (lambda t: t), "finite"
+
+
+SELECTS = {
+    "sim.dtype": "the dtype of every array leaf",
+    "platform.kind": "selects the `platform` type (with `controller.type`)",
+    "controller.type": "selects the `platform` type",
+    "adaptation.enabled": "selects the `gains` type (`Fixed` / `Adaptive`)",
+    "adaptation.jacobian": "selects the `gains.source` type",
+}
+
+
+def keys_markdown() -> str:
+    """The config table: every key, its default, meaning and where it lands (`wmrjax keys`)."""
+    probe = from_dict({"reference": {"kind": "circle", "speed": 1.0, "radius": 1.0}})
+    values = placed(probe, jnp.float32)
+    rows = ["| key | default | meaning | lands in |", "|---|---|---|---|"]
+    for name, m in KEYS.items():
+        section, field_name = name.split(".", 1)
+        value = getattr(
+            ReferenceConfig() if section == "reference" else probe.__dict__[section], field_name
+        )
+        default = "required" if m["required"] else _fmt(value)
+        if m["to"] is None:
+            lands = SELECTS.get(name, "— (not part of a run)")
+        elif m["fixed"]:
+            lands = f"`{m['to']}` (not an axis: {m['fixed']})"
+        elif hasattr(values[m["to"]], "dtype"):
+            lands = f"`{m['to']}` (traced)"
+        else:
+            lands = f"`{m['to']}` (static: changes the program)"
+        doc = m["doc"].replace("|", "\\|")
+        if m["choices"]:
+            doc += " (" + " / ".join(f"`{c}`" for c in m["choices"]) + ")"
+        rows.append(f"| `{name}` | {default} | {doc} | {lands} |")
+    return "\n".join(rows) + "\n"
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "—"
+    if isinstance(v, str):
+        return f"`{v}`"
+    if isinstance(v, tuple):
+        return "[" + ", ".join(_fmt(x) if not isinstance(x, float) else f"{x:g}" for x in v) + "]"
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    return f"{v:g}" if isinstance(v, float) else str(v)
