@@ -1,23 +1,26 @@
-"""Benchmark of the NN-adaptive closed loop (issue: sweeps at scale).  Run by hand:
+"""Benchmark of the NN-adaptive closed loop, on this machine, in one run:
 
-    python benchmarks/run.py [--quick]
+    python benchmarks/run.py [--quick] [--memory]      # writes benchmarks/RESULTS.md
+    python benchmarks/run.py --devices gpu             # on a machine with a GPU: prints a table
 
-Measures, on this machine, in one run:
 - throughput in control periods per second of the full NN-adaptive loop (10 plant substeps per
   period, the network trained and its Jacobian taken every period, the gains adapted every
   period; warm-up off, metrics-only mode) for 1, 64, 1024 and 8192 members, float32 and float64,
   each member with its own η so that the batch is not one repeated computation;
 - compile time of each (cold), and of a later process loading it from the compilation cache;
-- time against horizon and members (linearity);
-- peak resident memory in metrics-only mode against the horizon (each in a fresh process);
+- what the CPU tuning (`setup(cpu_tuning=True)`) buys: the same sweep with and without it, in
+  fresh processes, as a ratio;
+- time against horizon, and peak resident memory in metrics-only mode against the horizon;
 - the same 1024-member float64 workload in numpy, one member at a time (`numpy_loop.py`) and
   vectorised over the members (`numpy_vectorised.py`), each checked member by member against the
-  other and against wmrjax, and every ratio taken like for like (float64 against float64, at
-  equal members, with the cores each used);
+  other and against wmrjax, every ratio taken like for like;
 - a roofline: the flops of one member-period by hand and from XLA's cost analysis, the flop rate
   a simple jitted kernel attains here, and the fraction of it the loop achieves;
-- float32 against float64 for every shipped run config, beside the seed spread.
-Writes benchmarks/RESULTS.md and ends with one JSON line of the four throughputs.
+- float32 against float64 for every shipped run config, beside the seed spread;
+- with `--memory`, the peak memory of one gradient of the rollout (`wmrjax tune`'s step) against
+  the horizon, with and without `jax.checkpoint`.
+RESULTS.md is written by this script alone; NOTES.md beside it holds the prose about it.
+`--devices gpu` times float32 sweeps of 10^4 … 10^6 members on the accelerator instead.
 """
 
 from __future__ import annotations
@@ -35,82 +38,52 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 
 
-def problem(dtype: str, periods: int, pkg=None, overrides=()):
-    """(config, problem) of the benchmark's workload; `pkg` the package module (by default
-    wmrjax; `experiments.py` passes an earlier commit's copy to time it beside this one);
-    `overrides` more config overrides (`experiments.py --noise`)."""
-    if pkg is None:
-        import wmrjax as pkg
+# the prelude of every fresh process this script starts: the CLI's setup, the cache off
+CHILD = (
+    f"import sys; sys.path.insert(0, {str(HERE)!r}); import run as b, wmrjax; "
+    "wmrjax.setup(cache=False, cpu_tuning=True); "
+)
 
-    cfg = pkg.load(
+
+def problem(dtype: str, periods: int):
+    """(config, problem) of the benchmark's workload."""
+    import wmrjax
+
+    cfg = wmrjax.load(
         ROOT / "configs" / "table1.toml",
-        [f"sim.dtype='{dtype}'", "network.warmup=0", f"sim.duration={periods * 0.05}", *overrides],
+        [f"sim.dtype='{dtype}'", "network.warmup=0", f"sim.duration={periods * 0.05}"],
     )
-    return cfg, pkg.to_problem(cfg)
+    return cfg, wmrjax.to_problem(cfg)
 
 
-def sweep_fn(pb, pkg=None, layout: str = "members-last", seeds: bool = False):
-    """jit(etas (M, 3) -> MSE (M,)): the package's `rollout.sweep` (members last), or, with
-    layout="vmap" or a package from before it, `jax.vmap` of `rollout.run`; seeds=True gives
-    member m the seed m too (its own random draws, as a sweep over seeds has)."""
-    import equinox as eqx
+def sweep_fn(pb):
+    """jit(etas (M, 3) -> MSE (M,)): `rollout.sweep` of pb over η, every other leaf shared."""
     import jax
-    import jax.numpy as jnp
 
-    if pkg is None:
-        import wmrjax as pkg
+    from wmrjax import rollout
 
-    def eta_of(p):
-        return (p.gains.law.eta, p.seed) if seeds else p.gains.law.eta
-
-    def values(etas):
-        if etas is True:  # the mask of the varying leaves
-            return (True, True) if seeds else True
-        return (etas, jnp.arange(etas.shape[0], dtype=pb.seed.dtype)) if seeds else etas
-
-    if layout == "members-last" and hasattr(pkg.rollout, "sweep"):
-        varies = eqx.tree_at(eta_of, jax.tree.map(lambda _: False, pb), values(True))
-        varying, fixed = eqx.partition(pb, varies)
-
-        def many(etas):
-            return pkg.rollout.sweep(eqx.tree_at(eta_of, varying, values(etas)), fixed, log=False)
-
-        return jax.jit(lambda etas: many(etas).metrics.mse)
-
-    def one(v):
-        return pkg.rollout.run(eqx.tree_at(eta_of, pb, v), log=False).metrics.mse
-
-    return jax.jit(lambda etas: jax.vmap(one)(values(etas)))
+    return jax.jit(
+        lambda etas: rollout.sweep_over(pb, lambda p: p.gains.law.eta, etas, log=False).metrics.mse
+    )
 
 
-def compile_sweep(
-    dtype: str,
-    members: int,
-    periods: int,
-    pkg=None,
-    layout="members-last",
-    overrides=(),
-    options=None,
-    seeds=False,
-):
-    """(compiled sweep, its η argument, compile seconds) of the `time_sweep` workload;
-    `options`: XLA compiler options for this compile alone (`experiments.py flag`); `seeds`:
-    `sweep_fn`'s."""
+def compile_sweep(dtype: str, members: int, periods: int):
+    """(compiled sweep, its η argument, compile seconds) of the `time_sweep` workload."""
     import jax
     import jax.numpy as jnp
     from jax.sharding import NamedSharding, PartitionSpec
 
     from wmrjax.studies import sweep
 
-    _, pb = problem(dtype, periods, pkg, overrides)
+    _, pb = problem(dtype, periods)
     eta = pb.gains.law.eta
     etas = eta * jnp.linspace(0.5, 2.0, members, dtype=eta.dtype)[:, None]
     m = sweep.mesh()
     if members % m.size == 0:  # shard the members over the devices, as `wmrjax sweep` does
         etas = jax.device_put(etas, NamedSharding(m, PartitionSpec("members")))
-    f = sweep_fn(pb, pkg, layout, seeds)
+    f = sweep_fn(pb)
     t0 = time.perf_counter()
-    compiled = f.lower(etas).compile(options)
+    compiled = f.lower(etas).compile()
     return compiled, etas, time.perf_counter() - t0
 
 
@@ -285,7 +258,7 @@ def xla_counts(dtype: str = "float32", members: int = 1024) -> dict:
     from wmrjax import rollout
     from wmrjax.controllers import pd_torque
     from wmrjax.integrators import INTEGRATORS
-    from wmrjax.platform import _lift
+    from wmrjax.platform import lift
     from wmrjax.robot import dynamics_cs
 
     _, pb = problem(dtype, 10)
@@ -319,7 +292,7 @@ def xla_counts(dtype: str = "float32", members: int = 1024) -> dict:
         d = jnp.zeros((2, 1), e_c.dtype)
         return rk4(lambda zz, tt: dynamics_cs(zz, tau, d, plat.robot))(z, 0.0, dt)
 
-    z = _lift(mb.concatenate([s0, shared.v0]))
+    z = lift(mb.concatenate([s0, shared.v0]))
     ev = jnp.zeros((2, M), s0.dtype)
     per = _cost(jax.jit(period).lower(etas, s0).compile())
     base = _cost(jax.jit(lambda e, q0: init(e, q0)[1].s).lower(etas, s0).compile())
@@ -389,9 +362,8 @@ def _timed(f, x) -> float:
 
 def peak_memory(periods: int, members: int) -> float:
     """Peak RSS [MiB] of a fresh process running one metrics-only sweep of that horizon."""
-    code = (
-        f"import sys; sys.path.insert(0, {str(HERE)!r}); import run as b, resource, jax; "
-        f"r = b.time_sweep('float32', {members}, {periods}, repeats=1); "
+    code = CHILD + (
+        f"import resource; r = b.time_sweep('float32', {members}, {periods}, repeats=1); "
         "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)"
     )
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
@@ -404,9 +376,8 @@ def cached_compile(dtype: str, members: int, periods: int) -> tuple[float, float
     the second, which loads it)."""
     import tempfile
 
-    code = (
-        f"import sys; sys.path.insert(0, {str(HERE)!r}); import run as b, wmrjax; "
-        "wmrjax.setup(cache=sys.argv[1]); "
+    code = CHILD + (
+        "wmrjax.setup(cache=sys.argv[1], cpu_tuning=True); "
         f"print(b.compile_sweep({dtype!r}, {members}, {periods})[2])"
     )
     with tempfile.TemporaryDirectory() as folder:
@@ -418,6 +389,86 @@ def cached_compile(dtype: str, members: int, periods: int) -> tuple[float, float
             )
             for _ in range(2)
         )
+
+
+def tuning_ratio(members: int, periods: int) -> dict:
+    """{dtype: (periods / s with the CPU tuning, without it)} of the `time_sweep` workload, each
+    in a fresh process (the tuning is process-wide), both with a device per core, alternating
+    over 2 rounds and keeping each one's best."""
+    out: dict = {}
+    for _ in range(2):
+        for tuned in (True, False):
+            code = (
+                f"import sys, json; sys.path.insert(0, {str(HERE)!r}); import run as b, wmrjax; "
+                f"wmrjax.setup(cache=False, cpu_devices={os.cpu_count() or 1}, "
+                f"cpu_tuning={tuned}); "
+                f"print(json.dumps({{d: b.time_sweep(d, {members}, {periods})['periods_per_s'] "
+                "for d in ('float32', 'float64')}))"
+            )
+            p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+            if p.returncode != 0:
+                raise RuntimeError(p.stderr[-2000:])
+            for d, v in json.loads(p.stdout.strip().splitlines()[-1]).items():
+                best = out.setdefault(d, [0.0, 0.0])
+                best[0 if tuned else 1] = max(best[0 if tuned else 1], v)
+    return {d: tuple(v) for d, v in out.items()}
+
+
+GRADIENT = """
+import resource, jax
+from wmrjax.studies import tune
+periods, ck = int(sys.argv[1]), sys.argv[2] == "1"
+c = wmrjax.load({cfg!r}, ["network.warmup=0", f"sim.duration={{periods * 0.05}}"])
+pb = wmrjax.to_problem(c)
+refs, s0s = tune.members(c, (), ())
+th = tune.initial_theta(c, ("controller.gains",))
+g = jax.jit(jax.grad(lambda t: tune.loss_fn(t, pb, refs, s0s, c.tune, ck)[0]))(th)
+jax.block_until_ready(g)
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+"""
+
+
+def gradient_memory(periods: int, checkpoint: bool) -> float:
+    """Peak RSS [MiB] of a fresh process taking one gradient of the Table 1 loop's MSE with
+    respect to the gains (float64, one member, warm-up off), with or without `jax.checkpoint`
+    on the period step."""
+    code = CHILD.replace("; ", "\n") + GRADIENT.format(cfg=str(ROOT / "configs" / "table1.toml"))
+    p = subprocess.run(
+        [sys.executable, "-c", code, str(periods), str(int(checkpoint))],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    return float(p.stdout.strip().splitlines()[-1])
+
+
+def accelerator(kind: str, members: list, periods: int) -> int:
+    """`--devices gpu`: for each member count, the compile time, the best of 3 runs, control
+    periods / s and the peak device memory, float32, the members sharded over every device of
+    that kind; one JSON line per count, then a table naming the device."""
+    import jax
+
+    if jax.default_backend() != kind:
+        print(f"run.py: no {kind} here (JAX's backend is {jax.default_backend()})")
+        return 1
+    rows = []
+    for m in members:
+        r = time_sweep("float32", m, periods, repeats=3)
+        stats = jax.devices()[0].memory_stats() or {}
+        r["peak_bytes"] = stats.get("peak_bytes_in_use")
+        r["device"] = jax.devices()[0].device_kind
+        rows.append(r)
+        print(json.dumps(r), flush=True)
+    print(f"\nDevice: {rows[0]['device']} × {rows[0]['devices']}, {machine()}\n")
+    print("| members | compile [s] | run [s] | control periods / s | peak device memory [GiB] |")
+    print("|---|---|---|---|---|")
+    for r in rows:
+        mem = "–" if r["peak_bytes"] is None else f"{r['peak_bytes'] / 2**30:.2f}"
+        print(
+            f"| {r['members']} | {r['compile_s']:.2f} | {r['run_s']:.4f} | "
+            f"{r['periods_per_s']:.3g} | {mem} |"
+        )
+    return 0
 
 
 def machine() -> str:
@@ -437,14 +488,21 @@ def machine() -> str:
     )
 
 
-def main():
+def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="fewer periods, no 8192 (a smoke run)")
     ap.add_argument("--out", type=Path, default=HERE / "RESULTS.md")
-    args = ap.parse_args()
+    ap.add_argument("--memory", action="store_true", help="also the memory of a rollout gradient")
+    ap.add_argument("--devices", default="cpu", choices=("cpu", "gpu"), help="gpu: the GPU sweep")
+    ap.add_argument(
+        "--members", type=int, nargs="+", default=[10_000, 100_000, 1_000_000], help="for gpu"
+    )
+    args = ap.parse_args(argv)
     import wmrjax
 
-    wmrjax.setup(cache=False)  # every compile time below is a cold one, but `cached_compile`'s
+    wmrjax.setup(cache=False, cpu_tuning=True)  # compile times are cold, but `cached_compile`'s
+    if args.devices == "gpu":
+        return accelerator("gpu", args.members, 200)
 
     P = 50 if args.quick else 200
     sizes = (1, 64, 1024) if args.quick else (1, 64, 1024, 8192)
@@ -457,6 +515,12 @@ def main():
     cached = {d: cached_compile(d, 1024, P) for d in ("float32", "float64")}
     print(json.dumps(dict(cached_compile_s=cached)))
     mem = [] if args.quick else [(h, peak_memory(h, 64)) for h in (1000, 10000, 100000)]
+    ratio = tuning_ratio(1024, P)
+    print(json.dumps(dict(tuning=ratio)))
+    grad = []
+    if args.memory:
+        horizons = (500, 8000, 32000)
+        grad = [(h, gradient_memory(h, False), gradient_memory(h, True)) for h in horizons]
     f32 = next(r for r in rows if r["dtype"] == "float32" and r["members"] == 1024)
     f64 = next(r for r in rows if r["dtype"] == "float64" and r["members"] == 1024)
     # the like-for-like ratios and the JSON line: the speeds timed beside numpy (`numpy_check`)
@@ -473,7 +537,7 @@ def main():
         "# Benchmark: the NN-adaptive closed loop",
         "",
         f"Machine: {machine()}.  Command: `python benchmarks/run.py"
-        f"{' --quick' if args.quick else ''}`.",
+        f"{' --quick' if args.quick else ''}{' --memory' if args.memory else ''}`.",
         "",
         "The loop: configs/table1.toml (10 substeps per period, the network trained and its "
         "Jacobian taken every period, the gains adapted every period), warm-up off, "
@@ -490,7 +554,8 @@ def main():
     ]
     lines += [
         "",
-        "Compile times above are cold (`wmrjax.setup(cache=False)`). With JAX's persistent "
+        "Compile times above are cold (`wmrjax.setup(cache=False, cpu_tuning=True)`, as the "
+        "`wmrjax` script runs). With JAX's persistent "
         "compilation cache, which `wmrjax.setup()` keeps by default, a later process running "
         "the same program (the same config up to the values of its arrays) loads it instead: "
         "two fresh processes on a new cache, 1024 members (`cached_compile`), the first "
@@ -500,6 +565,19 @@ def main():
         "|---|---|---|",
     ]
     lines += [f"| {d} | {a:.2f} | {b:.2f} |" for d, (a, b) in cached.items()]
+    lines += [
+        "",
+        "## What the CPU tuning buys (1024 members)",
+        "",
+        "The same sweep in fresh processes with `setup(cpu_tuning=True)` (the YNNPACK and "
+        "vector-width flags, the unrolled Threefry lowering) and with stock XLA (`setup()`), "
+        "both with a device per core, alternating over 2 rounds, the best of each "
+        "(`tuning_ratio`):",
+        "",
+        "| dtype | tuned, periods / s | stock, periods / s | tuned / stock |",
+        "|---|---|---|---|",
+    ]
+    lines += [f"| {d} | {a:.3g} | {b:.3g} | {a / b:.2f}× |" for d, (a, b) in ratio.items()]
     lines += [
         "",
         "Time against horizon (float32, 1024 members):",
@@ -587,11 +665,19 @@ def main():
             "|---|---|",
         ]
         lines += [f"| {h} | {m:.0f} |" for h, m in mem]
-    # keep the section benchmarks/tune_memory.py appends to the same file
-    old = args.out.read_text() if args.out.exists() else ""
-    mark = "\n## Memory of a rollout gradient"
-    kept = old[old.index(mark) :] if mark in old else ""
-    args.out.write_text("\n".join(lines) + "\n" + kept)
+    if grad:
+        lines += [
+            "",
+            "## Memory of a rollout gradient",
+            "",
+            "Peak RSS of a fresh process taking one gradient of the Table 1 loop's MSE with "
+            "respect to the gains (float64, one member, warm-up off; `gradient_memory`):",
+            "",
+            "| periods | without checkpoint [MiB] | with jax.checkpoint [MiB] |",
+            "|---|---|---|",
+        ]
+        lines += [f"| {h} | {a:.0f} | {b:.0f} |" for h, a, b in grad]
+    args.out.write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     print(json.dumps(dict(
         wmrjax_f32_periods_per_s=f32["periods_per_s"],
@@ -604,4 +690,4 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

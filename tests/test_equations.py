@@ -1,6 +1,6 @@
 """Tests that would catch a wrong equation (issue 10, section 8): each checks the code against a
 value computed here by hand or by an independent integrator, not against the code's own
-rotations and scalings.  Each one kills a mutant of `benchmarks/mutation.py` that the rest of
+rotations and scalings.  Each one kills a mutant of `tests/mutation/mutation.py` that the rest of
 the suite let through."""
 
 import equinox as eqx

@@ -1,11 +1,11 @@
 """Mutation testing of the core modules: plausible slips applied one at a time, each run
 against the test suite, to measure whether the tests would catch a wrong implementation.
 
-    python benchmarks/mutation.py                  # every mutant
-    python benchmarks/mutation.py --only 3 17      # some of them (numbers as listed)
+    python tests/mutation/mutation.py                  # every mutant
+    python tests/mutation/mutation.py --only 3 17      # some of them (numbers as listed)
 
-Each result is kept in benchmarks/mutation.json (by mutant number, replacing an older result
-of the same mutant) and benchmarks/MUTATION.md is written from it once every mutant has one.
+Each result is kept in mutation.json beside this file (by mutant number, replacing an older result
+of the same mutant) and MUTATION.md beside it is written from it once every mutant has one.
 
 Each mutant replaces one exact snippet of one module (a sign, a missing factor, a swapped index,
 a dropped wrap or term) in a copy of the repository.  It is run first against the test files
@@ -28,7 +28,8 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
+HERE = Path(__file__).resolve().parent
 
 # (module, the exact snippet, its replacement, the slip it stands for)
 # fmt: off
@@ -42,10 +43,10 @@ MUTANTS = [
     ("robot", "(u * c, u * s, w, v_d[0]", "(u * s, u * c, w, v_d[0]", "cos and sin swapped in dynamics_cs"),
     ("controllers", "stack([-s, c, z])", "stack([s, c, z])", "sign in T_e"),
     ("controllers", "e.at[2].set(wrap(q_r[2] - q[2]))", "e.at[2].set(q_r[2] - q[2])", "heading error not wrapped"),
-    ("controllers", "v_r * jnp.cos(e_th) + K[0] * e_x", "v_r * jnp.cos(e_th) + K[0] * e_y", "e_x and e_y swapped in u_c"),
+    ("controllers", "v_r * cos_e + K[0] * e_x", "v_r * cos_e + K[0] * e_y", "e_x and e_y swapped in u_c"),
     ("controllers", "w_r + K[1] * v_r * e_y", "w_r + K[1] * e_y", "v_r missing in ω_c"),
-    ("controllers", "K[2] * v_r * jnp.sin(e_th)\n", "K[2] * v_r * e_th\n", "sin e_θ read as e_θ in ω_c"),
-    ("controllers", "stack([z, v_r * e_p[1], v_r * jnp.sin(e_p[2])])", "stack([z, e_p[1], v_r * jnp.sin(e_p[2])])", "v_r missing in ∂v_c/∂K"),
+    ("controllers", "K[2] * v_r * sin_e\n", "K[2] * v_r * e_th\n", "sin e_θ read as e_θ in ω_c"),
+    ("controllers", "stack([z, v_r * e_p[1], v_r * cos_sin(e_p[2])[1]])", "stack([z, e_p[1], v_r * cos_sin(e_p[2])[1]])", "v_r missing in ∂v_c/∂K"),
     ("controllers", "loop.kd * (e_c - e_c_prev) / dt", "loop.kd * (e_c_prev - e_c) / dt", "sign of the D term"),
     ("controllers", "return jnp.clip(tau, -robot.tau_max, robot.tau_max)", "return tau", "torque limit dropped"),
     ("controllers", "return jnp.pi - jnp.mod(jnp.pi - angle, 2 * jnp.pi)", "return jnp.mod(angle, 2 * jnp.pi)", "wrap to [0, 2π)"),
@@ -67,8 +68,8 @@ MUTANTS = [
     ("adaptation", "vecmat(gamma * e_p_next, T_e(theta_next))", "vecmat(gamma * e_p_next, jnp.swapaxes(T_e(theta_next), 0, 1))", "T_e transposed in Eq. 37"),
     ("adaptation", "K = optax.projections.projection_box(K + dK, ad.K_min, ad.K_max)", "K = K + dK", "projection dropped"),
     ("adaptation", "optax.trace(decay=ad.beta)", "optax.trace(decay=0.0 * ad.beta)", "momentum dropped"),
-    ("jacobians", "dv_dtau = Ts / M_bar_diag(platform.robot)", "dv_dtau = 1 / M_bar_diag(platform.robot)", "Eq. 52 without one T_s"),
-    ("jacobians", "* dv_dtau[None] * platform.loop.kp[None]", "* dv_dtau[None] * platform.loop.kd[None]", "K_D in place of K_P"),
+    ("platform", "A * (Ts / M_bar_diag(self.robot))[None]", "A * (1 / M_bar_diag(self.robot))[None]", "Eq. 52 without one T_s"),
+    ("platform", "[None] * self.loop.kp[None]", "[None] * self.loop.kd[None]", "K_D in place of K_P"),
     ("direct_model", "return matvec(T_e(s[2]), s_next[:3] - s[:3]) / Ts", "return matvec(T_e(s[2]), s_next[:3] - s[:3])", "target not divided by T_s"),
     ("direct_model", "return matmul(transpose(T_e(s[2])), Ts * J)", "return matmul(T_e(s[2]), Ts * J)", "Ĵ rotated the wrong way"),
     ("direct_model", "return members.concatenate([v_c, s[3:]]) if", "return members.concatenate([s[3:], v_c]) if", "features in the wrong order"),
@@ -86,7 +87,7 @@ MUTANTS = [
     ("rollout", "e_tr = jnp.hypot(e_p[0], e_p[1])", "e_tr = jnp.hypot(e_p[0], e_p[2])", "e_tr from e_θ"),
     ("rollout", "smc_u=acc.smc_u + jnp.abs(v_c[0]),", "smc_u=acc.smc_u + jnp.abs(v_made[0]),", "SMC_u of the command made, not sent"),
     ("dynamic_nn", "+ c.K_Z * (Z + c.Z_M) * e_c", "- c.K_Z * (Z + c.Z_M) * e_c", "sign of the robustifying term"),
-    ("jacobians", "(r.m * (1.0 + error), r.I_c * (1.0 + error))", "(r.m * (1.0 - error), r.I_c * (1.0 - error))", "nominal model heavy, not light"),
+    ("platform", "(r.m * (1.0 + error), r.I_c * (1.0 + error))", "(r.m * (1.0 - error), r.I_c * (1.0 - error))", "nominal model heavy, not light"),
 ]
 # fmt: on
 
@@ -96,7 +97,7 @@ COVERS = {
     "controllers": ["test_closed_loop.py", "test_jacobians.py", "test_equations.py"],
     "integrators": ["test_plant.py"],
     "references": ["test_references.py", "test_equations.py"],
-    "platform": ["test_equations.py", "test_plant.py", "test_closed_loop.py"],
+    "platform": ["test_equations.py", "test_plant.py", "test_closed_loop.py", "test_jacobians.py"],
     "adaptation": ["test_adaptation.py", "test_equations.py", "test_jacobians.py"],
     "jacobians": ["test_jacobians.py"],
     "direct_model": ["test_adaptation.py", "test_jacobians.py"],
@@ -165,7 +166,7 @@ def report(results: list[dict]) -> str:
     lines = [
         "# Mutation testing of the core modules",
         "",
-        "Made by `python benchmarks/mutation.py` (see its docstring: each mutant against the",
+        "Made by `python tests/mutation/mutation.py` (see its docstring: each mutant against the",
         "default test command without the golden record, `tests/test_golden.py`).",
         "",
         f"**{killed} of {len(results)} mutants killed ({100 * killed / len(results):.0f} %).**",
@@ -181,7 +182,7 @@ def report(results: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-RESULTS = ROOT / "benchmarks" / "mutation.json"
+RESULTS = HERE / "mutation.json"
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -192,5 +193,5 @@ if __name__ == "__main__":
         kept[r["n"]] = r
         RESULTS.write_text(json.dumps([kept[n] for n in sorted(kept)], indent=1) + "\n")
     if len(kept) == len(MUTANTS):
-        (ROOT / "benchmarks" / "MUTATION.md").write_text(report([kept[n] for n in sorted(kept)]))
+        (HERE / "MUTATION.md").write_text(report([kept[n] for n in sorted(kept)]))
         print(report([kept[n] for n in sorted(kept)]))
