@@ -1,5 +1,4 @@
 import collections
-import os
 import sys
 from pathlib import Path
 
@@ -7,9 +6,10 @@ import pytest
 
 import wmrjax
 
-# float64 and a CPU device per core, with stock XLA: the library's default.  The CLI's tests run
-# the `wmrjax` script, which adds the CPU tuning, and the golden record is made with it.
-wmrjax.setup(cpu_devices=os.cpu_count() or 1)
+# as the `wmrjax` script runs: float64, a CPU device per core and the CPU tuning, with which the
+# golden record is made.  Stock JAX and XLA (the library's default `setup()`) are tested in
+# fresh processes: tests/test_boundary.py and tests/test_golden.py.
+wmrjax.setup(cpu_tuning=True)
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).parent))
@@ -18,16 +18,6 @@ sys.path.insert(0, str(Path(__file__).parent))
 @pytest.fixture
 def configs():
     return ROOT / "configs"
-
-
-@pytest.fixture(autouse=True, scope="module")
-def _release_compiled_programs():
-    """Drop each test module's compiled programs when it ends: one process compiles hundreds
-    of programs over the suite, and the memory they hold only grows otherwise."""
-    yield
-    import jax
-
-    jax.clear_caches()
 
 
 # `--compile-times N`: the N tests that spent longest in JAX's tracing, lowering and XLA's

@@ -117,23 +117,24 @@ def test_default_setup_leaves_xla_and_jax_random_as_stock():
     assert p.returncode == 0 and "ok" in p.stdout, p.stderr[-2000:]
 
 
-def test_cpu_tuning_keeps_the_user_s_flags_and_drops_unknown_ones():
+def test_cpu_tuning_keeps_the_user_s_flags_and_drops_unknown_ones(tmp_path):
     """`setup(cpu_tuning=True)` adds the tuning's flags, except one the user named (kept as set)
-    or one this jaxlib refuses (left out with one warning, never a crash)."""
+    or one this jaxlib refuses (left out with one warning, never a crash); what the jaxlib
+    accepts is probed once and remembered in the cache folder."""
     code = (
         "import os, warnings, wmrjax, wmrjax.cpu_tuning as t\n"
         "t.FLAGS = t.FLAGS + ('--xla_cpu_no_such_flag_of_wmrjax=1',)\n"
         "with warnings.catch_warnings(record=True) as w:\n"
         "    warnings.simplefilter('always')\n"
-        "    print(wmrjax.setup(cache=False, cpu_tuning=True)['cpu_devices'])\n"
+        "    print(wmrjax.setup(cpu_tuning=True)['cpu_devices'])\n"
         "print(len(w), os.environ['XLA_FLAGS'])\n"
         "import jax; jax.devices()"
     )
 
     def py(**env):
         p = subprocess.run(
-            [sys.executable, "-c", code], env={**CLEAN, **env}, capture_output=True, text=True,
-            timeout=120, cwd=ROOT,
+            [sys.executable, "-c", code], env={**CLEAN, "WMRJAX_CACHE": str(tmp_path), **env},
+            capture_output=True, text=True, timeout=300, cwd=ROOT,
         )  # fmt: skip
         assert p.returncode == 0, p.stderr[-2000:]
         return p.stdout.split()
@@ -142,6 +143,7 @@ def test_cpu_tuning_keeps_the_user_s_flags_and_drops_unknown_ones():
     assert int(devices) == (os.cpu_count() or 1)
     assert warned == "1" and "--xla_cpu_prefer_vector_width=512" in flags
     assert not any("no_such_flag" in f for f in flags)
+    assert (tmp_path / "accepted-xla-flags.json").exists()
     _, _, *flags = py(XLA_FLAGS="--xla_cpu_prefer_vector_width=256", WMRJAX_CPU_DEVICES="3")
     assert "--xla_cpu_prefer_vector_width=256" in flags
     assert "--xla_cpu_prefer_vector_width=512" not in flags

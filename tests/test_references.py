@@ -58,14 +58,14 @@ def test_square_is_closed_with_constant_speed_and_quarter_arcs():
 
 @pytest.mark.parametrize("kind", KINDS)
 def test_a_static_kind_traces_its_path_alone_and_equals_the_switch(kind):
-    """A config's kind is an int: its program has no branch of the other kinds (no `cond`), and
-    its reference is the one `lax.switch` over a traced 0-d kind gives, to 1e-14."""
+    """A config's kind is an int: its program evaluates its own path alone, and its reference is
+    the one a traced 0-d kind (every path evaluated, one selected) gives, to 1e-14."""
     ref = problem(kind).ref
     assert isinstance(ref.kind, int)
     switched = eqx.tree_at(lambda r: r.kind, ref, jnp.asarray(ref.kind, jnp.int32))
     ts = jnp.linspace(0.3, 37.7, 23)
     static, traced = (jax.vmap(lambda t, r=r: evaluate(t, r)) for r in (ref, switched))
-    assert "cond" not in str(jax.make_jaxpr(static)(ts))
-    assert "cond" in str(jax.make_jaxpr(traced)(ts))
+    one, every = (str(jax.make_jaxpr(f)(ts)) for f in (static, traced))
+    assert "cond" not in one and len(one) < len(every) and "select_n" in every
     for x, y in zip(jax.tree.leaves(jax.jit(static)(ts)), jax.tree.leaves(jax.jit(traced)(ts))):
         np.testing.assert_allclose(x, y, rtol=1e-14, atol=1e-15)

@@ -22,6 +22,8 @@ member axis (`members`).  Keys:
 
 from __future__ import annotations
 
+import dataclasses
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -29,16 +31,6 @@ from jax import Array
 from jaxtyping import Float
 
 from .members import select, stack
-
-# each kind and the parameters its path reads (every kind reads p0)
-PARAMETERS = {
-    "linear": ("speed", "heading"),
-    "sinusoid": ("speed", "amplitude", "period"),
-    "circle": ("speed", "radius"),
-    "square": ("speed", "side", "corner_radius"),
-    "figure8": ("amplitude", "period"),
-}
-KINDS = tuple(PARAMETERS)
 
 
 class Reference(eqx.Module):
@@ -103,7 +95,7 @@ def _rotate(phi, v):
 
 def _members(t, r) -> tuple:
     """The member axes of p(t): those of t and of every path parameter (members last)."""
-    scalars = (r.speed, r.heading, r.amplitude, r.period, r.radius, r.side, r.corner_radius)
+    scalars = [getattr(r, f.name) for f in dataclasses.fields(r) if f.name not in ("kind", "p0")]
     return jnp.broadcast_shapes(jnp.shape(t), jnp.shape(r.p0)[1:], *map(jnp.shape, scalars))
 
 
@@ -117,7 +109,17 @@ def _widened(f):
     return g
 
 
-_PATHS = tuple(map(_widened, (_linear, _sinusoid, _circle, _square, _figure8)))  # KINDS' order
+# each kind: its path and the parameters it reads (every kind also reads p0)
+_KINDS = {
+    "linear": (_linear, ("speed", "heading")),
+    "sinusoid": (_sinusoid, ("speed", "amplitude", "period")),
+    "circle": (_circle, ("speed", "radius")),
+    "square": (_square, ("speed", "side", "corner_radius")),
+    "figure8": (_figure8, ("amplitude", "period")),
+}
+KINDS = tuple(_KINDS)
+PARAMETERS = {kind: parameters for kind, (_, parameters) in _KINDS.items()}
+_PATHS = tuple(_widened(f) for f, _ in _KINDS.values())
 
 
 def path(t: Array, ref: Reference) -> Array:
