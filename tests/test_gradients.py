@@ -4,6 +4,7 @@ Jacobian source, from the robot at rest, exactly on its reference, where |e| = 0
 network's input features are 0 (Adam's √ν had an infinite derivative there)."""
 
 import json
+import math
 
 import equinox as eqx
 import jax
@@ -70,20 +71,25 @@ def test_gradient_of_every_tunable_key_is_finite(variant, start):
     assert any(float(jnp.max(jnp.abs(g[k]))) > 0 for k in names)
 
 
-def test_tune_stops_at_a_non_finite_loss_and_keeps_the_last_finite_step(tmp_path, capsys):
-    """A loss that is NaN from step 0 (a robot of 0.1 g diverges at once): tuning stops there,
-    keeps the starting values, labels them and exits 3."""
+@pytest.mark.parametrize(
+    "bad, why, at",
+    [
+        ("robot.mass=1e-4", "non-finite loss", 0),  # a robot of 0.1 g diverges at once
+        ("tune.learning_rate=1e6", "non-finite value of controller.gains", 0),  # exp(1e6) = inf
+    ],
+)
+def test_tune_stops_at_a_non_finite_loss_and_keeps_the_last_finite_step(
+    bad, why, at, tmp_path, capsys
+):
+    """A loss that is NaN from step 0, or a step whose log-space value maps to inf: tuning
+    stops there, keeps the last finite values, labels them and exits 3."""
     argv = ["tune", str(CONFIGS / "tune.toml"), "--out", str(tmp_path / "t")]
-    for s in (
-        "robot.mass=1e-4",
-        "tune.steps=3",
-        "sim.duration=2.0",
-        'tune.params=["controller.gains"]',
-    ):
+    for s in (bad, "tune.steps=3", "sim.duration=2.0", 'tune.params=["controller.gains"]'):
         argv += ["--set", s]
     assert main(argv) == 3
     out = capsys.readouterr().out
-    assert "stopped at step 0: non-finite loss" in out
+    assert f"stopped at step {at}: {why}" in out
     res = json.loads((tmp_path / "t" / "tune.json").read_text())
-    assert res["status"] == "stopped" and res["tuned_after_steps"] == 0
+    assert res["status"] == "stopped" and res["tuned_after_steps"] == at
+    assert all(math.isfinite(x) for x in res["tuned"]["controller.gains"])
     assert res["tuned"] == res["initial"]

@@ -282,3 +282,52 @@ def test_a_disturbance_window_is_accepted_exactly_when_start_le_end(start, end):
     else:
         with pytest.raises(C.ConfigError, match=r"\[disturbance\] end: expected"):
             C.from_dict(raw, "prop.toml")
+
+
+@pytest.mark.parametrize(
+    "argv, expect",
+    [
+        # a fixed-gain config is no Table 1: its "adaptive" run would be the fixed one
+        (["table1", str(CONFIGS / "sinusoid.toml"), "--no-study"], "[adaptation] enabled"),
+        (
+            ["table1", str(CONFIGS / "table1.toml"), "--set", "adaptation.enabled=false"],
+            "[adaptation] enabled",
+        ),
+        # one --set is one assignment: a newline would hide the second one
+        (["run", LINEAR, "--set", "sim.duration=2\nrobot.mass=0"], "one assignment on one line"),
+        (["run", LINEAR, "--set", "sim.dura\x00tion=2"], "without control characters"),
+        (["run", LINEAR, "--set", "reference.kind=[1]"], "[reference] kind"),
+        (["run", LINEAR, "--set", "sim.duration=" + "[" * 3000], "nested too deeply"),
+        # a number float32 cannot hold would run as inf
+        (["run", LINEAR, "--set", "sim.dtype=float32", "--set", "robot.mass=1e300"], "float32"),
+        (["run", LINEAR, "--set", "sim.initial_pose=[" + "1," * 10**6 + "1]"], "characters)"),
+    ],
+)
+def test_mislabelled_or_garbled_input_is_refused(argv, expect, tmp_path, monkeypatch, capsys):
+    _refused([*argv, "--out", str(tmp_path / "o")], tmp_path, monkeypatch, capsys, expect)
+
+
+def test_deep_toml_and_a_fifo_config_are_refused(tmp_path, monkeypatch, capsys):
+    deep = tmp_path / "deep.toml"
+    deep.write_text("x = " + "[" * 5000 + "]" * 5000 + "\n")
+    _refused(["run", str(deep)], tmp_path, monkeypatch, capsys, "nested too deeply")
+    fifo = tmp_path / "fifo.toml"
+    os.mkfifo(fifo)
+    _refused(["run", str(fifo)], tmp_path, monkeypatch, capsys, "not a regular file")
+
+
+def test_a_run_folder_holds_one_run(tmp_path, monkeypatch, capsys):
+    """A folder holding files no run writes is refused; a run's folder is replaced whole, so a
+    rerun without a figure leaves no figure of the run before it."""
+    other = tmp_path / "mine"
+    other.mkdir()
+    (other / "notes.txt").write_text("keep")
+    _refused(["run", LINEAR, "--out", str(other)], tmp_path, monkeypatch, capsys, "notes.txt")
+    monkeypatch.undo()
+    out = tmp_path / "run"
+    sets = ["--set", "sim.duration=0.5"]
+    assert main(["run", LINEAR, *sets, "--out", str(out)]) == 0
+    assert (out / "run.png").exists()
+    assert main(["run", LINEAR, *sets, "--no-figure", "--out", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["config.json", "log.npz", "metrics.json"]
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary left

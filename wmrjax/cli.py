@@ -262,6 +262,11 @@ def _figure_names():
 
 def _load(args):
     cfg = load(args.config, args.set)  # validated before anything is written
+    if args.command == "table1" and not cfg.adaptation.enabled:
+        raise ConfigError(
+            f"{cfg.source}: [adaptation] enabled: expected true for table1, which compares the "
+            "config's adaptive run with its fixed-gain twin, got false"
+        )
     if args.command == "tune":
         tc = cfg.tune
         n = max(1, len(tc.train_references)) * max(1, len(tc.initial_poses))
@@ -400,7 +405,10 @@ def _prepare(args):
     module, spec_of, folder, options = COMMANDS[args.command]
     opts = options(args)
     out = args.out if args.out is not None else Path("results") / folder(args)
-    io.check_folder(out)
+    if args.command == "run":
+        io.check_run_folder(out)
+    else:
+        io.check_folder(out)
     if getattr(args, "figure", None) is not None:
         io.check_figure(args.figure)
     return module, spec_of(args), out, opts

@@ -4,9 +4,11 @@ a run folder that `wmrjax run` wrote (`read_run`)."""
 
 from __future__ import annotations
 
+import ctypes
 import json
 import math
 import os
+import shutil
 import subprocess
 import tempfile
 from pathlib import Path
@@ -52,6 +54,54 @@ def check_folder(path: Path, flag: str = "--out") -> None:
     if p.exists() and not p.is_dir():
         raise ConfigError(f"{flag} {path}: is a file (expected a folder)")
     _creatable(p, flag, path)
+
+
+def check_run_folder(path: Path, flag: str = "--out") -> None:
+    """`check_folder`, and refuse a folder that holds anything but one run's files: it is
+    replaced whole (`replace_folder`), so that it never holds parts of two runs."""
+    check_folder(path, flag)
+    p = Path(path)
+    if not p.is_dir():
+        return
+    written = (*RUN_FILES, RUN_FIGURE)
+    for x in sorted(p.iterdir()):
+        if x.name not in written:
+            raise ConfigError(
+                f"{flag} {path}: holds {x.name!r}, which no run writes (expected an empty "
+                f"folder or one that holds a run: {', '.join(written)})"
+            )
+        if x.is_symlink() or not x.is_file():
+            raise ConfigError(f"{flag} {path}: {x.name} is not a regular file")
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two paths in one step (Linux renameat2 RENAME_EXCHANGE); False where it cannot."""
+    try:
+        renameat2 = ctypes.CDLL(None, use_errno=True).renameat2
+    except (OSError, AttributeError):
+        return False
+    at_fdcwd, rename_exchange = -100, 2
+    return renameat2(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange) == 0
+
+
+def replace_folder(path: Path, write) -> None:
+    """Call write(folder) on a new temporary sibling of path, then put it in path's place
+    whole, so that path holds the old files or the new ones, never a mix of the two."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp"))
+    try:
+        write(tmp)
+        os.chmod(tmp, 0o777 & ~_umask())
+        if not path.exists():
+            os.rename(tmp, path)
+        elif not _exchange(tmp, path):  # no atomic swap here: the old folder aside, then
+            old = tmp.with_name(tmp.name + ".old")  # the new in its place
+            os.rename(path, old)
+            os.rename(tmp, path)
+            shutil.rmtree(old, ignore_errors=True)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)  # the old files, after a swap
 
 
 def check_figure(path: Path, flag: str = "--figure", formats=FIGURE_FORMATS) -> None:
@@ -162,7 +212,8 @@ def provenance() -> dict:
     )
 
 
-RUN_FILES = ("log.npz", "metrics.json", "config.json")
+RUN_FILES = ("log.npz", "metrics.json", "config.json")  # what `wmrjax run` writes,
+RUN_FIGURE = "run.png"  # and its figure unless --no-figure
 
 
 def read_run(folder: Path) -> dict:

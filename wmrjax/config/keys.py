@@ -85,6 +85,13 @@ def seed(v):
 
 
 INT_MAX = 2**63 - 1
+PREVIEW = 80  # characters of an echoed value
+
+
+def preview(v: Any) -> str:
+    """repr(v), cut to a short preview (a 20-million-element list is not echoed whole)."""
+    text = repr(v)
+    return text if len(text) <= PREVIEW else f"{text[: PREVIEW - 20]}… ({len(text)} characters)"
 
 
 def _number(x, inf_ok: bool) -> bool:
@@ -100,7 +107,7 @@ def value(src: str, where: str, meta: dict, v: Any):
     finite = "a number" if inf_ok else "a finite number"
 
     def bad(expected):
-        return ConfigError(f"{src}: {where}: expected {expected}, got {v!r}")
+        return ConfigError(f"{src}: {where}: expected {expected}, got {preview(v)}")
 
     if kind == "float":
         if not _number(v, inf_ok):
@@ -146,16 +153,22 @@ def value(src: str, where: str, meta: dict, v: Any):
     return v
 
 
+def _name(k: str) -> str:
+    """A key as the user wrote it, or its repr where it holds unprintable characters."""
+    return k if k.isprintable() else repr(k)
+
+
 def section(src: str, where: str, table: Any, cls):
     """Validate one TOML table against a dataclass of `key()` declarations: the one validator
     of every file wmrjax reads (run configs, [sweep]/[[axis]], [robustness]/[uncertainty])."""
     if not isinstance(table, dict):
-        raise ConfigError(f"{src}: {where}: expected a table of keys, got {table!r}")
+        raise ConfigError(f"{src}: {where}: expected a table of keys, got {preview(table)}")
     declared = {f.name: f for f in fields(cls)}
     unknown = sorted(set(table) - set(declared))
     if unknown:
         raise ConfigError(
-            f"{src}: {where} {unknown[0]}: unknown key (expected one of: {', '.join(declared)})"
+            f"{src}: {where} {_name(unknown[0])}: unknown key "
+            f"(expected one of: {', '.join(declared)})"
         )
     values = {}
     for k, f in declared.items():

@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ..references import PARAMETERS
-from .keys import ConfigError, section
-from .sections import SECTIONS, Config, ReferenceConfig
+from .keys import ConfigError, preview, section
+from .sections import KEYS, SECTIONS, Config, ReferenceConfig
 
 
 def _check_reference(src: str, ref: ReferenceConfig, table: dict):
@@ -30,18 +33,41 @@ def _check_reference(src: str, ref: ReferenceConfig, table: dict):
             )
 
 
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
+def _check_float32(source: str, cfg: Config) -> None:
+    """Refuse a finite number that float32 cannot hold (it would run as inf)."""
+    for name in KEYS:
+        section_name, key_name = name.split(".", 1)
+        v = getattr(getattr(cfg, section_name), key_name)
+        flat = v if isinstance(v, tuple) else (v,)
+        flat = [x for row in flat for x in (row if isinstance(row, tuple) else (row,))]
+        big = [
+            x for x in flat if isinstance(x, float) and math.isfinite(x) and abs(x) > FLOAT32_MAX
+        ]
+        if big:
+            raise ConfigError(
+                f"{source}: [{section_name}] {key_name}: expected a number float32 can hold "
+                f"(|x| ≤ {FLOAT32_MAX:.4g}, [sim] dtype = 'float32'), got {big[0]!r}"
+            )
+
+
 def from_dict(raw: dict, source: str = "<dict>") -> Config:
     """Validate a raw TOML dict into a Config (raises ConfigError)."""
     unknown = sorted(set(raw) - set(SECTIONS))
     if unknown:
+        name = unknown[0] if unknown[0].isprintable() else repr(unknown[0])
         raise ConfigError(
-            f"{source}: [{unknown[0]}]: unknown section (expected one of: {', '.join(SECTIONS)})"
+            f"{source}: [{name}]: unknown section (expected one of: {', '.join(SECTIONS)})"
         )
     if "reference" not in raw:
         raise ConfigError(f"{source}: [reference]: missing section (expected a reference path)")
     sections = {name: section(source, f"[{name}]", raw[name], SECTIONS[name]) for name in raw}
     _check_reference(source, sections["reference"], raw["reference"])
     cfg = Config(**sections, source=source)
+    if cfg.sim.dtype == "float32":
+        _check_float32(source, cfg)
     sim = cfg.sim
     N = sim.duration / sim.control_period
     if abs(N - round(N)) > 1e-9 * max(1.0, N) or round(N) < 1:
@@ -82,14 +108,23 @@ def from_dict(raw: dict, source: str = "<dict>") -> Config:
 
 def parse_override(text: str) -> tuple[str, str, Any]:
     """'section.key=value' with value in TOML syntax (bare words are taken as strings)."""
+    if not text.isprintable():
+        raise ConfigError(
+            f"--set {preview(text)}: expected one assignment on one line, without control "
+            "characters (repeat --set for each key)"
+        )
     if "=" not in text or "." not in text.split("=", 1)[0]:
-        raise ConfigError(f"--set {text}: expected section.key=value, e.g. sim.duration=10")
+        raise ConfigError(
+            f"--set {preview(text)}: expected section.key=value, e.g. sim.duration=10"
+        )
     lhs, rhs = text.split("=", 1)
     section, name = lhs.strip().split(".", 1)
     try:
         value = tomllib.loads(f"v = {rhs}")["v"]
     except tomllib.TOMLDecodeError:
         value = rhs.strip()
+    except RecursionError:
+        raise ConfigError(f"--set {preview(text)}: nested too deeply") from None
     return section, name, value
 
 
@@ -102,7 +137,11 @@ def load(path: str | Path, overrides: list[str] = ()) -> Config:
         table = raw.setdefault(section, {})
         if not isinstance(table, dict):
             raise ConfigError(f"{src}: [{section}]: expected a table of keys")
-        if (section, name) == ("reference", "kind") and value in PARAMETERS:
+        if (
+            (section, name) == ("reference", "kind")
+            and isinstance(value, str)
+            and value in PARAMETERS
+        ):
             # a new kind replaces the file's path: drop the keys only the old kind used
             keep = set(PARAMETERS[value]) | {"origin"}
             for k in [k for k in table if k not in keep]:
@@ -115,6 +154,9 @@ def load(path: str | Path, overrides: list[str] = ()) -> Config:
 
 def read_toml(path: str | Path) -> dict:
     path = Path(path)
+    if path.exists() and not path.is_file():  # a folder, a FIFO or a device: never read
+        kind = "a folder" if path.is_dir() else "not a regular file"
+        raise ConfigError(f"{path}: {kind} (expected a TOML config file)")
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
@@ -127,3 +169,5 @@ def read_toml(path: str | Path) -> dict:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{path}: TOML syntax error: {e}") from None
+    except RecursionError:
+        raise ConfigError(f"{path}: TOML nested too deeply") from None

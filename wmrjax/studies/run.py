@@ -9,7 +9,7 @@ import jax
 import jax.numpy as jnp
 
 from .. import io, metrics, plots, rollout
-from ..config import Config, source, to_problem, variants
+from ..config import SOURCES, Config, source, to_problem, variants
 
 
 @eqx.filter_jit
@@ -21,7 +21,7 @@ def recorded(cfg: Config) -> tuple:
     """Every Jacobian source defined for the config's platform, to log beside the run's own
     (`--jacobians`; Eq. 52 has no meaning under the dynamic-level controller)."""
     platform = variants(cfg)["platform"]
-    sources = (source(cfg, name) for name in ("exact", "nominal", "analytic", "nn"))
+    sources = (source(cfg, name) for name in SOURCES)
     return tuple(s for s in sources if s.applies_to(platform))
 
 
@@ -70,25 +70,27 @@ def simulate_seeds(cfg: Config, seeds, record_jacobians: bool = False) -> list[d
 def run_and_write(
     cfg: Config, out: Path, figure: bool = True, record_jacobians: bool = False
 ) -> dict:
+    """Run cfg and write its folder `out` (`io.RUN_FILES`, `io.RUN_FIGURE`), replaced whole: it
+    never holds parts of two runs."""
     result = simulate(cfg, record_jacobians)
     log = result["log"]
-    out = Path(out)
-    io.write_npz(out / "log.npz", log)
-    io.write_json(
-        out / "metrics.json",
-        dict(
-            result["metrics"],
-            finite=result["finite"],
-            status=result["status"],
-            diverged_at=result["diverged_at"],
-        ),
-    )
-    io.write_json(
-        out / "config.json",
-        dict(config=cfg.to_dict(), source=cfg.source, provenance=io.provenance()),
-    )
-    if figure:
-        io.write_figure(out / "run.png", plots.run_figure(log, title=Path(cfg.source).name))
+    status = dict(finite=result["finite"], status=result["status"])
+    fig = plots.run_figure(log, title=Path(cfg.source).name) if figure else None
+
+    def write(folder: Path):
+        io.write_npz(folder / "log.npz", log)
+        io.write_json(
+            folder / "metrics.json",
+            dict(result["metrics"], **status, diverged_at=result["diverged_at"]),
+        )
+        io.write_json(
+            folder / "config.json",
+            dict(config=cfg.to_dict(), source=cfg.source, provenance=io.provenance()),
+        )
+        if fig is not None:
+            io.write_figure(folder / io.RUN_FIGURE, fig)
+
+    io.replace_folder(Path(out), write)
     return result
 
 

@@ -143,7 +143,13 @@ def tune(cfg: C.Config, bar: Bar | None = None) -> dict:
             bar.step(tc.steps - 1 - i)  # the steps not taken
             break  # theta stays the last finite step's
         updates, state = opt.update(g, state, theta)
-        theta = optax.apply_updates(theta, updates)
+        step = optax.apply_updates(theta, updates)
+        bad = [k for k, th in step.items() if not bool(jnp.all(jnp.isfinite(_from_theta(k, th))))]
+        if bad:  # the value a step maps to (e.g. exp of a log-space step) must be finite too
+            stopped = dict(step=i, reason=f"non-finite value of {', '.join(bad)} after the step")
+            bar.step(tc.steps - 1 - i)
+            break  # theta stays the last finite step's
+        theta = step
     final, final_mse = _loss(theta, pb, refs, s0s, tc)
     bar.step()
     history.append(dict(step=len(history), loss=float(final), mse=float(final_mse)))
@@ -157,7 +163,7 @@ def tune(cfg: C.Config, bar: Bar | None = None) -> dict:
         train_members=int(s0s.shape[0]),
         status="ok" if stopped is None else "stopped",
         stopped=stopped,
-        tuned_after_steps=len(history) if stopped is None else stopped["step"],
+        tuned_after_steps=tc.steps if stopped is None else stopped["step"],
     )
     out["evaluation"] = evaluation(cfg, pb, initial_theta(cfg, tc.params), theta, bar)
     return out
