@@ -162,3 +162,15 @@ def test_files_follow_the_umask(tmp_path, umask, mode):
     for f in ("a.json", "b.npz"):
         assert (tmp_path / f).stat().st_mode & 0o777 == mode
     assert json.loads((tmp_path / "a.json").read_text()) == {"x": None}
+
+
+def test_bad_device_counts_in_the_environment_are_one_line(tmp_path):
+    for env in ({"WMRJAX_CPU_DEVICES": "abc"}, {"WMRJAX_CPU_DEVICES": "0"},
+                {"JAX_NUM_CPU_DEVICES": "0"}):  # fmt: skip
+        p = subprocess.run(
+            [sys.executable, "-m", "wmrjax.cli", "keys"],
+            env={**os.environ, **env}, capture_output=True, text=True, timeout=300, cwd=tmp_path,
+        )  # fmt: skip
+        name = next(iter(env))
+        assert p.returncode == 2 and p.stderr.startswith(f"wmrjax: error: {name}"), p.stderr
+        assert p.stderr.count("\n") == 1 and not p.stdout

@@ -4,6 +4,7 @@ and what was expected, exit 2, before any computation, with nothing written."""
 import math
 import os
 import re
+import shutil
 
 import pytest
 from helpers import CONFIGS
@@ -331,3 +332,29 @@ def test_a_run_folder_holds_one_run(tmp_path, monkeypatch, capsys):
     assert main(["run", LINEAR, *sets, "--no-figure", "--out", str(out)]) == 0
     assert sorted(p.name for p in out.iterdir()) == ["config.json", "log.npz", "metrics.json"]
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary left
+
+
+def test_distributed_and_calibrate_options_refused_in_one_line(tmp_path, monkeypatch, capsys):
+    sweep = str(CONFIGS / "sweep_eta_gamma.toml")
+    peers = ["--distributed", "--num-processes", "2", "--process-id", "1", "--timeout", "2"]
+    cases = [
+        (["sweep", sweep, "--distributed", "--num-processes", "0", "--process-id", "0",
+          "--coordinator", "127.0.0.1:1"], "--num-processes 0: expected a positive integer"),
+        (["sweep", sweep, *peers, "--coordinator", "127.0.0.1:99999"], "a port 1 … 65535"),
+        (["sweep", sweep, *peers, "--coordinator", "127.0.0.1:1"], "no coordinator answered"),
+    ]  # fmt: skip
+    for argv, expect in cases:
+        _refused([*argv, "--out", str(tmp_path / "o")], tmp_path, monkeypatch, capsys, expect)
+    shutil.copytree(CONFIGS, tmp_path / "configs")  # the calibration names its base config
+    one = tmp_path / "configs" / "one_eta.toml"
+    text = (CONFIGS / "calibrate.toml").read_text()
+    one.write_text(re.sub(r"(?m)^etas = .*$", "etas = [1.0]", text))
+    argv = [
+        "calibrate",
+        str(one),
+        "--figure",
+        str(tmp_path / "c.png"),
+        "--out",
+        str(tmp_path / "c"),
+    ]
+    _refused(argv, tmp_path, monkeypatch, capsys, "two or more values")

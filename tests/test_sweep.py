@@ -293,3 +293,16 @@ def test_the_pi_table_gives_the_median_and_range_over_seeds():
         "| 0.2 | 0.9 | 3.5 % (3.0 … 4.0; 1 of 3 not finite) | "
         "3.5 % (3.0 … 4.0; 1 of 3 not finite) | diverged, or its twin |"
     )
+
+
+def test_a_figure_of_a_vector_axis_and_overlapping_axes_are_refused(tmp_path):
+    vector = '[[axis]]\nkey = "adaptation.eta"\nvalues = [[0.9, 0.9, 0.9], [9.0, 9.0, 9.0]]\n'
+    other = '[[axis]]\nkey = "robot.mass"\nvalues = [10.0, 14.0]\n'
+    header = (
+        '[sweep]\nbase = "base.toml"\nmode = "grid"\nheatmap = ["adaptation.eta", "robot.mass"]\n'
+    )
+    with pytest.raises(ConfigError, match="is a vector axis, one column per element"):
+        sweep.load_sweep(write_sweep(tmp_path, vector + other, header=header))
+    part = '[[axis]]\nkey = "adaptation.eta[1]"\nvalues = [1.0, 2.0]\n'
+    with pytest.raises(ConfigError, match=r"adaptation.eta\[1\] overlaps"):
+        sweep.load_sweep(write_sweep(tmp_path, vector + part))

@@ -98,17 +98,27 @@ def test_a_stale_chunk_is_recomputed(whole, tmp_path, capsys):
     assert "chunk_00002.npz: was computed from other inputs" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("damage", ["truncated", "empty", "rows missing"])
+@pytest.mark.parametrize(
+    "damage", ["truncated", "empty", "rows missing", "one gain", "status 7", "metric as text"]
+)
 def test_a_damaged_chunk_is_recomputed(whole, tmp_path, capsys, damage):
     sw, out, table = _copy_run(whole, tmp_path)
     p = out / "chunks" / "chunk_00001.npz"
+    res = dict(np.load(p))
     if damage == "truncated":
         p.write_bytes(p.read_bytes()[:300])
     elif damage == "empty":
         p.write_bytes(b"")
-    else:
-        res = dict(np.load(p))
+    elif damage == "rows missing":
         np.savez(p, **{k: v if k == "inputs" else v[:3] for k, v in res.items()})
+    else:
+        if damage == "one gain":
+            res["final_gains"] = res["final_gains"][:, :1]
+        elif damage == "status 7":
+            res["status"] = np.full_like(res["status"], 7)
+        else:
+            res["mse"] = res["mse"].astype(str)
+        np.savez(p, **res)
     _same(table, sweep.run_sweep(sw, out, quiet=True))
     err = capsys.readouterr().err
     assert "chunk_00001.npz:" in err and "recomputing it" in err and err.count("\n") == 1

@@ -2,6 +2,7 @@
 the progress bar of the long commands."""
 
 import json
+import shutil
 
 import numpy as np
 import pytest
@@ -94,7 +95,29 @@ def test_animate_refusals(runs, tmp_path, capsys, monkeypatch):
     empty = tmp_path / "empty"
     empty.mkdir()
     _refused(["animate", str(empty), "--out", str(tmp_path / "e.gif")], capsys, "no log.npz")
-    assert list(tmp_path.glob("*.gif")) == []
+    # a movie of millions of frames is refused before any is drawn
+    _refused(["animate", run, "--speed", "1e-4", "--out", str(tmp_path / "s.gif")], capsys,
+             "frames")  # fmt: skip
+    # damaged run folders: a truncated log, and arrays of different lengths
+    for name, damage in (("truncated", _truncate), ("uneven", _uneven)):
+        bad = tmp_path / name
+        shutil.copytree(runs / "adaptive", bad)
+        damage(bad / "log.npz")
+        _refused(["animate", str(bad), "--out", str(tmp_path / "d.gif")], capsys, "cannot read")
+        _refused(["compare", run, str(bad), "--out", str(tmp_path / "d.png")], capsys,
+                 "cannot read")  # fmt: skip
+    assert list(tmp_path.glob("*.gif")) == [] and list(tmp_path.glob("*.png")) == []
+
+
+def _truncate(path):
+    path.write_bytes(path.read_bytes()[:1000])
+
+
+def _uneven(path):
+    with np.load(path) as z:
+        log = {k: z[k] for k in z.files}
+    log["e_tr"] = log["e_tr"][:-3]
+    np.savez(path, **log)
 
 
 def test_compare_overlays_runs_and_writes_the_table(runs, tmp_path, capsys):

@@ -41,11 +41,13 @@ def setup(
     preset = "JAX_NUM_CPU_DEVICES" in os.environ or "device_count" in os.environ.get(
         "XLA_FLAGS", ""
     )
+    if "JAX_NUM_CPU_DEVICES" in os.environ:  # JAX would fail later, at its first array
+        _device_count(os.environ["JAX_NUM_CPU_DEVICES"], "JAX_NUM_CPU_DEVICES")
     if cpu_devices is None and cpu_tuning and not preset:
         cpu_devices = _device_count(os.environ.get("WMRJAX_CPU_DEVICES"))
     if cpu_devices is not None:
         try:
-            jax.config.update("jax_num_cpu_devices", _device_count(cpu_devices))
+            jax.config.update("jax_num_cpu_devices", _device_count(cpu_devices, "cpu_devices"))
         except RuntimeError:  # the backend is already up: keep its devices
             pass
     added = ()
@@ -63,8 +65,8 @@ def setup(
     return dict(state)
 
 
-def _device_count(v) -> int:
-    """A device count from an argument or WMRJAX_CPU_DEVICES (unset: one per core)."""
+def _device_count(v, name: str = "WMRJAX_CPU_DEVICES") -> int:
+    """A device count from an argument or the environment (unset: one per core)."""
     if v is None:
         return os.cpu_count() or 1
     try:
@@ -72,7 +74,7 @@ def _device_count(v) -> int:
     except (TypeError, ValueError):
         n = 0
     if n < 1:
-        raise ValueError(f"WMRJAX_CPU_DEVICES, cpu_devices: expected a positive integer, got {v!r}")
+        raise ValueError(f"{name}: expected a positive integer, got {v!r}")
     return n
 
 

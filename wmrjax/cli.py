@@ -132,6 +132,10 @@ def _parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     w.add_argument("--num-processes", type=int, default=None, metavar="N", help="processes in all")
     w.add_argument("--process-id", type=int, default=None, metavar="I", help="this one, 0 … N−1")
+    w.add_argument(
+        "--timeout", type=int, default=60, metavar="S",
+        help="with --distributed: seconds to wait for the coordinator and every peer (default 60)",
+    )  # fmt: skip
     _add_figure(w, "the heatmap/profile figure")
 
     c = sub.add_parser(
@@ -291,7 +295,9 @@ def _sweep(args):
                 "--coordinator, --num-processes, --process-id: expected all three, with "
                 "--distributed (or none of them, for a cluster JAX detects itself)"
             )
-        if not (args.num_processes >= 1 and 0 <= args.process_id < args.num_processes):
+        if args.num_processes < 1:
+            raise ConfigError(f"--num-processes {args.num_processes}: expected a positive integer")
+        if not 0 <= args.process_id < args.num_processes:
             raise ConfigError(
                 f"--process-id {args.process_id}: expected 0 … {args.num_processes - 1} "
                 f"for --num-processes {args.num_processes}"
@@ -300,17 +306,61 @@ def _sweep(args):
         import jax
 
         jax.config.update("jax_cpu_collectives_implementation", "gloo")  # CPU hosts gather
+        if args.timeout < 1:
+            raise ConfigError(f"--timeout {args.timeout}: expected a positive number of seconds")
         kw = dict(zip(("coordinator_address", "num_processes", "process_id"), explicit))
-        jax.distributed.initialize(**{k: v for k, v in kw.items() if v is not None})
+        kw = {k: v for k, v in kw.items() if v is not None}
+        where = args.coordinator or "the cluster's coordinator"
+        if args.coordinator is not None:
+            _reach(args.coordinator, args.process_id, args.timeout)
+        try:
+            jax.distributed.initialize(**kw, initialization_timeout=args.timeout)
+        except Exception as e:  # JAX raises ValueError or RuntimeError, XLA its own errors
+            first = (str(e).strip().splitlines() or [e.__class__.__name__])[0][:200]
+            raise ConfigError(
+                f"--distributed: could not join {where} within {args.timeout} s ({first})"
+            ) from None
     from .studies.sweep import load_sweep
 
     return load_sweep(args.config)
 
 
+def _reach(address: str, process_id: int, timeout: int) -> None:
+    """Refuse a coordinator address that is malformed, or, for a peer (process_id > 0), one
+    that accepts no connection within `timeout` seconds: XLA would end the process with its
+    own stack trace after its timeout instead."""
+    import socket
+    import time
+
+    host, _, port = address.rpartition(":")
+    if not host or not port.isdigit() or not 1 <= int(port) <= 65535:
+        raise ConfigError(f"--coordinator {address}: expected host:port with a port 1 … 65535")
+    if process_id == 0:
+        return  # this process starts the coordinator
+    end = time.monotonic() + timeout
+    while True:
+        try:
+            socket.create_connection((host.strip("[]"), int(port)), timeout=2).close()
+            return
+        except OSError as e:
+            if time.monotonic() >= end:
+                raise ConfigError(
+                    f"--coordinator {address}: no coordinator answered within {timeout} s "
+                    f"({e.__class__.__name__})"
+                ) from None
+            time.sleep(0.5)
+
+
 def _calibrate(args):
     from .studies.calibrate import load
 
-    return load(args.config)
+    cal = load(args.config)
+    if args.figure is not None and len(cal.section.etas) < 2:
+        raise ConfigError(
+            f"--figure {args.figure}: the calibration figure plots the PI against η "
+            f"(expected two or more values in {args.config} [calibrate] etas)"
+        )
+    return cal
 
 
 def _robustness(args):
@@ -386,12 +436,14 @@ def _prepare_file(args):
     """animate and compare: run folders in, one file out: (module, spec, out, options), every
     check done before any drawing."""
     if args.command == "animate":
-        from .studies.animate import check
+        from .studies.animate import check, check_frames
 
         out = args.out if args.out is not None else args.run_dir / "animation.gif"
         check(out, args.fps, args.speed, args.window)
+        run = io.read_run(args.run_dir)
+        check_frames(run, args.fps, args.speed)
         opts = dict(fps=args.fps, speed=args.speed, window=args.window)
-        return "animate", io.read_run(args.run_dir), out, opts
+        return "animate", run, out, opts
     from .studies.compare import load
 
     io.check_figure(args.out, "--out", ("png", "pdf", "svg"))
@@ -422,7 +474,11 @@ def main(argv=None) -> int:
 
     args = _parser().parse_args(argv)
     if not _setup.state:
-        _setup.setup()
+        try:
+            _setup.setup()
+        except ValueError as e:
+            print(f"wmrjax: error: {e}", file=sys.stderr)
+            return 2
     if args.command == "keys":
         print(keys_markdown(), end="")
         return 0

@@ -11,6 +11,7 @@ import os
 import shutil
 import subprocess
 import tempfile
+import zipfile
 from pathlib import Path
 
 import jax
@@ -238,7 +239,15 @@ def read_run(folder: Path) -> dict:
             if k not in log:
                 raise KeyError(k)
         config["sim"]["duration"], config["reference"]["kind"]  # noqa: B018 (must exist)
-    except (OSError, ValueError, KeyError, TypeError) as e:
+        t = np.asarray(log["t"])
+        if t.ndim != 1 or t.size < 1 or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
+            raise ValueError("its log's t is not an increasing series of finite times")
+        for k, v in log.items():
+            if v.ndim == 0 or v.shape[0] != t.size:
+                raise ValueError(f"its log's {k} has {v.shape[:1]} samples where t has {t.size}")
+        if not isinstance(metrics, dict):
+            raise ValueError("its metrics.json is not a table")
+    except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile) as e:
         raise ConfigError(
             f"{folder}: cannot read it as a run folder ({e.__class__.__name__}: {e})"
         ) from None

@@ -38,6 +38,21 @@ def check(out: Path, fps: int, speed: float, window: float) -> None:
         raise ConfigError(f"--window {window}: expected metres ≥ 0 (0: the whole path)")
 
 
+MAX_FRAMES = 20_000  # about 33 minutes at 10 frames a second
+
+
+def check_frames(run: dict, fps: int, speed: float) -> None:
+    """Refuse a movie of more than MAX_FRAMES frames (a tiny --speed), before any is drawn."""
+    t = np.asarray(run["log"]["t"], float)
+    n = (t[-1] - t[0]) * fps / speed + 1
+    if not n <= MAX_FRAMES:
+        least = (t[-1] - t[0]) * fps / (MAX_FRAMES - 1)
+        raise ConfigError(
+            f"--speed {speed}: {n:.3g} frames of a {t[-1] - t[0]:g} s run at {fps} fps "
+            f"(expected at most {MAX_FRAMES}: --speed {least:.3g} or more)"
+        )
+
+
 def frame_samples(t: np.ndarray, fps: int, speed: float) -> np.ndarray:
     """The log sample each frame shows: frame f is at t = f · speed / fps, and shows the last
     sample at or before it."""

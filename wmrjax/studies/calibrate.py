@@ -545,16 +545,20 @@ def run(cal: Calibration, workdir: Path, quiet: bool = False, figure: Path | Non
     md = markdown(res)
     io.write_json(workdir / "calibration.json", dict(res, provenance=io.provenance()))
     io.write_text(workdir / "calibration.md", md)
+    written = []
     if len(cal.section.etas) > 1 and res["protocols"]:
-        from .. import plots
+        from .. import plots  # matplotlib, only when there is a figure to draw
 
         for path in [workdir / "calibration.png"] + ([figure] if figure else []):
             io.write_figure(path, plots.calibration_figure(res))
-    return dict(res, markdown=md, workdir=workdir)
+            written.append(path)
+    return dict(res, markdown=md, workdir=workdir, figures=written)
 
 
 def report(res: dict) -> str:
+    figure = ", calibration.png" if res["workdir"] / "calibration.png" in res["figures"] else ""
+    extra = "".join(f"; wrote {p}" for p in res["figures"][1:])
     return res["markdown"] + (
-        f"{res['seconds']:.0f} s; wrote {res['workdir']}/calibration.md, calibration.json, "
-        "calibration.png, search/, predict/"
+        f"{res['seconds']:.0f} s; wrote {res['workdir']}/calibration.md, calibration.json"
+        f"{figure}, search/, predict/{extra}"
     )

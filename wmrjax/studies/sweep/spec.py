@@ -51,6 +51,12 @@ from ...config import ConfigError
 METRICS = ("mse", "rmse", "max_error", "smc_u", "smc_w", "smc_u_measured", "smc_w_measured")
 
 
+def _vector(a) -> bool:
+    """An axis whose values are vectors: the table has a column per element, none for it."""
+    first = a.values[0] if a.values else (a.range[0] if a.range else None)
+    return a.key != "reference" and isinstance(first, (list, tuple))
+
+
 @dataclass(frozen=True)
 class Axis:
     key: str  # config key, e.g. "adaptation.gamma"
@@ -172,6 +178,24 @@ def load_sweep(path: str | Path) -> Sweep:
     names = [a.name for a in axes]
     if len(set(names)) != len(names):
         raise _err(src, "[[axis]] key", f"an axis is given twice: {names}")
+    whole = {a.key for a in axes if a.index is None}
+    part = [a for a in axes if a.index is not None and a.key in whole]
+    if part:
+        raise _err(
+            src, "[[axis]] key", f"{part[0].name} overlaps the axis over all of {part[0].key}"
+        )
+    columns = [a.name for a in axes if not _vector(a)]  # one column each in the table
+    for key, asked in (
+        ("heatmap", sw.heatmap or ()),
+        ("profile", (sw.profile,) if sw.profile else ()),
+    ):
+        for h in asked:
+            if h in names and h not in columns:
+                raise _err(
+                    src, f"[sweep] {key}",
+                    f"{h} is a vector axis, one column per element: expected one of {columns} "
+                    f"(or an axis over one element, key = '{h}[i]')",
+                )  # fmt: skip
     if sw.mode == "zip" and len({len(a.values) for a in axes}) > 1:
         lens = ", ".join(f"{a.name}: {len(a.values)}" for a in axes)
         raise _err(src, "[[axis]] values", f"zip mode needs axes of equal length, got {lens}")

@@ -103,6 +103,12 @@ def read_chunk(path: Path, idx: np.ndarray, inputs: str) -> dict | None:
             why = "was computed from other inputs"
         elif any(len(v) != len(idx) for k, v in res.items() if k != "inputs"):
             why = "is damaged (rows missing)"
+        elif res["final_gains"].shape != (len(idx), 3) or res["final_gains"].dtype.kind != "f":
+            why = "is damaged (final_gains is not 3 gains a member)"
+        elif any(res[k].ndim != 1 or res[k].dtype.kind != "f" for k in METRICS):
+            why = "is damaged (a metric is not one number a member)"
+        elif res["status"].dtype.kind not in "iu" or not np.isin(res["status"], list(STATUS)).all():
+            why = "is damaged (a status code out of range)"
     except (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile) as e:
         why = f"is damaged ({e.__class__.__name__})"
     if why is None:
