@@ -157,8 +157,8 @@ def test_sharded_over_four_cpu_devices_equals_one_device(tmp_path):
     path = write_sweep(tmp_path, GRID)
     one = sweep.run_sweep(sweep.load_sweep(path), tmp_path / "one", quiet=True)
     code = (
-        "import jax, wmrjax, sys; wmrjax.setup(); from wmrjax.studies import sweep; "
-        "assert jax.device_count() == 4; "
+        "import jax, wmrjax, sys; wmrjax.setup(cpu_tuning=True); "
+        "from wmrjax.studies import sweep; assert jax.device_count() == 4; "
         f"sweep.run_sweep(sweep.load_sweep({str(path)!r}), {str(tmp_path / 'four')!r}, "
         "quiet=True)"
     )
@@ -170,10 +170,13 @@ def test_sharded_over_four_cpu_devices_equals_one_device(tmp_path):
     )
     assert p.returncode == 0, p.stderr[-2000:]
     four = dict(np.load(tmp_path / "four" / "results.npz"))
-    for k in ("mse", "smc_u", "final_K_x", "status"):
-        np.testing.assert_allclose(
-            four[k], one[k], rtol=1e-12
-        ) if k != "status" else np.testing.assert_array_equal(four[k], one[k])
+    for k, v in one.items():  # every metric, to the tolerance a resume on them states
+        if k == "seconds":
+            continue
+        if np.asarray(v).dtype.kind == "f":
+            np.testing.assert_allclose(four[k], v, rtol=sweep.RESUME_RTOL, atol=0, err_msg=k)
+        else:
+            np.testing.assert_array_equal(four[k], v, err_msg=k)
     assert json.loads((tmp_path / "four" / "summary.json").read_text())["devices"] == 4
 
 

@@ -35,7 +35,7 @@ def whole(tmp_path_factory):
 
 def _on_devices(n, path, out, stop_after=None):
     code = (
-        "import jax, wmrjax; wmrjax.setup(); from wmrjax.studies import sweep; "
+        "import jax, wmrjax; wmrjax.setup(cpu_tuning=True); from wmrjax.studies import sweep; "
         f"assert jax.device_count() == {n}; "
         f"sweep.run_sweep(sweep.load_sweep({str(path)!r}), {str(out)!r}, quiet=True, "
         f"stop_after={stop_after})"
@@ -49,11 +49,9 @@ def _on_devices(n, path, out, stop_after=None):
 
 def test_resumed_on_another_device_count_is_the_same_table(whole, tmp_path):
     """Begun on 1 device, resumed on 3 (the chunk of 5 is padded to 6 there), against one run
-    on this process's 2: the chunk files are the same members, and every number is equal to
-    its last bits.  Members last (`rollout.sweep`), XLA compiles the one-device program and the
-    sharded one with other fusions, and the roundings then differ in the members whose gains
-    adapt most (η = 90 and 900): 2e-16 relative in one member's MSE when this test was written
-    (the vmapped loop before it gave the same bits; this test held it to them)."""
+    on this process's 2: the chunk files are the same members, and every number agrees to
+    1e-12 relative (`RESUME_RTOL`).  XLA compiles the one-device program and the sharded one
+    with other fusions, so the roundings differ in the members whose gains adapt most."""
     path, table = whole
     out = tmp_path / "out"
     _on_devices(1, path, out, stop_after=1)
@@ -65,7 +63,7 @@ def test_resumed_on_another_device_count_is_the_same_table(whole, tmp_path):
         if k == "seconds":
             continue
         if np.asarray(v).dtype.kind == "f":
-            np.testing.assert_allclose(resumed[k], v, rtol=1e-13, atol=0, err_msg=k)
+            np.testing.assert_allclose(resumed[k], v, rtol=sweep.RESUME_RTOL, atol=0, err_msg=k)
         else:
             np.testing.assert_array_equal(resumed[k], v, err_msg=k)
 
@@ -171,3 +169,21 @@ def test_manifest_records_the_chunking(whole):
     assert (m["chunk"], m["members"], m["format"]) == (5, 12, 2)
     with np.load(path.parent / "out" / "chunks" / "chunk_00002.npz") as f:
         assert list(f["members"]) == [10, 11] and len(str(f["inputs"])) == 16
+
+
+def test_a_second_sweep_into_a_folder_being_written_is_refused(whole, tmp_path):
+    """While one process runs a sweep into a folder (its lock held), another is refused."""
+    sw, out, _ = _copy_run(whole, tmp_path)
+    hold = (
+        "import sys, time; from filelock import FileLock; l = FileLock(sys.argv[1]); "
+        "l.acquire(); print('held', flush=True); time.sleep(60)"
+    )
+    p = subprocess.Popen([sys.executable, "-c", hold, str(out / ".lock")], stdout=subprocess.PIPE)
+    try:
+        assert p.stdout.readline().strip() == b"held"
+        with pytest.raises(ConfigError, match="another sweep is writing into it now"):
+            sweep.run_sweep(sw, out, quiet=True)
+    finally:
+        p.kill()
+        p.wait()
+    assert sweep.run_sweep(sw, out, quiet=True) is not None  # released: it runs

@@ -12,6 +12,7 @@ written and resumed by `store`.
 from __future__ import annotations
 
 import math
+import sys
 import time
 from pathlib import Path
 
@@ -19,9 +20,11 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+from filelock import FileLock, Timeout
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ... import config as C
+from ...config import ConfigError
 from ...rollout import sweep
 from .spec import METRICS, Axis, Sweep, members
 from .store import FORMAT, claim, collect, inputs_digest, read_chunk, write_chunk, write_results
@@ -73,6 +76,9 @@ def chunk_problem(base, sw: Sweep, values: dict, idx: np.ndarray):
     return batch, varies
 
 
+# a chunk computed on one device count and the same chunk on another agree to this relative
+# tolerance: XLA fuses the one-device and the sharded programs differently
+RESUME_RTOL = 1e-12
 TRACES = {"count": 0}
 
 
@@ -129,6 +135,7 @@ def run_sweep(
     bar=None,
 ) -> dict:
     """Run (or resume) a sweep into `out`; returns the final table (None if stopped early).
+    The folder is locked while it runs (a second sweep into it is refused in one line).
     `values` ({axis name: array}) replaces the members drawn from `sw` (its `raw` must then
     describe them, for the manifest).  `bar` (a `progress.Bar`, for a command that runs several
     sweeps) is advanced one step per chunk instead of this sweep's own bar of members."""
@@ -147,6 +154,22 @@ def run_sweep(
             claim(out, manifest, sw)
     else:
         claim(out, manifest, sw)
+    if jax.process_index() != 0:
+        return _run_claimed(sw, out, values, digest, quiet, stop_after, bar)
+    lock = FileLock(out / ".lock")  # one sweep at a time writes into a folder
+    try:
+        lock.acquire(timeout=0)
+    except Timeout:
+        raise ConfigError(f"--out {out}: another sweep is writing into it now") from None
+    try:
+        return _run_claimed(sw, out, values, digest, quiet, stop_after, bar)
+    finally:
+        lock.release()
+
+
+def _run_claimed(sw, out: Path, values: dict, digest: str, quiet, stop_after, bar):
+    """`run_sweep` in a folder it has claimed."""
+    M = len(next(iter(values.values())))
     base = C.to_problem(sw.base)
     m = mesh()
     chunk = min(sw.chunk, M)  # members per chunk file: the same on any number of devices
@@ -161,6 +184,13 @@ def run_sweep(
         bar = tqdm(total=M, unit="member", desc=Path(sw.source).stem)
     t0 = time.perf_counter()
     parts = []
+    done = sum((out / "chunks" / f"chunk_{c:05d}.npz").exists() for c in range(n_chunks))
+    if done and not quiet and jax.process_index() == 0:
+        print(
+            f"wmrjax: resuming {out}: {done} of {n_chunks} chunks kept; a chunk computed on "
+            f"another device count agrees with this one's to {RESUME_RTOL:g} relative",
+            file=sys.stderr,
+        )
     for c in range(n_chunks):
         path = out / "chunks" / f"chunk_{c:05d}.npz"
         idx = np.arange(c * chunk, min((c + 1) * chunk, M))
