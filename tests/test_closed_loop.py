@@ -46,12 +46,13 @@ def test_circle_several_laps_across_heading_wrap():
 
 
 def test_jit_equals_no_jit():
+    """The jitted loop is the loop run op by op (eagerly: a second of it, warm-up included)."""
     pb = problem(
         "sinusoid",
-        "sim.duration=3",
+        "sim.duration=1",
         "adaptation.enabled=true",
         "adaptation.jacobian='nn'",
-        "network.warmup=10",
+        "network.warmup=5",
     )
     jitted = run_log(pb)
     with jax.disable_jit():
