@@ -19,7 +19,7 @@ so that a members-last batch of weights (`members`) runs as one network per memb
 `adam` is Adam (Kingma & Ba 2015) with the constants of `optax.adam`, in the paper's folded form
 (its Sec. 2): θ ← θ − α_t m / (√ν + ε̂) with α_t = α √(1 − β₂ᵗ) / (1 − β₁ᵗ) and ε̂ = ε √(1 − β₂ᵗ),
 equal in exact arithmetic to Algorithm 1's α m̂ / (√ν̂ + ε) and one division per weight instead
-of three (optax's numbers to 1e-14 relative; issue 13: float64 divisions are slow).  The
+of three (optax's numbers to 1e-14 relative; float64 divisions are slow).  The
 derivative of √ν is taken as 0 where ν = 0: ν̂ = 0 only when every gradient so far was 0 (an
 input feature exactly 0, the robot at rest), where √ν̂ ∝ |g| has the subgradient 0, and
 `optax.adam`'s ∞ · 0 made a NaN of every gradient through the training (`wmrjax tune`).
@@ -74,7 +74,7 @@ def target(inputs: str, s: Array, s_next: Array, Ts: Array) -> Array:
 def jacobian(model: eqx.nn.MLP, inputs: str, v_c: Array, s: Array, Ts: Array) -> Array:
     """Ĵ = ∂q̂(k+1)/∂v_c (3×2) in the world frame, one forward-mode column per input (under vmap,
     `jax.jacfwd`'s batch of both columns became small batched matrix products that XLA's CPU ran
-    slower; issue 13, benchmarks/RESULTS.md)."""
+    slower; benchmarks/NOTES.md)."""
     f = lambda vc: forward(model, features(inputs, vc, s))  # noqa: E731
     e = [jnp.zeros_like(v_c).at[i].set(1) for i in range(2)]  # the basis, in v_c's shape
     J = stack([jax.jvp(f, (v_c,), (e[i],))[1] for i in range(2)], axis=1)

@@ -3,7 +3,7 @@
 `rk4(f)` and `euler(f)` take a vector field `f(s, t)` and return `step(s, t, dt) -> s_next`.
 The state may be an array or a pytree (the platforms carry a tuple of per-component scalars: in a
 batch each component is then one contiguous array over the members, and XLA's CPU fuses the stages
-without the concatenations a stacked state costs; issue 13, RESULTS.md).
+without the concatenations a stacked state costs; benchmarks/NOTES.md).
 The closed loop holds the wheel torque over each step (a digital velocity loop), so `f` is smooth
 within a step and RK4 keeps its fourth order.
 """

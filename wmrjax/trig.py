@@ -1,4 +1,4 @@
-"""cos θ and sin θ of the robot's heading, in one vectorised evaluation (issue 13).
+"""cos θ and sin θ of the robot's heading, in one vectorised evaluation.
 
 The closed loop takes the cosine and sine of θ and of e_θ about a dozen times a period: T_e
 (Eq. 26), Kanayama's law (Eq. 27), ∂v_c/∂K (Eq. 35), the plant's lifted state

@@ -43,9 +43,9 @@ PATHS = {
     "circle": ("reference.kind=circle", "reference.speed=0.3", "reference.radius=1.5"),
 }
 GAMMA_Y = (1.0, 5.0, 20.0, 80.0)
-SEEDS = (0, 1, 2, 3, 4)  # network seeds of every claim (issue 12: never one seed)
+SEEDS = (0, 1, 2, 3, 4)  # network seeds of every claim (never one seed)
 PAPER_GAINS = (1.0, 120.0, 3.0)
-# the controllers compared at the same kinematic gains (issue 12: one change at a time)
+# the controllers compared at the same kinematic gains (one change at a time)
 CONTROLLERS = {
     "indirect": (),
     "dynamic": ("controller.type=dynamic_nn", "adaptation.enabled=false"),
@@ -55,7 +55,7 @@ CONTROLLERS = {
         "dynamic_nn.network=false",
     ),
 }
-# the protocol variants every claim is checked in (issue 12: a verdict holds in every one tested)
+# the protocol variants every claim is checked in (a verdict holds in every one tested)
 PLATFORMS = {"PD stand-in": "table1", "Pioneer 3-DX": "table1_pioneer3dx"}  # Table 1 claims
 MODEL_ERRORS = (-0.3, 0.3)  # the dynamic-level NN's nominal model: 30 % light, 30 % heavy
 GAIN_GRID = dict(K_x=(0.5, 1.0, 2.0, 4.0), K_y=(10.0, 30.0, 60.0, 120.0), K_theta=(1.0, 3.0, 6.0))
