@@ -42,3 +42,14 @@ def tree_allclose(a, b, rtol=1e-12, atol=1e-12):
     assert len(la) == len(lb)
     for x, y in zip(la, lb):
         np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=rtol, atol=atol)
+
+
+def tables_agree(a: dict, b: dict, rtol: float):
+    """Two sweep tables agree: every float column to rtol, every other column exactly."""
+    for k, v in b.items():
+        if k == "seconds":
+            continue
+        if np.asarray(v).dtype.kind == "f":
+            np.testing.assert_allclose(a[k], v, rtol=rtol, atol=0, err_msg=k)
+        else:
+            np.testing.assert_array_equal(a[k], v, err_msg=k)

@@ -8,7 +8,7 @@ import textwrap
 
 import numpy as np
 import pytest
-from helpers import CONFIGS, ROOT, problem, run_metrics
+from helpers import CONFIGS, ROOT, problem, run_metrics, tables_agree
 
 from wmrjax import ConfigError
 from wmrjax.cli import main
@@ -170,13 +170,7 @@ def test_sharded_over_four_cpu_devices_equals_one_device(tmp_path):
     )
     assert p.returncode == 0, p.stderr[-2000:]
     four = dict(np.load(tmp_path / "four" / "results.npz"))
-    for k, v in one.items():  # every metric, to the tolerance a resume on them states
-        if k == "seconds":
-            continue
-        if np.asarray(v).dtype.kind == "f":
-            np.testing.assert_allclose(four[k], v, rtol=sweep.RESUME_RTOL, atol=0, err_msg=k)
-        else:
-            np.testing.assert_array_equal(four[k], v, err_msg=k)
+    tables_agree(four, one, sweep.RESUME_RTOL)  # every metric, to the tolerance resumes state
     assert json.loads((tmp_path / "four" / "summary.json").read_text())["devices"] == 4
 
 

@@ -10,6 +10,7 @@ import sys
 
 import numpy as np
 import pytest
+from helpers import tables_agree
 from test_sweep import GRID, write_sweep
 
 from wmrjax import ConfigError
@@ -59,13 +60,7 @@ def test_resumed_on_another_device_count_is_the_same_table(whole, tmp_path):
     _on_devices(3, path, out)
     resumed = dict(np.load(out / "results.npz"))
     assert len(resumed["member"]) == 12
-    for k, v in table.items():
-        if k == "seconds":
-            continue
-        if np.asarray(v).dtype.kind == "f":
-            np.testing.assert_allclose(resumed[k], v, rtol=sweep.RESUME_RTOL, atol=0, err_msg=k)
-        else:
-            np.testing.assert_array_equal(resumed[k], v, err_msg=k)
+    tables_agree(resumed, table, sweep.RESUME_RTOL)
 
 
 def _copy_run(whole, tmp_path):
