@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import argparse
 import os
+import socket
 import sys
+import time
 from pathlib import Path
 
 from . import _setup, io, limits
@@ -329,9 +331,6 @@ def _reach(address: str, process_id: int, timeout: int) -> None:
     """Refuse a coordinator address that is malformed, or, for a peer (process_id > 0), one
     that accepts no connection within `timeout` seconds: XLA would end the process with its
     own stack trace after its timeout instead."""
-    import socket
-    import time
-
     host, _, port = address.rpartition(":")
     if not host or not port.isdigit() or not 1 <= int(port) <= 65535:
         raise ConfigError(f"--coordinator {address}: expected host:port with a port 1 … 65535")
