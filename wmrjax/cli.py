@@ -4,11 +4,14 @@ the config has been validated; bad input exits with status 2 and one line on std
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import socket
 import sys
 import time
 from pathlib import Path
+
+import jax
 
 from . import _setup, io, limits
 from .config import ConfigError, keys_markdown, load, parse_override
@@ -305,8 +308,6 @@ def _sweep(args):
                 f"for --num-processes {args.num_processes}"
             )
     if args.distributed:
-        import jax
-
         jax.config.update("jax_cpu_collectives_implementation", "gloo")  # CPU hosts gather
         if args.timeout < 1:
             raise ConfigError(f"--timeout {args.timeout}: expected a positive number of seconds")
@@ -469,8 +470,6 @@ def main(argv=None) -> int:
     """Run one command; the exit status.  A process that has not called `wmrjax.setup()` gets
     its default (float64 and the compilation cache); the `wmrjax` script sets up first, with
     the CPU tuning (`entry`)."""
-    import importlib
-
     args = _parser().parse_args(argv)
     if not _setup.state:
         try:

@@ -15,6 +15,7 @@ through ffmpeg when it is on the PATH.
 from __future__ import annotations
 
 import shutil
+import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -211,8 +212,6 @@ def _gif(images, path, fps: int):
 
 
 def _mp4(images, path, fps: int):
-    import subprocess
-
     h, w, _ = images[0].shape
     cmd = ["ffmpeg", "-loglevel", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgb24",
            "-s", f"{w}x{h}", "-r", str(fps), "-i", "-", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2",
