@@ -6,9 +6,10 @@ from helpers import cfg, run_log
 
 from wmrjax import metrics, robot
 from wmrjax.config import to_problem
+from wmrjax.progress import Bar
 from wmrjax.studies import claims, figures
 from wmrjax.studies.run import simulate
-from wmrjax.studies.study import Study, window_error
+from wmrjax.studies.study import GAMMA_Y, STAGES, Study, window_error
 
 DYN = [
     "controller.type=dynamic_nn",
@@ -90,8 +91,9 @@ def study():
 
 
 def test_claims_report_what_the_runs_measure(study):
+    study.bar = Bar(total=study.pieces(*claims.STAGES))  # the total, known up front
     res = {r["id"]: r for r in claims.check(study)}
-    assert study.bar.done == study.bar.total == claims.pieces()  # the total, known up front
+    assert study.bar.done == study.bar.total
     assert set(res) == {"fig07", "fig08", "table1-mse", "table1-mse-size", "table1-smc", "fig19"}
     # recompute seed 0's disturbance window error from fresh single runs of the same configs,
     # each controller at the same gains (the claim compares one thing at a time)
@@ -197,8 +199,10 @@ def expected_arrays(name, st):
 
 @pytest.mark.parametrize("name", sorted(figures.FIGURES))
 def test_every_figure_plots_the_logged_arrays(study, name, tmp_path):
+    study.bar = Bar(total=study.pieces(*figures.FIGURES[name]["stages"]))
     fig = figures.FIGURES[name]["make"](study)
-    assert study.bar.done == study.bar.total
+    figures.FIGURES[name]["seeds"](study)
+    assert study.bar.done == study.bar.total  # the total, known up front
     for y in expected_arrays(name, study):
         assert _has(fig, y), name
     (png,) = figures.write([name], tmp_path, study)
@@ -262,3 +266,15 @@ def test_two_readings_agree_only_in_sign_and_size():
     assert readings_agree([[1.6, 2.1], [-7.6, 25.7]]) == "depends on the network's reading"
     assert readings_agree([[1.6, 2.1], [9.0, 10.0]]) == "depends on the network's reading"
     assert "a seed diverged" in readings_agree([[1.6, None], [2.0, 2.5]])
+
+
+def test_a_study_plans_its_pieces_before_it_runs():
+    """`Study.pieces` counts each stage and those it reads once, and none already run."""
+    st = Study(SHORT)
+    assert st.pieces("table1_acting") == sum(
+        STAGES[s][0] for s in ("table1_acting", "table1_platforms", "table1", "table1_seeds")
+    )
+    assert st.pieces("disturbance", "trajectories") == 2 + 6 + 1  # the gain grid once
+    st.__dict__["dynamic_gains"] = (1.0, 1.0, 1.0)  # as if run
+    assert st.pieces("disturbance", "trajectories") == 2 + 6
+    assert st.pieces(*figures.LINEAR_STAGES) == 2 * len(GAMMA_Y)

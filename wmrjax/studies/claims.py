@@ -17,7 +17,7 @@ import numpy as np
 
 from .. import io, metrics
 from ..progress import Bar
-from .study import ACTS, CONTROLLERS, MODEL_ERRORS, PAPER_GAINS, PATHS, PLATFORMS, SEEDS, Study
+from .study import ACTS, CONTROLLERS, MODEL_ERRORS, PAPER_GAINS, PATHS, SEEDS, Study
 from .table1 import PAPER_TABLE1
 
 
@@ -237,18 +237,13 @@ def _table(results: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def pieces() -> int:
-    """The progress bar's pieces of `check`: the stages of `Study` it evaluates (the grid of
-    the dynamic-level gains, the controlled comparisons, Table 1 and its seeds on each
-    platform, at the paper's η and at η × ACTS, and Fig. 8's paths at η × ACTS)."""
-    controlled = 2 * (1 + len(MODEL_ERRORS) * (len(CONTROLLERS) - 1)) * (1 + len(PATHS))
-    table1 = 2 + 1 + 2 * (len(PLATFORMS) - 1) + len(PLATFORMS)
-    return 1 + controlled + table1 + 2 * len(PATHS)
+# the stages of `Study` that `check` reads
+STAGES = ("controlled", "dynamic_gains", "table1_platforms", "table1_acting", "paths_acting")
 
 
 def run(study: Study, workdir: Path, quiet: bool = True) -> dict:
     """`wmrjax claims`: every testable claim with its evidence and verdict; DIR/claims.json."""
-    with Bar("claims", quiet, total=pieces()) as study.bar:
+    with Bar("claims", quiet, total=study.pieces(*STAGES)) as study.bar:
         res = check(study)
     io.write_json(
         Path(workdir) / "claims.json",

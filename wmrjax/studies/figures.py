@@ -1,6 +1,6 @@
 """Every figure of the paper's study (Figs. 7, 8, 11–19) from its config, by `wmrjax figures`.
 
-Each entry names its configs, the runs of `study.Study` it draws, the plotting function of
+Each entry names its configs, the stages of `study.Study` it draws, the plotting function of
 `plots` and the paper's claim it illustrates; `write` saves `NAME.png` and a caption `NAME.md`
 saying which config and command made it, what it shows, and which network seed each run it
 draws is, with where that run ranks among the runs of seeds `study.SEEDS` (`seeds`).
@@ -110,8 +110,12 @@ def _seeds_linear(st: Study, gammas=GAMMA_Y) -> list:
     ]
 
 
+# the stages of `Study` a figure reads (`stages`), for its progress bar's total
+LINEAR_STAGES = ("linear_gamma", "linear_gamma_seeds")
+T1_STAGES = ("table1", "table1_seeds")
 FIGURES = {
     "fig07": dict(
+        stages=("disturbance", "controlled"),
         seeds=_seeds_fig07,
         make=_fig07,
         configs="configs/disturbance.toml",
@@ -123,6 +127,7 @@ FIGURES = {
         claim="the dynamic-level NN structure rejects the disturbance much better (Sec. 4)",
     ),
     "fig08": dict(
+        stages=("trajectories", "controlled"),
         seeds=_seeds_fig08,
         make=_fig08,
         configs="configs/table1.toml with the sinusoid, a 3 m square and a 1.5 m circle",
@@ -133,6 +138,7 @@ FIGURES = {
         "dynamic-level NN with gains tuned for a line (Sec. 4)",
     ),
     "fig11": dict(
+        stages=LINEAR_STAGES,
         seeds=_seeds_linear,
         make=lambda st: plots.fig11_linear_tuning(_linear(st)),
         configs=f"configs/table1.toml on a linear reference (heading 0, 0.3 m/s), γ_y ∈ {GAMMA_Y}",
@@ -140,6 +146,7 @@ FIGURES = {
         claim="γ is chosen on a linear reference for fast, smooth response and small inputs",
     ),
     "fig12": dict(
+        stages=LINEAR_STAGES,
         seeds=_seeds_linear,
         make=lambda st: plots.fig12_linear_velocities(_linear(st)),
         configs="as fig11",
@@ -147,6 +154,7 @@ FIGURES = {
         claim="the velocities show the control effort each γ asks for",
     ),
     "fig13": dict(
+        stages=LINEAR_STAGES,
         seeds=lambda st: _seeds_linear(st, (20.0,)),
         make=lambda st: plots.fig13_linear_errors({"γ = (1, 20, 1)": st.linear_gamma[20.0]["log"]}),
         configs="as fig11, γ = (1, 20, 1)",
@@ -154,6 +162,7 @@ FIGURES = {
         claim="very good tracking on the linear reference",
     ),
     "fig14": dict(
+        stages=T1_STAGES,
         seeds=_seeds_t1,
         make=lambda st: plots.fig14_sinusoid_paths(_t1(st)),
         configs="configs/table1.toml",
@@ -161,6 +170,7 @@ FIGURES = {
         claim="the NN-adaptive controller tracks the sinusoid better",
     ),
     "fig15": dict(
+        stages=T1_STAGES,
         seeds=_seeds_t1,
         make=lambda st: plots.fig15_sinusoid_errors(_t1(st)),
         configs="configs/table1.toml",
@@ -168,6 +178,7 @@ FIGURES = {
         claim="x and y improve; θ has a longer transient (on the robot: odometry)",
     ),
     "fig16": dict(
+        stages=T1_STAGES,
         seeds=_seeds_t1,
         make=lambda st: plots.fig16_sinusoid_velocities(_t1(st)),
         configs="configs/table1.toml",
@@ -175,6 +186,7 @@ FIGURES = {
         claim="adaptive: less u, more ω (Table 1)",
     ),
     "fig17": dict(
+        stages=T1_STAGES,
         seeds=_seeds_t1,
         make=lambda st: plots.fig17_gains(_t1(st)),
         configs="configs/table1.toml",
@@ -182,6 +194,7 @@ FIGURES = {
         claim="the gains adapt online",
     ),
     "fig18": dict(
+        stages=T1_STAGES,
         seeds=_seeds_t1,
         make=lambda st: plots.fig18_trajectory_error(_t1(st)),
         configs="configs/table1.toml",
@@ -189,6 +202,7 @@ FIGURES = {
         claim="a highly reduced trajectory error",
     ),
     "fig19": dict(
+        stages=T1_STAGES,
         seeds=_seeds_t1,
         make=lambda st: plots.fig19_psd(_t1(st), 1.0 / st.table1["config"].sim.control_period),
         configs="configs/table1.toml",
@@ -229,8 +243,10 @@ def write(names, out: Path, study: Study) -> list[Path]:
 
 def run(study: Study, workdir: Path, only=None, quiet: bool = True) -> dict:
     """`wmrjax figures`: every figure (or those named) with its caption, into workdir."""
-    with Bar("figures", quiet) as study.bar:
-        return dict(paths=write(only or list(FIGURES), Path(workdir), study))
+    names = only or list(FIGURES)
+    total = study.pieces(*(s for n in names for s in FIGURES[n]["stages"]))
+    with Bar("figures", quiet, total=total) as study.bar:
+        return dict(paths=write(names, Path(workdir), study))
 
 
 def report(res: dict) -> str:

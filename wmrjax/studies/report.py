@@ -199,8 +199,8 @@ def run(
             t1 = T.table1(cfg, bar=bar, scales=p["scales"], seeds=p["seeds"])
             t1.pop("logs")
             tables[plat] = dict(t1, reading=cfg.network.inputs)
-    study = Study(p["sets"], bar=Bar("claims", quiet, total=C.pieces()))
-    with study.bar:
+    study = Study(p["sets"])
+    with Bar("claims", quiet, total=study.pieces(*C.STAGES)) as study.bar:
         claimed = C.check(study)
     n = len(p["seeds"])
     f, g = findings(tables, cmd, n), _strongest(tables, cmd, n)

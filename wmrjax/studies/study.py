@@ -17,6 +17,7 @@ shortened (`sim.duration=10`) for tests or changed in one line.
 
 from __future__ import annotations
 
+import functools
 import itertools
 from functools import cached_property
 from pathlib import Path
@@ -71,6 +72,26 @@ def _dynamic(gains) -> tuple:
     return (*CONTROLLERS["dynamic"], _gains(gains))
 
 
+# each stage of `Study`: (the progress bar's pieces it runs itself, the stages it reads)
+STAGES: dict[str, tuple[int, tuple[str, ...]]] = {}
+
+
+def stage(pieces: int, *reads: str):
+    """A cached stage of `Study` that runs `pieces` pieces and reads the stages `reads`."""
+
+    def wrap(f):
+        STAGES[f.__name__] = (pieces, reads)
+
+        @functools.wraps(f)
+        def counted(self):
+            self.bar.expect(pieces)
+            return f(self)
+
+        return cached_property(counted)
+
+    return wrap
+
+
 @eqx.filter_jit
 def grid_mse(pb, K):
     """The MSE of pb at each row of K (M, 3) as its initial gains, in one sweep."""
@@ -93,6 +114,21 @@ class Study:
         self.bar.step()
         return out
 
+    def pieces(self, *stages: str) -> int:
+        """The pieces the named stages and those they read will run, less the stages this study
+        has run already: a progress bar's total, known before they start."""
+        todo: set = set()
+
+        def visit(name):
+            if name not in todo and name not in self.__dict__:
+                todo.add(name)
+                for r in STAGES[name][1]:
+                    visit(r)
+
+        for name in stages:
+            visit(name)
+        return sum(STAGES[name][0] for name in todo)
+
     def cfg(self, name: str, *extra) -> C.Config:
         return C.load(self.configs / f"{name}.toml", [*self.sets, *extra])
 
@@ -100,30 +136,27 @@ class Study:
         sets = "".join(f" --set {s}" for s in self.sets)
         return f"wmrjax {what}{sets}"
 
-    @cached_property
+    @stage(2)
     def table1(self) -> dict:
         """Fixed gains and NN-adaptive on the sinusoid (Figs. 14–19, Table 1)."""
         cfg = self.cfg("table1")
-        self.bar.expect(2)
         return dict(
             fixed=self._run(self.cfg("table1", "adaptation.enabled=false")),
             adaptive=self._run(cfg),
             config=cfg,
         )
 
-    @cached_property
+    @stage(len(GAMMA_Y))
     def linear_gamma(self) -> dict:
         """The adaptive run on a linear reference for several γ_y (Figs. 11–13)."""
-        self.bar.expect(len(GAMMA_Y))
         return {
             g: self._run(self.cfg("table1", *LINEAR, f"adaptation.gamma=[1.0, {g}, 1.0]"))
             for g in GAMMA_Y
         }
 
-    @cached_property
+    @stage(len(GAMMA_Y))
     def linear_gamma_seeds(self) -> dict:
         """The MSE of `linear_gamma`'s runs for every seed of `SEEDS`: {γ_y: [per seed]}."""
-        self.bar.expect(len(GAMMA_Y))
         return {
             g: [
                 r["metrics"]["mse"]
@@ -134,22 +167,20 @@ class Study:
             for g in GAMMA_Y
         }
 
-    @cached_property
+    @stage(1)
     def dynamic_gains(self) -> tuple:
         """Kinematic gains of the dynamic-level NN controller: the best of a grid on the linear
         reference (MSE), then held fixed."""
         grid = np.array(list(itertools.product(*GAIN_GRID.values())))
         pb = C.to_problem(self.cfg("table1", *LINEAR, *_dynamic((1.0, 1.0, 1.0))))
-        self.bar.expect(1)
         mse = np.asarray(grid_mse(pb, jnp.asarray(grid, pb.gains.K0.dtype)))
         self.bar.step()
         mse = np.where(np.isfinite(mse), mse, np.inf)
         return tuple(float(k) for k in grid[int(np.argmin(mse))])
 
-    @cached_property
+    @stage(2, "dynamic_gains")
     def disturbance(self) -> dict:
         """Fig. 7: both controllers under the disturbance pulse of configs/disturbance.toml."""
-        self.bar.expect(2)
         return dict(
             indirect=self._run(self.cfg("disturbance")),
             dynamic=self._run(self.cfg("disturbance", *_dynamic(self.dynamic_gains))),
@@ -165,7 +196,7 @@ class Study:
             out[path] = [r["metrics"]["mse"] for r in runs]
         return out
 
-    @cached_property
+    @stage(2 * (1 + len(MODEL_ERRORS) * (len(CONTROLLERS) - 1)) * (1 + len(PATHS)), "dynamic_gains")
     def controlled(self) -> dict:
         """Figs. 7 and 8 as controlled comparisons: every controller of `CONTROLLERS` at the
         same kinematic gains, the paper's and the dynamic-level NN's linear-grid set, with the
@@ -174,8 +205,6 @@ class Study:
         [per seed]}}}, a case being "disturbance" (its window error) or a path of Fig. 8 (its
         MSE); the indirect controller has no model, so its runs are shared."""
         out, gain_sets = {}, (PAPER_GAINS, self.dynamic_gains)
-        runs = len(gain_sets) * (1 + len(MODEL_ERRORS) * (len(CONTROLLERS) - 1))
-        self.bar.expect(runs * (1 + len(PATHS)))
         for gains in gain_sets:
             indirect = self._cases(gains, CONTROLLERS["indirect"])
             for err in MODEL_ERRORS:
@@ -186,12 +215,11 @@ class Study:
                 }
         return out
 
-    @cached_property
+    @stage(2 * (len(PLATFORMS) - 1), "table1", "table1_seeds")
     def table1_platforms(self) -> dict:
         """The Table 1 protocol on each platform of `PLATFORMS`: {label: dict(fixed=run,
         seeds=[adaptive run per seed of `SEEDS`], config)}."""
         out = {}
-        self.bar.expect(2 * (len(PLATFORMS) - 1))
         for label, name in PLATFORMS.items():
             if name == "table1":
                 fixed, seeds = self.table1["fixed"], self.table1_seeds
@@ -205,23 +233,21 @@ class Study:
         """The override that scales cfg's η by `ACTS`."""
         return "adaptation.eta=[" + ", ".join(f"{e * ACTS!r}" for e in cfg.adaptation.eta) + "]"
 
-    @cached_property
+    @stage(len(PLATFORMS), "table1_platforms")
     def table1_acting(self) -> dict:
         """`table1_platforms` with the adaptive runs at η × ACTS (the same fixed runs)."""
         out = {}
-        self.bar.expect(len(PLATFORMS))
         for label, name in PLATFORMS.items():
             base = self.table1_platforms[label]
             cfg = self.cfg(name, self.acting(base["config"]))
             out[label] = dict(fixed=base["fixed"], seeds=self._runs(cfg, SEEDS), config=cfg)
         return out
 
-    @cached_property
+    @stage(2 * len(PATHS), "dynamic_gains")
     def paths_acting(self) -> dict:
         """Fig. 8's paths for the indirect controller at η × ACTS, at the gain sets of
         `controlled`: {gains: {path: [MSE per seed]}}."""
         out, gain_sets = {}, (PAPER_GAINS, self.dynamic_gains)
-        self.bar.expect(len(gain_sets) * len(PATHS))
         for gains in gain_sets:
             out[gains] = {}
             for path, psets in PATHS.items():
@@ -230,17 +256,15 @@ class Study:
                 out[gains][path] = [r["metrics"]["mse"] for r in runs]
         return out
 
-    @cached_property
+    @stage(1)
     def table1_seeds(self) -> list:
         """The Table 1 adaptive run for every seed of `SEEDS` (the fixed run has no seed)."""
-        self.bar.expect(1)
         return self._runs(self.cfg("table1"), SEEDS)
 
-    @cached_property
+    @stage(2 * len(PATHS), "dynamic_gains")
     def trajectories(self) -> dict:
         """Fig. 8: both controllers on the sinusoid, the square and the circle."""
         out = {}
-        self.bar.expect(2 * len(PATHS))
         for name, sets in PATHS.items():
             out[name] = dict(
                 indirect=self._run(self.cfg("table1", *sets)),

@@ -60,7 +60,7 @@ def initial_theta(cfg: C.Config, params) -> dict:
     out = {}
     for name in params:
         v = _value(base, name)
-        ok, why = C.traced(name, base)
+        ok, why = C.acts(name, base)
         if not ok:
             raise C.ConfigError(f"{cfg.source}: [tune] params: {name} {why}, so it is not tuned")
         th = _to_theta(name, v)
@@ -248,7 +248,7 @@ def run(cfg: C.Config, workdir: Path, quiet: bool = True) -> dict:
     initial_theta(cfg, cfg.tune.params)  # refuse starting values outside the domain early
     workdir = Path(workdir)
     print(f"{cfg.source}: tuning {', '.join(cfg.tune.params)} for {cfg.tune.steps} steps")
-    with Bar("tune", quiet) as bar:
+    with Bar("tune", quiet, total=pieces(cfg.tune)) as bar:
         res = tune(cfg, bar)
     io.write_json(workdir / "tune.json", dict(res, config=cfg.source, provenance=io.provenance()))
     io.write_figure(workdir / "loss.png", plots.loss_curve(res["history"]))
