@@ -89,10 +89,11 @@ def test_planted_protocol_is_recovered_and_a_rerun_resumes(tmp_path):
 
 def test_no_fit_is_said_and_the_nearest_shown(tmp_path):
     path = _file(tmp_path, [5.0, 1.0, 1.0])  # an MSE of 5 m² no member comes near
-    bar = Bar()
-    res = K.calibrate(K.load(path), tmp_path / "out", bar)
+    cal = K.load(path)
+    bar = Bar(total=K.pieces(cal))  # the search and prediction chunks, the refinement steps
+    res = K.calibrate(cal, tmp_path / "out", bar)
     assert res["fitting"] == 0 and res["protocols"]
-    assert bar.done == bar.total > 0  # the search and prediction chunks, the refinement steps
+    assert bar.done == bar.total > 0
     assert "No protocol in this family fits" in K.markdown(res)
 
 

@@ -78,3 +78,19 @@ def test_explicit_options_come_all_three_or_none(tmp_path, capsys):
     assert main(argv) == 2
     assert "--process-id 2: expected 0 … 1" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
+
+
+def test_a_missing_peer_ends_process_0_in_one_line_at_the_timeout(tmp_path):
+    """Process 0 of two, its peer never started: one line and exit 2 at --timeout, not XLA's
+    abort at its own."""
+    path = write_sweep(tmp_path, GRID)
+    env = dict(os.environ, WMRJAX_CPU_DEVICES="1", JAX_PLATFORMS="cpu")
+    env.pop("XLA_FLAGS", None)
+    argv = [sys.executable, "-m", "wmrjax.cli", "sweep", str(path), "--out", str(tmp_path / "o")]
+    argv += ["--quiet", "--distributed", "--coordinator", f"127.0.0.1:{_free_port()}"]
+    argv += ["--num-processes", "2", "--process-id", "0", "--timeout", "3"]
+    p = subprocess.run(argv, env=env, cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2, p.stderr[-2000:]
+    assert p.stderr.startswith("wmrjax: error: --distributed: could not join 127.0.0.1:")
+    assert p.stderr.count("\n") == 1 and "within 3 s" in p.stderr, p.stderr[-2000:]
+    assert not (tmp_path / "o").exists()

@@ -47,6 +47,11 @@ def _file(tmp_path, name="afile"):
     return p
 
 
+def _dangling(t):
+    (t / "gone").symlink_to(t / "nowhere")
+    return t / "gone"
+
+
 def _folder(p):
     p.mkdir()
     return p
@@ -56,6 +61,7 @@ OUT_CASES = {
     "out is a file": (lambda t: ["--out", str(_file(t))], "is a file"),
     "out under a file": (lambda t: ["--out", str(_file(t) / "sub")], "which is a file"),
     "out name too long": (lambda t: ["--out", str(t / ("n" * 300))], "too long"),
+    "out a link to nothing": (lambda t: ["--out", str(_dangling(t))], "symbolic link to nothing"),
 }
 COMMANDS = {
     "run": ["run", LINEAR],
@@ -139,6 +145,8 @@ SET_CASES = {
     "disturbance start after end": ("disturbance.start=5.0", "[disturbance] end: expected"),
     "duration too long": ("sim.duration=1e12", "[sim] duration"),
     "log beyond memory": ("sim.duration=1e9", "of memory"),
+    "substeps beyond memory": ("sim.substeps=10000000000", "[sim] substeps: needs about"),
+    "a 300-digit duration": ("sim.duration=1e300", "1e+301 periods (+ 0 warm-up)"),
 }
 
 
@@ -153,6 +161,12 @@ def test_tuning_a_key_without_effect_refused(tmp_path, monkeypatch, capsys):
     argv = ["tune", str(CONFIGS / "tune.toml"), "--out", str(tmp_path / "o")]
     argv += ["--set", 'tune.params=["adaptation.eta"]', "--set", "adaptation.enabled=false"]
     _refused(argv, tmp_path, monkeypatch, capsys, "[tune] params: adaptation.eta has no effect")
+
+
+def test_tuning_the_wheel_radius_without_a_torque_limit_refused(tmp_path, monkeypatch, capsys):
+    argv = ["tune", str(CONFIGS / "tune.toml"), "--out", str(tmp_path / "o")]
+    argv += ["--set", 'tune.params=["robot.wheel_radius"]']
+    _refused(argv, tmp_path, monkeypatch, capsys, "robot.wheel_radius has no effect without")
 
 
 def _study_file(tmp_path, name, text):
@@ -363,3 +377,17 @@ def test_distributed_and_calibrate_options_refused_in_one_line(tmp_path, monkeyp
         str(tmp_path / "c"),
     ]
     _refused(argv, tmp_path, monkeypatch, capsys, "two or more values")
+
+
+def test_a_study_folder_damaged_inside_refused_before_compute(tmp_path, monkeypatch, capsys):
+    """calibrate's last sweep and robustness's folder are checked before the first runs."""
+    from wmrjax.studies import calibrate
+
+    cal = calibrate.load(CONFIGS / "calibrate.toml")
+    ts, T = cal.cells[-1][:2]
+    (tmp_path / "c" / "predict" / f"Ts{ts:g}_T{T:g}" / "results.npz").mkdir(parents=True)
+    argv = ["calibrate", str(CONFIGS / "calibrate.toml"), "--out", str(tmp_path / "c")]
+    _refused(argv, tmp_path, monkeypatch, capsys, "results.npz is a folder")
+    _file(_folder(tmp_path / "r"), "notes.txt")
+    argv = ["robustness", str(CONFIGS / "robustness.toml"), "--out", str(tmp_path / "r")]
+    _refused(argv, tmp_path, monkeypatch, capsys, "which this study does not write")

@@ -130,6 +130,29 @@ def test_a_damaged_manifest_is_refused_in_one_line(whole, tmp_path, capsys, dama
     assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
 
 
+@pytest.mark.parametrize(
+    "damage",
+    ["results.npz", "chunks/chunk_00001.npz", "chunks"],
+)
+def test_a_folder_where_a_file_goes_is_refused_before_compute(whole, tmp_path, capsys, damage):
+    path, _ = whole
+    out = tmp_path / "out"
+    shutil.copytree(path.parent / "out", out)
+    target = out / damage
+    if target.is_dir():  # chunks as a file
+        shutil.rmtree(target)
+        target.write_text("x")
+    else:
+        target.unlink()
+        target.mkdir()
+    before = sorted(str(p) for p in out.rglob("*"))
+    assert main(["sweep", str(path), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("wmrjax: error: ") and err.count("\n") == 1
+    assert damage.split("/")[-1] in err and ("is a folder" in err or "is a file" in err)
+    assert sorted(str(p) for p in out.rglob("*")) == before
+
+
 def test_the_digest_is_content_not_path_text(whole, tmp_path, monkeypatch):
     path, _ = whole
     d = sweep.load_sweep(path).digest()

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from helpers import CONFIGS, cfg, period_jit, run_log
 
-from wmrjax.config import to_problem
+from wmrjax.config import ConfigError, to_problem
 from wmrjax.progress import Bar
 from wmrjax.rollout import run
 from wmrjax.studies import robustness, tune
@@ -156,9 +156,9 @@ def test_robustness_study_has_one_row_per_controller(tmp_path):
     p = tmp_path / "robustness.toml"
     p.write_text(text)
     st = robustness.load(p)
-    bar = Bar()
+    bar = Bar(total=robustness.pieces(st))  # tuning steps, the gain grid, each sweep chunk
     res = robustness.run_study(st, tmp_path / "out", bar=bar)
-    assert bar.done == bar.total > 5  # tuning steps, the gain grid, a chunk per controller
+    assert bar.done == bar.total > 5
     assert list(res["summary"]) == list(robustness.CONTROLLERS)
     rows = [line for line in res["markdown"].splitlines() if line.startswith("| ")][1:]
     assert len(rows) == 5
@@ -167,6 +167,14 @@ def test_robustness_study_has_one_row_per_controller(tmp_path):
     for name in robustness.CONTROLLERS[1:]:
         np.testing.assert_array_equal(t[name]["robot.mass"], t["paper fixed gains"]["robot.mass"])
     assert (tmp_path / "out" / "robustness.png").stat().st_size > 10_000
+    robustness.check_folder(st, tmp_path / "out")  # its own folder: resumed, not refused
+    other = robustness.load(p, samples=4)
+    with pytest.raises(ConfigError, match="holds a robustness study of other settings"):
+        robustness.check_folder(other, tmp_path / "out")
+    (tmp_path / "out" / "notes.txt").write_text("mine")
+    with pytest.raises(ConfigError, match="holds 'notes.txt', which this study does not write"):
+        robustness.check_folder(st, tmp_path / "out")
+    (tmp_path / "out" / "notes.txt").unlink()
     csv = (tmp_path / "out" / "robustness.csv").read_text().splitlines()
     assert len(csv) == 1 + 5 * 8 * 5  # controllers × draws × network seeds
     # each draw under each network seed 0-4, and each statistic is its spread over the seeds

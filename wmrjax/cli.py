@@ -9,8 +9,6 @@ import os
 import sys
 from pathlib import Path
 
-import jax
-
 from . import _setup, io, limits
 from .config import ConfigError, config_markdown, load, parse_override, shipped
 
@@ -356,23 +354,9 @@ def _sweep(args):
                 f"for --num-processes {args.num_processes}"
             )
     if args.distributed:
-        jax.config.update("jax_cpu_collectives_implementation", "gloo")  # CPU hosts gather
-        if args.timeout < 1:
-            raise ConfigError(f"--timeout {args.timeout}: expected a positive number of seconds")
-        kw = dict(zip(("coordinator_address", "num_processes", "process_id"), explicit))
-        kw = {k: v for k, v in kw.items() if v is not None}
-        where = args.coordinator or "the cluster's coordinator"
-        if args.coordinator is not None:
-            from .studies.sweep.engine import reach
+        from .studies.sweep.engine import join
 
-            reach(args.coordinator, args.process_id, args.timeout)
-        try:
-            jax.distributed.initialize(**kw, initialization_timeout=args.timeout)
-        except Exception as e:  # JAX raises ValueError or RuntimeError, XLA its own errors
-            first = (str(e).strip().splitlines() or [e.__class__.__name__])[0][:200]
-            raise ConfigError(
-                f"--distributed: could not join {where} within {args.timeout} s ({first})"
-            ) from None
+        join(args.coordinator, args.num_processes, args.process_id, args.timeout)
     from .studies.sweep import load_sweep
 
     return load_sweep(args.config)

@@ -50,8 +50,12 @@ def _creatable(path: Path, flag: str, shown: Path):
 
 def check_folder(path: Path, flag: str = "--out") -> None:
     """Refuse (ConfigError, one line) an output folder that could not be written: an existing
-    file, one under a file, an unwritable place, a name too long, a symlink loop."""
+    file, one under a file, an unwritable place, a name too long, a symlink loop or one to
+    nothing."""
     p = _resolved(path, flag)
+    for up in (Path(os.path.abspath(path)), *Path(os.path.abspath(path)).parents):
+        if up.is_symlink() and not up.exists():
+            raise ConfigError(f"{flag} {path}: {up} is a symbolic link to nothing")
     if p.exists() and not p.is_dir():
         raise ConfigError(f"{flag} {path}: is a file (expected a folder)")
     _creatable(p, flag, path)

@@ -7,9 +7,11 @@ instead computes both from one Cody & Waite reduction (1980),
     n = round(x · 2/π),  r = x − n (P₁ + P₂ + P₃) ∈ [−π/4, π/4],
 with π/2 split so that n P₁ and n P₂ are exact for |n| < 2²⁰ (|x| < 1.6e6 rad), then Taylor
 series of sin r and cos r to r¹⁷ and r¹⁸, and the quadrant n mod 4.  It is within 2 ulp of the C
-library for |x| ≤ 1e7 (tests/test_trig.py); ±∞ and NaN give NaN; the derivative is a custom
-JVP; the series is its own `jax.jit`, so a program lowers it once per shape.  The speed it
-gives is measured in benchmarks/RESULTS.md.  In float32 it is `jnp.cos` and `jnp.sin`.
+library for |x| ≤ 1e7 rad, 1.6 million turns (tests/test_trig.py); beyond, its error grows with
+|x| (a library fallback there would change how XLA fuses every sweep, and its last bits); ±∞ and
+NaN give NaN; the derivative is a custom JVP; the series is its own `jax.jit`, so a program
+lowers it once per shape.  The speed it gives is measured in benchmarks/RESULTS.md.  In float32
+it is `jnp.cos` and `jnp.sin`.
 """
 
 from __future__ import annotations

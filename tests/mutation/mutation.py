@@ -1,5 +1,6 @@
-"""Mutation testing of the core modules: plausible slips applied one at a time, each run
-against the test suite, to measure whether the tests would catch a wrong implementation.
+"""Mutation testing of the core modules and the study code that makes numbers (calibrate, the
+sweep store): plausible slips applied one at a time, each run against the test suite, to
+measure whether the tests would catch a wrong implementation.
 
     python tests/mutation/mutation.py                  # every mutant
     python tests/mutation/mutation.py --only 3 17      # some of them (numbers as listed)
@@ -88,6 +89,17 @@ MUTANTS = [
     ("rollout", "smc_u=acc.smc_u + jnp.abs(v_c[0]),", "smc_u=acc.smc_u + jnp.abs(v_made[0]),", "SMC_u of the command made, not sent"),
     ("dynamic_nn", "+ c.K_Z * (Z + c.Z_M) * e_c", "- c.K_Z * (Z + c.Z_M) * e_c", "sign of the robustifying term"),
     ("platform", "(r.m * (1.0 + error), r.I_c * (1.0 + error))", "(r.m * (1.0 - error), r.I_c * (1.0 - error))", "nominal model heavy, not light"),
+    ("platform", "/ th[0] + d[0]", "/ th[0]", "velocity-input platform: disturbance dropped from u̇"),
+    ("platform", "w_dot = (-th[4] * u * w - th[5] * w", "w_dot = (th[4] * u * w - th[5] * w", "velocity-input platform: sign of θ5 u ω"),
+    ("platform", "d = scale * disturbance_at(t, self.disturbance)", "d = disturbance_at(t, self.disturbance)", "velocity-input platform: disturbance not divided by M̄"),
+    ("platform", "A * (Ts / self.theta[:2])[None]", "A * (Ts * self.theta[:2])[None]", "velocity-input platform: Eq. 52 × θ instead of ÷ θ"),
+    ("platform", "model.theta.at[:2].multiply(1.0 + error)", "model.theta.at[:2].multiply(1.0 - error)", "velocity-input nominal model heavy, not light"),
+    ("platform", "jnp.clip(v_c[1], -r.w_max, r.w_max)", "jnp.clip(v_c[1], -r.u_max, r.u_max)", "ω command limited by u_max"),
+    ("jacobians", "model = pb.platform.nominal(self.error)", "model = pb.platform.nominal(0.0 * self.error)", "nominal source ignores its model error"),
+    ("studies/calibrate", "d = np.sum(r**2, -1)", "d = np.sum(r, -1)", "calibrate: misfit of signed log ratios"),
+    ("studies/calibrate", "better = np.isfinite(d) & (d < best_d)", "better = np.isfinite(d)", "calibrate: refinement keeps the last step, not the best"),
+    ("studies/sweep/store", 'elif str(res["inputs"]) != inputs:', "elif False:", "sweep store: a chunk of other inputs kept"),
+    ("studies/sweep/store", "cols[a.name] = v * (b[a.index] if isinstance(b, tuple) else b)", "cols[a.name] = v", "sweep store: a relative axis' column holds its multiplier"),
 ]
 # fmt: on
 
@@ -97,13 +109,21 @@ COVERS = {
     "controllers": ["test_closed_loop.py", "test_jacobians.py", "test_equations.py"],
     "integrators": ["test_plant.py"],
     "references": ["test_references.py", "test_equations.py"],
-    "platform": ["test_equations.py", "test_plant.py", "test_closed_loop.py", "test_jacobians.py"],
+    "platform": [
+        "test_equations.py",
+        "test_plant.py",
+        "test_closed_loop.py",
+        "test_jacobians.py",
+        "test_platforms.py",
+    ],
     "adaptation": ["test_adaptation.py", "test_equations.py", "test_jacobians.py"],
-    "jacobians": ["test_jacobians.py"],
+    "jacobians": ["test_jacobians.py", "test_platforms.py"],
     "direct_model": ["test_adaptation.py", "test_jacobians.py"],
     "dynamic_nn": ["test_equations.py", "test_study.py"],
     "metrics": ["test_metrics.py", "test_equations.py"],
     "rollout": ["test_closed_loop.py", "test_equations.py"],
+    "studies/calibrate": ["test_calibrate.py"],
+    "studies/sweep/store": ["test_sweep_integrity.py", "test_sweep.py"],
 }
 SKIP = ["--ignore=tests/test_golden.py"]
 
@@ -164,7 +184,7 @@ test files first, then the whole suite)."""
 def report(results: list[dict]) -> str:
     killed = sum(r["killed"] for r in results)
     lines = [
-        "# Mutation testing of the core modules",
+        "# Mutation testing of the core modules and the study code",
         "",
         "Made by `python tests/mutation/mutation.py` (see its docstring: each mutant against the",
         "default test command without the golden record, `tests/test_golden.py`).",

@@ -48,6 +48,25 @@ def traced(name: str, pb) -> tuple[bool, str]:
     return True, ""
 
 
+def acts(name: str, pb) -> tuple[bool, str]:
+    """(the run's outcome depends on it, why not): `traced`, and no key whose effect cancels in
+    this Problem: the wheel radius R without a torque limit (the loop's torque B̄⁻¹ τ̄ and the
+    robot's input B̄ τ cancel it, Eq. 24–29), a torque key on a platform that takes v_c."""
+    ok, why = traced(name, pb)
+    if not ok:
+        return ok, why
+    torques = name in ("robot.wheel_radius", "robot.torque_limit")
+    if torques and pb.platform.kind == "velocity_input":
+        return False, "has no effect on the velocity-input platform (it takes v_c, no torques)"
+    limited = bool(jnp.any(jnp.isfinite(leaf(pb, "platform.robot.tau_max"))))
+    if name == "robot.wheel_radius" and not limited:
+        return False, (
+            "has no effect without a finite robot.torque_limit (R cancels between the loop's "
+            "torque and the robot's input matrix, Eq. 24–29)"
+        )
+    return True, ""
+
+
 POSITIVE = (positive, all_positive, nonneg)
 
 

@@ -281,6 +281,20 @@ def predict(cal: Calibration, cfg: C.Config, ts, T, values: dict, out: Path, bar
     return _numbers(table).reshape(k, E, S, 3)
 
 
+def _refined(cs, k: int) -> int:
+    """The progress bar's pieces of one cell's refinement and prediction from k protocols."""
+    return cs.refine_steps + 1 + sweep.chunks(cs.chunk, k * len(cs.etas) * len(cs.seeds))
+
+
+def pieces(cal: Calibration) -> int:
+    """The progress bar's pieces of `calibrate`: each search chunk, then the refinement steps
+    and prediction chunks of each cell refined (a cell refined from fewer protocols, or none,
+    steps what it does not run)."""
+    cs = cal.section
+    refined = min(cs.refine_cells, len(cal.cells)) * _refined(cs, cs.keep)
+    return len(cal.cells) * sweep.chunks(cs.chunk, cs.samples) + refined
+
+
 def calibrate(cal: Calibration, out: Path, bar: Bar | None = None) -> dict:
     cs, bar = cal.section, bar or Bar()
     found = search(cal, out, bar)
@@ -289,9 +303,12 @@ def calibrate(cal: Calibration, out: Path, bar: Bar | None = None) -> dict:
     for c in order[: cs.refine_cells]:
         f = found[c]
         if not np.isfinite(np.min(f["d"])):
+            bar.step(_refined(cs, cs.keep) if bar.planned else 0)
             continue
         best = np.argsort(f["d"])[: cs.keep]
         best = best[np.isfinite(f["d"][best])]
+        if bar.planned:
+            bar.step(_refined(cs, cs.keep) - _refined(cs, len(best)))
         start = {n: v[best] for n, v in f["values"].items()}
         fixed, adaptive = cal.cells[c][2], cal.cells[c][3]
         r = refine(cal, fixed, f["ts"], f["T"], start, bar)
@@ -522,8 +539,11 @@ def run(cal: Calibration, workdir: Path, quiet: bool = False, figure: Path | Non
     """`wmrjax calibrate`: DIR/calibration.json and DIR/calibration.md, the sweeps under
     DIR/search/ and DIR/predict/ (rerunning the same command resumes them)."""
     workdir = Path(workdir)
+    for ts, T, _, _ in cal.cells:  # the sweeps' folders, before any of them runs
+        for stage in ("search", "predict"):
+            sweep.check_paths(workdir / stage / _label(ts, T), cal.source)
     t0 = time.perf_counter()
-    with Bar("calibrate", quiet) as bar:
+    with Bar("calibrate", quiet, total=pieces(cal)) as bar:
         res = calibrate(cal, workdir, bar)
     res["seconds"] = time.perf_counter() - t0
     md = markdown(res)

@@ -23,7 +23,8 @@ from .. import io, limits
 from ..config import ConfigError
 from ..progress import Bar
 from . import sweep
-from .study import Study, over_seeds
+from .study import STAGES, Study, over_seeds
+from .tune import pieces as tune_pieces
 from .tune import tune
 
 FACTORS = {  # uncertainty key -> (config key, relative)
@@ -192,8 +193,8 @@ def _axes(st: Robustness) -> tuple:
     return tuple(axes)
 
 
-def gains(st: Robustness, bar: Bar | None = None) -> dict:
-    """The tuned fixed gains and the dynamic-level NN's linear-tuned gains."""
+def _nominal(st: Robustness) -> C.Config:
+    """The fixed-gain config whose gains `tune` tunes (from the paper's)."""
     nominal = C.load(
         st.base, [*st.sets, "adaptation.enabled=false", "controller.gains=[1.0, 120.0, 3.0]"]
     )
@@ -209,18 +210,71 @@ def gains(st: Robustness, bar: Bar | None = None) -> dict:
             initial_poses=(),
         ),
     )
-    tuned = tuple(tune(nominal, bar)["tuned"]["controller.gains"])
+    return nominal
+
+
+def gains(st: Robustness, bar: Bar | None = None) -> dict:
+    """The tuned fixed gains and the dynamic-level NN's linear-tuned gains."""
+    tuned = tuple(tune(_nominal(st), bar)["tuned"]["controller.gains"])
     dyn = Study(st.sets, configs=st.base.parent, bar=bar).dynamic_gains
     return {"tuned fixed gains": tuned, "dynamic-level NN": dyn}
+
+
+def pieces(st: Robustness) -> int:
+    """The progress bar's pieces of the study: the tuning's, the gain grid, each sweep chunk."""
+    per_controller = sweep.chunks(st.chunk, st.samples * st.network_seeds)
+    return (
+        tune_pieces(_nominal(st).tune)
+        + STAGES["dynamic_gains"][0]
+        + len(CONTROLLERS) * per_controller
+    )
+
+
+def _folder(name: str) -> str:
+    """The sub-folder of controller `name`'s sweep."""
+    return name.replace(" ", "_").replace("(", "").replace(")", "")
+
+
+OUTPUTS = ("robustness.md", "robustness.json", "robustness.csv", "robustness.png")
+
+
+def check_folder(st: Robustness, out: Path) -> None:
+    """Refuse, before the tuning, a folder that holds anything but this study: a file no study
+    writes, or a controller's sweep of other settings (the sweeps resume their own)."""
+    out = Path(out)
+    if not out.is_dir():
+        return
+    mine = {_folder(n) for n in CONTROLLERS} | set(OUTPUTS)
+    for p in sorted(out.iterdir()):
+        if p.name not in mine:
+            raise ConfigError(
+                f"{st.source}: --out {out}: holds {p.name!r}, which this study does not write; "
+                "refusing to write into it (choose another --out)"
+            )
+    for name in CONTROLLERS:
+        sweep.check_paths(out / _folder(name), st.source)
+        mf = out / _folder(name) / "manifest.json"
+        if not mf.exists():
+            continue
+        old = sweep.read_manifest(mf, st.source)
+        held = {k: v for k, v in (old.get("sweep") or {}).items() if k != "gains"}
+        if held != io.strict(dict(st.raw, controller=name)) or old.get("members") != (
+            st.samples * st.network_seeds
+        ):
+            raise ConfigError(
+                f"{st.source}: --out {out}: holds a robustness study of other settings "
+                f"({old.get('source')}); refusing to mix it with this one (choose another --out)"
+            )
 
 
 def run_study(
     st: Robustness, out: Path, quiet: bool = False, figure: Path | None = None, bar=None
 ) -> dict:
     """The study into `out`; its progress on `bar` if given, else on a bar of its own."""
+    check_folder(st, out)
     if bar is not None:
         return _study(st, Path(out), bar, figure)
-    with Bar("robustness", quiet) as bar:
+    with Bar("robustness", quiet, total=pieces(st)) as bar:
         return _study(st, Path(out), bar, figure)
 
 
@@ -244,7 +298,7 @@ def _study(st: Robustness, out: Path, bar: Bar, figure: Path | None) -> dict:
             profile=None,
             raw=dict(st.raw, controller=name, gains=g),
         )
-        sub = out / name.replace(" ", "_").replace("(", "").replace(")", "")
+        sub = out / _folder(name)
         t = sweep.run_sweep(sw, sub, values=values, bar=bar)
         t.setdefault("network.seed", np.full(len(t["mse"]), float(cfg.network.seed)))
         tables[name] = t

@@ -11,13 +11,13 @@ from pathlib import Path
 import numpy as np
 
 from ... import io
-from .engine import RESUME_RTOL, TRACES, chunk_problem, mesh, run_sweep
+from .engine import RESUME_RTOL, TRACES, chunk_problem, chunks, mesh, run_sweep
 from .spec import METRICS, Axis, Sweep, lhs, load_sweep, members
-from .store import PI_METRICS, STATUS
+from .store import PI_METRICS, STATUS, check_paths, read_manifest
 
 __all__ = [
-    "METRICS", "RESUME_RTOL", "STATUS", "TRACES", "Axis", "Sweep", "chunk_problem", "lhs",
-    "load_sweep", "members", "mesh", "run_sweep",
+    "METRICS", "RESUME_RTOL", "STATUS", "TRACES", "Axis", "Sweep", "check_paths", "chunk_problem",
+    "chunks", "lhs", "load_sweep", "members", "mesh", "read_manifest", "run_sweep",
 ]  # fmt: skip
 
 

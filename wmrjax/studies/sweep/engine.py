@@ -12,8 +12,10 @@ written and resumed by `store`.
 from __future__ import annotations
 
 import math
+import os
 import socket
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -127,6 +129,12 @@ def _gather(x):
     return np.asarray(x)
 
 
+def chunks(chunk: int, M: int) -> int:
+    """How many chunk files a sweep of M members in chunks of `chunk` runs: a progress bar's
+    pieces."""
+    return math.ceil(M / min(chunk, M))
+
+
 def run_sweep(
     sw: Sweep,
     out: Path,
@@ -175,7 +183,7 @@ def _run_claimed(sw, out: Path, values: dict, digest: str, quiet, stop_after, ba
     m = mesh()
     chunk = min(sw.chunk, M)  # members per chunk file: the same on any number of devices
     padded = math.ceil(chunk / m.size) * m.size  # the compiled shape: shardable over them
-    n_chunks = math.ceil(M / chunk)
+    n_chunks = chunks(sw.chunk, M)
     shared, bar = bar, None
     if shared is not None:
         shared.expect(n_chunks)
@@ -226,6 +234,41 @@ def _run_claimed(sw, out: Path, values: dict, digest: str, quiet, stop_after, ba
     if jax.process_index() == 0:
         write_results(out, sw, table)
     return table
+
+
+def join(coordinator, num_processes, process_id, timeout: int) -> None:
+    """`jax.distributed.initialize` within `timeout` seconds, or one line (ConfigError, or exit
+    2 from a watchdog where XLA would wait on and end the process with its own trace)."""
+    jax.config.update("jax_cpu_collectives_implementation", "gloo")  # CPU hosts gather
+    if timeout < 1:
+        raise ConfigError(f"--timeout {timeout}: expected a positive number of seconds")
+    kw = dict(coordinator_address=coordinator, num_processes=num_processes, process_id=process_id)
+    kw = {k: v for k, v in kw.items() if v is not None}
+    where = coordinator or "the cluster's coordinator"
+    if coordinator is not None:
+        reach(coordinator, process_id, timeout)
+    watchdog = threading.Timer(timeout, _no_join, (where, timeout))  # nothing is written yet
+    watchdog.daemon = True
+    watchdog.start()
+    try:
+        jax.distributed.initialize(**kw, initialization_timeout=timeout + 30)
+    except Exception as e:  # JAX raises ValueError or RuntimeError, XLA its own errors
+        first = (str(e).strip().splitlines() or [e.__class__.__name__])[0][:200]
+        raise ConfigError(
+            f"--distributed: could not join {where} within {timeout} s ({first})"
+        ) from None
+    finally:
+        watchdog.cancel()
+
+
+def _no_join(where: str, timeout: int) -> None:
+    print(
+        f"wmrjax: error: --distributed: could not join {where} within {timeout} s (the "
+        "coordinator or a peer did not join)",
+        file=sys.stderr,
+        flush=True,
+    )
+    os._exit(2)
 
 
 def reach(address: str, process_id: int, timeout: int) -> None:

@@ -29,7 +29,8 @@ STATUS = {0: "ok", 1: "diverged: non-finite state", 2: "diverged: error above bo
 FORMAT = 2  # chunks hold their member indices and the digest of those members' inputs
 
 
-def _manifest(mf: Path, src: str) -> dict:
+def read_manifest(mf: Path, src: str) -> dict:
+    """A folder's manifest.json, or one line saying it is damaged."""
     try:
         old = json.loads(mf.read_text())
         if isinstance(old, dict):
@@ -44,12 +45,33 @@ def _manifest(mf: Path, src: str) -> dict:
     )
 
 
+OUTPUTS = ("manifest.json", "results.npz", "results.csv", "summary.json")
+
+
+def check_paths(out: Path, src: str) -> None:
+    """Refuse a sweep folder where a file the sweep writes is a folder, or `chunks/` (or a
+    chunk in it) is not what it should be: found before anything runs, not at the writes."""
+    for name in OUTPUTS:
+        if (out / name).is_dir():
+            raise ConfigError(f"{src}: --out {out}: {name} is a folder (expected a file)")
+    chunks = out / "chunks"
+    if chunks.exists() and not chunks.is_dir():
+        raise ConfigError(f"{src}: --out {out}: chunks is a file (expected a folder of chunks)")
+    if chunks.is_dir():
+        for p in sorted(chunks.iterdir()):
+            if p.is_dir():
+                raise ConfigError(
+                    f"{src}: --out {out}: chunks/{p.name} is a folder (expected a chunk file)"
+                )
+
+
 def claim(out: Path, manifest: dict, sw: Sweep):
     """Refuse a non-empty folder that holds another sweep (or one run with another chunk size,
-    or a damaged manifest); write the manifest otherwise."""
+    or a damaged manifest, or folders where its files go); write the manifest otherwise."""
+    check_paths(out, sw.source)
     mf = out / "manifest.json"
     if mf.exists():
-        old = _manifest(mf, sw.source)
+        old = read_manifest(mf, sw.source)
         if old.get("format") != FORMAT:
             raise ConfigError(
                 f"{sw.source}: --out {out}: holds a sweep in an older format (chunks without "
