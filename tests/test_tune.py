@@ -162,6 +162,12 @@ def test_robustness_study_has_one_row_per_controller(tmp_path):
     assert list(res["summary"]) == list(robustness.CONTROLLERS)
     rows = [line for line in res["markdown"].splitlines() if line.startswith("| ")][1:]
     assert len(rows) == 5
+    # 3 s runs, a 5 s transient: the whole run is transient and the steady part has no samples
+    assert "The transient part is the first 5 s" in res["markdown"]
+    for s in res["summary"].values():
+        for per in s["per_seed"]:
+            assert per["median_common_steady"] is None
+            assert per["median_common_transient"] == pytest.approx(per["median_common"], rel=1e-12)
     # the same draws for every controller
     t = res["tables"]
     for name in robustness.CONTROLLERS[1:]:

@@ -2,8 +2,8 @@
 uncertainty the paper's experiment faced but its simulation did not model.
 
 Controllers, one compiled sweep each: the paper's fixed gains; tuned fixed gains (`tune`);
-adaptive with the exact Jacobian (an oracle), the nominal one and the network's, at η ×
-`eta_scale`; the dynamic-level NN of Fig. 5.  Uncertainty, a Latin hypercube over the ranges:
+adaptive with the exact Jacobian (an oracle) and with the network's, at η × `eta_scale`; the
+dynamic-level NN of Fig. 5.  Uncertainty, a Latin hypercube over the ranges:
 mass, inertia, CoM offset and wheel radius relative to the nominal robot, velocity noise, a
 one-period control delay (a Bernoulli draw) and a torque limit; the controllers' models keep
 the nominal robot.  Every draw runs with each network seed, the same seeds for every
@@ -341,11 +341,22 @@ def _study(st: Robustness, out: Path, bar: Bar, figure: Path | None) -> dict:
     return dict(tables=tables, summary=summary, gains=g, markdown=md)
 
 
+PARTS = ("transient", "steady")
+
+
+def _median(x, sel, common):
+    """The median of x over the members `sel` where `common`; None if none, or one is NaN (a
+    part without samples)."""
+    x = np.asarray(x, float)[sel][common]
+    return float(np.median(x)) if len(x) and np.isfinite(x).all() else None
+
+
 def _summary(tables: dict, sel: np.ndarray) -> dict:
     """Per controller, over the members `sel`: survival (no delay / delay), MSE quantiles with a
     diverged draw counted as infinite MSE (so survivors are not cherry-picked), the median over
-    the draws that every controller survives (a paired comparison), and the rank correlation of
-    each factor with log MSE among survivors."""
+    the draws that every controller survives (a paired comparison), with its transient and steady
+    parts (`[metrics] transient`), and the rank correlation of each factor with log MSE among
+    survivors."""
     common = np.all([np.isfinite(np.asarray(t["mse"], float)[sel]) for t in tables.values()], 0)
     out = {}
     for name, t in tables.items():
@@ -368,6 +379,7 @@ def _summary(tables: dict, sel: np.ndarray) -> dict:
             median=float(q[1]),
             p90=float(q[2]),
             median_common=float(np.median(mse[common])) if common.any() else None,
+            **{f"median_common_{p}": _median(t[f"mse_{p}"], sel, common) for p in PARTS},
             common_draws=int(common.sum()),
             rank_correlation=corr,
         )
@@ -407,11 +419,13 @@ def markdown(st: Robustness, g: dict, summary: dict) -> str:
         f"Tuned fixed gains {tuple(round(x, 3) for x in g['tuned fixed gains'])}; "
         f"dynamic-level NN gains {g['dynamic-level NN']}; adaptive η × {st.eta_scale:g}. "
         f"Diverged (non-finite or e_tr > {st.error_bound:g} m) counts as infinite MSE. "
-        f"Each cell: {seeds}.",
+        f"Each cell: {seeds}. The transient part is the first "
+        f"{C.load(st.base, list(st.sets)).metrics.transient:g} s, the steady part the rest.",
         "",
         "| controller | survives, no delay | survives, delay | median MSE [m²] | 90 % | "
-        "median on the draws all survive | strongest factor (rank corr.) |",
-        "|---|---|---|---|---|---|---|",
+        "median on the draws all survive | its transient / steady part | "
+        "strongest factor (rank corr.) |",
+        "|---|---|---|---|---|---|---|---|",
     ]
 
     def fmt(x):
@@ -437,7 +451,8 @@ def markdown(st: Robustness, g: dict, summary: dict) -> str:
             f"{cell(s['survive_no_delay'], pct)} | {cell(s['survive_delay'], pct)} | "
             f"{cell(s['median'], fmt)} | {cell(s['p90'], fmt)} | "
             f"{cell(s['median_common'], fmt)} on {cell(s['common_draws'], lambda x: f'{x:g}')} "
-            f"draws | {f[0]} ({f[1]:+.2f}) |"
+            f"draws | {cell(s['median_common_transient'], fmt)} / "
+            f"{cell(s['median_common_steady'], fmt)} | {f[0]} ({f[1]:+.2f}) |"
         )
     return "\n".join(lines) + "\n"
 
