@@ -97,6 +97,22 @@ def test_no_fit_is_said_and_the_nearest_shown(tmp_path):
     assert "No protocol in this family fits" in K.markdown(res)
 
 
+def test_refinement_keeps_each_members_best_step(tmp_path):
+    """Started on the planted protocol (d ≈ 0) with a learning rate that throws Adam off it,
+    each member keeps its start: the step of least d, not the last."""
+    path = _file(tmp_path, _target())
+    path.write_text(path.read_text().replace("learning_rate = 0.1", "learning_rate = 5.0"))
+    cal = K.load(path)
+    ts, T, fixed, _ = cal.cells[0]
+    start = {
+        "reference.speed": np.array([0.37, 0.5]),
+        "sim.initial_pose[1]": np.array([-1.1, -0.6]),
+    }
+    r = K.refine(cal, fixed, ts, T, start)
+    assert r["d"][0] < 1e-12  # the planted protocol itself
+    np.testing.assert_allclose(r["values"]["reference.speed"][0], 0.37, rtol=1e-9)
+
+
 def test_misfit_and_fit():
     t = [0.1, 100.0, 1000.0]
     assert K.misfit([0.1, 100.0, 1000.0], t) == 0.0

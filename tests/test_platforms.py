@@ -17,7 +17,8 @@ PIONEER = (0.2604, 0.2509, -0.0005, 0.9965, 0.0026, 1.0768)  # Martins et al. 20
 VI = ('platform.kind="velocity_input"',)
 
 
-def _model(theta, v_c):
+def _model(theta, v_c, a=(0.0, 0.0)):
+    """The model's ODE, with a constant acceleration `a` added to (u̇, ω̇)."""
     t1, t2, t3, t4, t5, t6 = theta
 
     def f(t, s):  # written out here from De La Cruz & Carelli (2006), Martins et al. (2008)
@@ -26,11 +27,31 @@ def _model(theta, v_c):
             u * np.cos(th),
             u * np.sin(th),
             w,
-            t3 / t1 * w**2 - t4 / t1 * u + v_c[0] / t1,
-            -t5 / t2 * u * w - t6 / t2 * w + v_c[1] / t2,
+            t3 / t1 * w**2 - t4 / t1 * u + v_c[0] / t1 + a[0],
+            -t5 / t2 * u * w - t6 / t2 * w + v_c[1] / t2 + a[1],
         ]
 
     return f
+
+
+def test_a_disturbance_accelerates_it_by_its_force_over_the_reduced_inertia():
+    """A disturbance d (force, torque) held over the whole second: (u̇, ω̇) gain
+    d / (m, I_c + m a²), the robot's reduced inertia (Eq. 25), as on the PD platform."""
+    d = (2.0, 0.5)
+    dist = ("disturbance.start=0.0", "disturbance.end=2.0", f"disturbance.torque=[{d[0]}, {d[1]}]")
+    pb = problem("table1", *VI, *dist)
+    r = pb.platform.robot
+    m, I_c, a = float(r.m), float(r.I_c), float(r.a)
+    s0, v_c = np.array([0.1, -0.2, 0.4, 0.2, -0.3]), np.array([0.5, 0.8])
+    s, Ts = jnp.asarray(s0), float(pb.Ts)
+    period = jax.jit(lambda s, v_c, t: pb.platform.period((), s, v_c, t, pb.Ts, pb.n)[0])
+    for k in range(round(1.0 / Ts)):
+        s = period(s, jnp.asarray(v_c), jnp.asarray(Ts * k))
+    acc = (d[0] / m, d[1] / (I_c + m * a**2))
+    ref = solve_ivp(
+        _model(PIONEER, v_c, acc), (0, 1.0), s0, method="DOP853", rtol=1e-12, atol=1e-12
+    )
+    np.testing.assert_allclose(np.asarray(s), ref.y[:, -1], atol=1e-8)
 
 
 def test_period_integrates_the_identified_model():

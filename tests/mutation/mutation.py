@@ -11,9 +11,10 @@ of the same mutant) and MUTATION.md beside it is written from it once every muta
 Each mutant replaces one exact snippet of one module (a sign, a missing factor, a swapped index,
 a dropped wrap or term) in a copy of the repository.  It is run first against the test files
 that cover its module (`-x`, stop at the first failure), and if those pass, against the whole
-default test command.  `tests/test_golden.py` is left out of both: the golden record fails for
-any change of any number, so it would "kill" every mutant without saying whether a test of
-the equations would have caught it.  A mutant that no test fails survives.
+default test command.  `tests/test_golden.py` and `tests/test_mutation_list.py` are left out of
+both: the golden record fails for any change of any number, and the list's own test for any
+mutant, so either would "kill" every mutant without saying whether a test of the code would
+have caught it.  A mutant that no test fails survives.
 """
 
 # ruff: noqa: E501  (the mutant table reads best one mutant a line)
@@ -125,7 +126,9 @@ COVERS = {
     "studies/calibrate": ["test_calibrate.py"],
     "studies/sweep/store": ["test_sweep_integrity.py", "test_sweep.py"],
 }
-SKIP = ["--ignore=tests/test_golden.py"]
+# the golden record fails for any change of any number, and the mutation list's own test for
+# any mutant (its snippet is gone): neither says whether a test of the code caught the slip
+SKIP = ["--ignore=tests/test_golden.py", "--ignore=tests/test_mutation_list.py"]
 
 
 def _pytest(work: Path, args: list, timeout: float) -> tuple[bool, str]:
@@ -142,7 +145,7 @@ def _pytest(work: Path, args: list, timeout: float) -> tuple[bool, str]:
 def run(numbers=None, timeout: float = 1800.0):
     """Yield each mutant's result as it is known."""
     work = Path(tempfile.mkdtemp(prefix="wmrjax-mutation-"))
-    for d in ("wmrjax", "tests", "configs", "benchmarks"):  # all the tests read
+    for d in ("wmrjax", "tests", "configs", "benchmarks", "docs", "figures"):  # all the tests read
         shutil.copytree(ROOT / d, work / d, ignore=shutil.ignore_patterns("__pycache__"))
     for f in ("pyproject.toml", "README.md"):
         shutil.copy(ROOT / f, work)
@@ -187,7 +190,8 @@ def report(results: list[dict]) -> str:
         "# Mutation testing of the core modules and the study code",
         "",
         "Made by `python tests/mutation/mutation.py` (see its docstring: each mutant against the",
-        "default test command without the golden record, `tests/test_golden.py`).",
+        "default test command without the golden record, `tests/test_golden.py`, and the list's",
+        "own test, `tests/test_mutation_list.py`).",
         "",
         f"**{killed} of {len(results)} mutants killed ({100 * killed / len(results):.0f} %).**",
         "",
