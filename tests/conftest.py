@@ -15,6 +15,20 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).parent))
 
 
+# the slowest test files first: each runs whole in one worker (`--dist loadscope`, in the order
+# collected), so the two workers finish together instead of one running the last long file alone
+FIRST = (
+    "test_study.py", "test_members.py", "test_tune.py", "test_docs.py", "test_watch.py",
+    "test_identify.py", "test_sweep.py", "test_gradients.py", "test_jacobians.py",
+    "test_closed_loop.py", "test_registry.py", "test_calibrate.py",
+)  # fmt: skip
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {name: i for i, name in enumerate(FIRST)}
+    items.sort(key=lambda item: rank.get(Path(str(item.fspath)).name, len(rank)))
+
+
 @pytest.fixture
 def configs():
     return ROOT / "configs"

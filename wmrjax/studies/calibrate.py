@@ -303,7 +303,8 @@ def calibrate(cal: Calibration, out: Path, bar: Bar | None = None) -> dict:
     for c in order[: cs.refine_cells]:
         f = found[c]
         if not np.isfinite(np.min(f["d"])):
-            bar.step(_refined(cs, cs.keep) if bar.planned else 0)
+            if bar.planned:
+                bar.step(_refined(cs, cs.keep))
             continue
         best = np.argsort(f["d"])[: cs.keep]
         best = best[np.isfinite(f["d"][best])]

@@ -238,13 +238,16 @@ def _folder(name: str) -> str:
 OUTPUTS = ("robustness.md", "robustness.json", "robustness.csv", "robustness.png")
 
 
-def check_folder(st: Robustness, out: Path) -> None:
-    """Refuse, before the tuning, a folder that holds anything but this study: a file no study
-    writes, or a controller's sweep of other settings (the sweeps resume their own)."""
+def check_folder(st: Robustness, out: Path, figure: Path | None = None) -> None:
+    """Refuse, before the tuning, a folder that holds anything but this study: a file it does
+    not write (`figure` aside), or a controller's sweep of other settings (the sweeps resume
+    their own)."""
     out = Path(out)
     if not out.is_dir():
         return
     mine = {_folder(n) for n in CONTROLLERS} | set(OUTPUTS)
+    if figure is not None and Path(figure).resolve().parent == out.resolve():
+        mine.add(Path(figure).name)
     for p in sorted(out.iterdir()):
         if p.name not in mine:
             raise ConfigError(
@@ -271,7 +274,7 @@ def run_study(
     st: Robustness, out: Path, quiet: bool = False, figure: Path | None = None, bar=None
 ) -> dict:
     """The study into `out`; its progress on `bar` if given, else on a bar of its own."""
-    check_folder(st, out)
+    check_folder(st, out, figure)
     if bar is not None:
         return _study(st, Path(out), bar, figure)
     with Bar("robustness", quiet, total=pieces(st)) as bar:
