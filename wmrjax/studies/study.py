@@ -17,9 +17,8 @@ shortened (`sim.duration=10`) for tests or changed in one line.
 
 from __future__ import annotations
 
-import functools
 import itertools
-from functools import cached_property
+from functools import cached_property, wraps
 from pathlib import Path
 
 import equinox as eqx
@@ -82,7 +81,7 @@ def stage(pieces: int, *reads: str):
     def wrap(f):
         STAGES[f.__name__] = (pieces, reads)
 
-        @functools.wraps(f)
+        @wraps(f)
         def counted(self):
             self.bar.expect(pieces)
             return f(self)
