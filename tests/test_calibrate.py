@@ -4,6 +4,7 @@ counts diverged seeds, and bad files are refused before anything runs."""
 
 import json
 
+import jax.numpy as jnp
 import numpy as np
 import pytest
 from helpers import CONFIGS, cfg, run_metrics
@@ -11,7 +12,9 @@ from helpers import CONFIGS, cfg, run_metrics
 import wmrjax
 from wmrjax import cli
 from wmrjax.progress import Bar
+from wmrjax.studies import bound as B
 from wmrjax.studies import calibrate as K
+from wmrjax.studies.sweep import Axis
 
 PLANTED = dict(speed=0.37, y0=-1.1)  # the protocol the test hides in the target
 
@@ -57,13 +60,15 @@ def _file(tmp_path, target, axes=None):
         "refine_steps = 40\n"
         "learning_rate = 0.1\n"
         "etas = [0.9, 9.0]\n"
-        "seeds = [0, 1]\n\n" + axes
+        "seeds = [0, 1]\n"
+        "bound_steps = 0\n\n" + axes
     )
     path = tmp_path / "cal.toml"
     path.write_text(text)
     return path
 
 
+@pytest.mark.slow
 def test_planted_protocol_is_recovered_and_a_rerun_resumes(tmp_path):
     target = _target()
     path = _file(tmp_path, target)
@@ -87,6 +92,7 @@ def test_planted_protocol_is_recovered_and_a_rerun_resumes(tmp_path):
     assert again["protocols"] == res["protocols"]  # resumed from the chunks, same numbers
 
 
+@pytest.mark.slow
 def test_no_fit_is_said_and_the_nearest_shown(tmp_path):
     path = _file(tmp_path, [5.0, 1.0, 1.0])  # an MSE of 5 m² no member comes near
     cal = K.load(path)
@@ -111,6 +117,52 @@ def test_refinement_keeps_each_members_best_step(tmp_path):
     r = K.refine(cal, fixed, ts, T, start)
     assert r["d"][0] < 1e-12  # the planted protocol itself
     np.testing.assert_allclose(r["values"]["reference.speed"][0], 0.37, rtol=1e-9)
+
+
+@pytest.mark.slow
+def test_the_bound_ascends_from_the_refined_protocols_and_keeps_what_fits(tmp_path):
+    """Step 4: every protocol it keeps fits the target, the largest PI found is at least that
+    of each refined protocol that fits (its starts, step 0 included), and the PI of a kept
+    protocol rerun at the first seed is the one the ascent kept."""
+    path = _file(tmp_path, _target())
+    text = path.read_text().replace("bound_steps = 0", "bound_steps = 6\nbound_starts = 1")
+    path.write_text(text.replace("etas = [0.9, 9.0]", "etas = [9.0]"))
+    cal = K.load(path)
+    assert cal.section.bound_sources == ("increment", "command", "nominal")
+    bar = Bar(total=K.pieces(cal))
+    res = K.calibrate(cal, tmp_path / "out", bar)
+    assert bar.done == bar.total
+    b, tol = res["bound"], cal.section.tolerance
+    for s, ps in res["bound_protocols"].items():
+        assert ps, s
+        for p in ps:
+            assert K.fits(p["fixed"], cal.section.target, tol), p
+            assert p["PI_seeds"][0] == pytest.approx(p["PI"], rel=1e-9, abs=1e-9)
+            assert p["control_delay"] in (0, 1) and p["start"] in ("refined", "random")
+        fitted = [p["PI"][0][0][0] for p in res["protocols"] if p["fits"]]
+        best = max(p["PI"] for p in ps)
+        assert best >= max(fitted) - 1e-6  # the starts themselves are candidates
+        top = b["sources"][s]["best"] or b["sources"][s]["best_chaotic"]
+        assert top["PI"] == best
+    md = K.markdown(res)
+    assert "The bound." in md and "| command |" in md and "| nominal |" in md
+
+
+def test_a_protocol_whose_pi_jumps_at_the_last_bit_is_chaotic():
+    """The chaos check moves one value at a time by 1e-12 relative: a PI that follows it by
+    more than 5 points is chaotic, a smooth one is not."""
+    cs = type("S", (), dict(seeds=(0, 1), etas=(0.9,)))
+    axes = (Axis("a", None, (), (0.0, 1.0), False), Axis("b", None, (), (0.0, 1.0), False))
+
+    def both(values):  # PI = 1e14 a for member 0's "a" (chaotic), smooth in b
+        a, b = jnp.asarray(values["a"]), jnp.asarray(values["b"])
+        pi = jnp.where(jnp.arange(a.shape[0]) < 2 + len(axes), 1e14 * a, 0.0) + 10.0 * b
+        return jnp.ones((a.shape[0], 3)), None, pi
+
+    kept = dict(a=np.array([0.5, 0.5]), b=np.array([0.3, 0.0]))
+    r = B.reruns(cs, both, axes, kept, np.array([0.0, 1.0]))
+    assert r["shift"][0] > B.CHAOS_POINTS >= r["shift"][1]
+    np.testing.assert_array_equal(r["PI_seeds"][1], [0.0, 0.0])
 
 
 def test_misfit_and_fit():

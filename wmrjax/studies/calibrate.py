@@ -2,8 +2,7 @@
 
 Table 1's fixed-gain row (K = (1, 120, 3); MSE, SMC_u, SMC_ω of Eq. 64–66) is three numbers any
 protocol the paper ran must reproduce.  A calibration file (configs/calibrate.toml) states a
-family of protocols: its base config, the target and tolerance, the (T_s, T) cells and the
-continuous unknowns as sweep axes.
+family of protocols: its base, target and tolerance, the (T_s, T) cells, the unknowns as axes.
 
 1. Basins: each (T_s, T) cell is one random sweep with adaptation off (resumable, DIR/search/);
    a member's misfit is d = Σ_j log²(m_j / m*_j).
@@ -12,6 +11,7 @@ continuous unknowns as sweep axes.
 3. Prediction: every refined protocol runs the paper's adaptive law at each η of `etas` over
    network seeds (DIR/predict/); its PI (Eq. 67) against its own fixed-gain run predicts the
    paper's adaptive row rather than fitting it.
+4. Bound: the largest PI at the paper's η found in the family under the fit (`bound`).
 """
 
 from __future__ import annotations
@@ -31,13 +31,12 @@ from .. import config as C
 from .. import io, limits, rollout
 from ..config import ConfigError
 from ..progress import Bar
+from . import bound as B
 from . import sweep
 from .sweep.spec import parse_axis
 
 NUMBERS = ("mse", "smc_u", "smc_w")  # Eqs. 64–66, in the order of `target`
-LABELS = ("MSE [m²]", "SMC_u", "SMC_ω")
 PAPER_FIXED = (0.1335, 465.034, 1872.5)  # Table 1, fixed gains (1, 120, 3)
-PAPER_ADAPTIVE = (0.0545, 424.847, 1990.1)  # Table 1, NN-adaptive gains
 PAPER_PI = (59.18, 8.64, -6.28)
 
 
@@ -61,6 +60,9 @@ class CalibrateSection:
     """[calibrate]: the family searched and how."""
 
     base: str = C.key("str", doc="the path of a base config, relative to this file")
+    sets: tuple = C.key(
+        "strs", (), "settings of the base before the axes (a noise axis needs a noisy base)"
+    )
     target: tuple = C.key(
         "vec", PAPER_FIXED, "the fixed-gain row to reproduce: MSE, SMC_u, SMC_ω", C.all_positive, 3
     )
@@ -82,6 +84,10 @@ class CalibrateSection:
         "first", _nonnegs,
     )  # fmt: skip
     seeds: tuple = C.key("list", (0,), "network seeds of the prediction", _seeds)
+    bound_steps: int = B.KEYS["bound_steps"]
+    bound_starts: int = B.KEYS["bound_starts"]
+    bound_sources: tuple = B.KEYS["bound_sources"]
+    bound_delays: tuple = B.KEYS["bound_delays"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -92,6 +98,7 @@ class Calibration:
     axes: tuple  # sweep.Axis, random mode
     cells: tuple  # ((T_s, T, fixed Config, adaptive Config), ...)
     raw: dict
+    bound: dict  # {(cell index, source): the adaptive Config of the bound}
 
 
 def _cell_sets(ts, T):
@@ -121,7 +128,10 @@ def load(path) -> Calibration:
     if not isinstance(tables, list) or not tables:
         raise ConfigError(f"{src}: [[axis]]: expected at least one [[axis]] table")
     base_path = path.parent / cs.base
-    base = C.load(base_path)  # an error in the base names the base
+    try:  # an error in the base names the base
+        base = C.load(base_path, list(cs.sets))
+    except ConfigError as e:
+        raise ConfigError(f"{src}: [calibrate] sets: {e}") from None
     base_pb = C.to_problem(base)
     axes = tuple(
         parse_axis(src, i, t, "random", base, base_pb, path.parent) for i, t in enumerate(tables)
@@ -131,15 +141,17 @@ def load(path) -> Calibration:
         raise ConfigError(f"{src}: [[axis]] key: an axis is given twice: {names}")
     if "reference" in names:
         raise ConfigError(f"{src}: [[axis]] key: 'reference' is not a continuous unknown")
-    cells = []
-    for ts in cs.control_periods:
-        for T in cs.durations:
-            try:
-                fixed = C.load(base_path, [*_cell_sets(ts, T), "adaptation.enabled=false"])
-                adaptive = C.load(base_path, [*_cell_sets(ts, T), "adaptation.enabled=true"])
-            except ConfigError as e:
-                raise ConfigError(f"{src}: [calibrate] (T_s = {ts}, T = {T}): {e}") from None
-            cells.append((float(ts), float(T), fixed, adaptive))
+
+    def cell_load(ts, T, sets):
+        try:
+            return C.load(base_path, [*cs.sets, *_cell_sets(ts, T), *sets])
+        except ConfigError as e:
+            raise ConfigError(f"{src}: [calibrate] (T_s = {ts}, T = {T}): {e}") from None
+
+    pairs = [(float(ts), float(T)) for ts in cs.control_periods for T in cs.durations]
+    cells = [(*c, *(cell_load(*c, [f"adaptation.enabled={on}"]) for on in ("false", "true")))
+             for c in pairs]  # fmt: skip
+    bound = B.configs(cell_load, cells, cs) if cs.bound_steps else {}
     n_pred = cs.refine_cells * cs.keep * len(cs.seeds) * len(cs.etas)
     limits.check_members(src, max(cs.samples, n_pred), "[calibrate] samples")
     longest = max(cells, key=lambda c: c[2].N)
@@ -149,7 +161,9 @@ def load(path) -> Calibration:
         where=src,
     )  # fmt: skip
     limits.check(longest[3], members=n_pred, log=False, where=src)
-    return Calibration(src, base_path, cs, axes, tuple(cells), raw)
+    n_bound = (cs.keep + cs.bound_starts) * len(cs.bound_delays)
+    limits.check(longest[3], members=n_bound * (len(cs.seeds) + len(axes)), log=False, where=src)
+    return Calibration(src, base_path, cs, axes, tuple(cells), raw, bound)
 
 
 def _label(ts, T) -> str:
@@ -283,7 +297,10 @@ def predict(cal: Calibration, cfg: C.Config, ts, T, values: dict, out: Path, bar
 
 def _refined(cs, k: int) -> int:
     """The progress bar's pieces of one cell's refinement and prediction from k protocols."""
-    return cs.refine_steps + 1 + sweep.chunks(cs.chunk, k * len(cs.etas) * len(cs.seeds))
+    return (
+        cs.refine_steps + 1 + sweep.chunks(cs.chunk, k * len(cs.etas) * len(cs.seeds))
+        + B.pieces(cs)
+    )  # fmt: skip
 
 
 def pieces(cal: Calibration) -> int:
@@ -299,7 +316,7 @@ def calibrate(cal: Calibration, out: Path, bar: Bar | None = None) -> dict:
     cs, bar = cal.section, bar or Bar()
     found = search(cal, out, bar)
     order = sorted(range(len(found)), key=lambda c: float(np.min(found[c]["d"])))
-    protocols = []
+    protocols, bounds = [], {}
     for c in order[: cs.refine_cells]:
         f = found[c]
         if not np.isfinite(np.min(f["d"])):
@@ -314,6 +331,12 @@ def calibrate(cal: Calibration, out: Path, bar: Bar | None = None) -> dict:
         fixed, adaptive = cal.cells[c][2], cal.cells[c][3]
         r = refine(cal, fixed, f["ts"], f["T"], start, bar)
         pred = predict(cal, adaptive, f["ts"], f["T"], r["values"], out, bar)
+        if cs.bound_steps:
+            maps = {a.name: _sigmoid_map(a) for a in cal.axes}
+            sweep_of = lambda cfg, axes, f=f: _sweep(cal, cfg, f["ts"], f["T"], "bound", axes)  # noqa: E731
+            found_b = B.bound(cal, c, r["values"], maps, sweep_of, bar)
+            for s, ps in found_b.items():
+                bounds.setdefault(s, []).extend(ps)
         for j in range(len(best)):
             fixed_m = r["numbers"][j]
             pi = (fixed_m - pred[j]) / fixed_m * 100.0  # Eq. 67, (etas, seeds, 3)
@@ -360,6 +383,8 @@ def calibrate(cal: Calibration, out: Path, bar: Bar | None = None) -> dict:
         protocols=protocols,
         fitting=sum(p["fits"] for p in protocols),
         paper_PI_mse=PAPER_PI[0],
+        bound=B.summary(bounds, cs) if cs.bound_steps else None,
+        bound_protocols=bounds,
     )
 
 
@@ -473,6 +498,8 @@ def markdown(res: dict) -> str:
                 + f" | {r['diverged']} of {r['runs']} | {r['reaching']} of {r['protocols']} |"
             )  # fmt: skip
     names = [a["name"] for a in res["axes"]]
+    if res.get("bound"):
+        lines += B.markdown(res["bound"], names)
     lines += [
         "",
         f"Refined protocols, fixed gains beside the paper's, and the prediction of the adaptive "
