@@ -18,9 +18,9 @@ sys.path.insert(0, str(Path(__file__).parent))
 # the slowest test files first: each runs whole in one worker (`--dist loadscope`, in the order
 # collected), so the two workers finish together instead of one running the last long file alone
 FIRST = (
-    "test_study.py", "test_members.py", "test_tune.py", "test_docs.py", "test_watch.py",
-    "test_identify.py", "test_sweep.py", "test_gradients.py", "test_jacobians.py",
-    "test_closed_loop.py", "test_registry.py", "test_calibrate.py",
+    "test_gradients.py", "test_members.py", "test_jacobians.py", "test_sweep.py",
+    "test_equations.py", "test_study.py", "test_plant.py", "test_boundary.py",
+    "test_adaptation.py", "test_closed_loop.py", "test_sweep_integrity.py", "test_tune.py",
 )  # fmt: skip
 
 

@@ -45,6 +45,7 @@ def test_gains_never_leave_their_bounds():
     assert np.any(np.isclose(K, [0.5, 100, 2])) and np.any(np.isclose(K, [2.0, 130.0, 6.0]))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("source", ["exact", "analytic", "nn"])
 def test_eta_zero_equals_fixed_gains_bit_for_bit(source):
     sets = ["sim.duration=10", "network.warmup=200"]
@@ -59,6 +60,7 @@ def test_eta_zero_equals_fixed_gains_bit_for_bit(source):
     assert np.any(np.asarray(zero["grad"]) != 0)  # the gradient was there; η = 0 dropped it
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["sinusoid", "circle", "figure8"])
 @pytest.mark.parametrize("source", ["exact", "nn"])
 def test_adaptation_beats_poor_fixed_gains(name, source):

@@ -5,6 +5,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 CLEAN = {"JAX_PLATFORMS": "cpu", "PATH": "/usr/bin:/bin"}
@@ -56,6 +58,7 @@ def test_setup_turns_on_float64_and_devices():
     assert p.returncode == 0 and "ok" in p.stdout, p.stderr[-2000:]
 
 
+@pytest.mark.slow
 def test_setup_keeps_the_compilation_cache_where_asked(tmp_path):
     """`setup()` puts JAX's compilation cache in WMRJAX_CACHE, else under XDG_CACHE_HOME; a
     second process loads what the first stored and gets the same numbers; off stores nothing."""
@@ -117,6 +120,7 @@ def test_default_setup_leaves_xla_and_jax_random_as_stock():
     assert p.returncode == 0 and "ok" in p.stdout, p.stderr[-2000:]
 
 
+@pytest.mark.slow
 def test_cpu_tuning_keeps_the_user_s_flags_and_drops_unknown_ones(tmp_path):
     """`setup(cpu_tuning=True)` adds the tuning's flags, except one the user named (kept as set)
     or one this jaxlib refuses (left out with one warning, never a crash); what the jaxlib
@@ -149,6 +153,7 @@ def test_cpu_tuning_keeps_the_user_s_flags_and_drops_unknown_ones(tmp_path):
     assert "--xla_cpu_prefer_vector_width=512" not in flags
 
 
+@pytest.mark.slow
 def test_unrolled_threefry_draws_jax_s_own_bits():
     """The CPU tuning lowers the Threefry hash unrolled: no loop in the program, and every kind
     of draw bit for bit what JAX's own lowering gives."""

@@ -103,6 +103,7 @@ def test_no_fit_is_said_and_the_nearest_shown(tmp_path):
     assert "No protocol in this family fits" in K.markdown(res)
 
 
+@pytest.mark.slow
 def test_refinement_keeps_each_members_best_step(tmp_path):
     """Started on the planted protocol (d ≈ 0) with a learning rate that throws Adam off it,
     each member keeps its start: the step of least d, not the last."""

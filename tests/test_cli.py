@@ -164,6 +164,7 @@ def test_files_follow_the_umask(tmp_path, umask, mode):
     assert json.loads((tmp_path / "a.json").read_text()) == {"x": None}
 
 
+@pytest.mark.slow
 def test_bad_device_counts_in_the_environment_are_one_line(tmp_path):
     for env in ({"WMRJAX_CPU_DEVICES": "abc"}, {"WMRJAX_CPU_DEVICES": "0"},
                 {"JAX_NUM_CPU_DEVICES": "0"}):  # fmt: skip

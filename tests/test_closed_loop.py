@@ -76,6 +76,7 @@ def test_vmap_equals_loop():
     assert len({round(float(v), 8) for v in out.metrics.mse}) == 3
 
 
+@pytest.mark.slow
 def test_metrics_only_mode_equals_log_metrics():
     """The in-scan sums equal the host's metrics of the log, and both report the gains after
     the last period, K(N), on an adaptive run where K(N) ≠ K(N−1)."""
@@ -100,6 +101,7 @@ def test_metrics_only_mode_equals_log_metrics():
     assert np.any(np.asarray(full.log["K"][-1]) != np.asarray(short.final.K))
 
 
+@pytest.mark.slow
 def test_a_part_without_samples_is_undefined():
     """T_tr = 0: no transient part; T_tr ≥ T: no steady part (NaN in the scan, None on the
     host)."""
@@ -112,6 +114,7 @@ def test_a_part_without_samples_is_undefined():
         assert metrics.summary(run_log(pb).log, N_tr=pb.N_tr)[f"mse_{empty}"] is None
 
 
+@pytest.mark.slow
 def test_command_limits_clip_what_the_platform_acts_on():
     """[platform] u_max, w_max: the platform acts on the clipped command (the same period as
     under clip(v_c)); the exact Jacobian differentiates through the clip (a saturated

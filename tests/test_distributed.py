@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 from helpers import ROOT
 from test_sweep import GRID, write_sweep
 
@@ -19,6 +20,7 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+@pytest.mark.slow
 def test_two_processes_on_loopback_equal_one(tmp_path, capsys):
     path = write_sweep(tmp_path, GRID)  # 12 members in chunks of 4
     assert main(["sweep", str(path), "--out", str(tmp_path / "one"), "--quiet"]) == 0

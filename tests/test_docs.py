@@ -69,6 +69,7 @@ def test_the_findings_are_what_report_writes_from_its_data():
     assert len(data["main"]) == 5 and data["claims"]
 
 
+@pytest.mark.slow
 def test_the_readme_is_one_screen_of_guide_and_its_example_runs():
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     assert len(readme.splitlines()) <= 250
@@ -109,6 +110,7 @@ def test_report_quick_writes_the_page_from_its_data(tmp_path):
     assert "old" not in readme.read_text() and readme.read_text().endswith("rest\n")
 
 
+@pytest.mark.slow
 def test_the_api_page_runs():
     """docs/API.md's Python blocks, in order, as one script (shorter horizons)."""
     page = (ROOT / "docs" / "API.md").read_text(encoding="utf-8")

@@ -20,6 +20,7 @@ ROOT = Path(__file__).resolve().parents[1]
 RTOL = 1e-9
 
 
+@pytest.mark.slow
 def test_golden_runs_with_stock_xla():
     code = (
         "import json, sys, wmrjax; wmrjax.setup(); sys.path.insert(0, 'tests'); "

@@ -56,9 +56,8 @@ def _grad(values, pb):
     return jax.value_and_grad(_loss)(values, pb)
 
 
-# the default run keeps one variant per kind of path (the network's Adam at rest, the
-# velocity-input platform, the dynamic-level controller); `-m slow` runs them all
-DEFAULT = ("adaptive, NN J (adam)", "velocity-input platform, analytic J", "dynamic-level NN")
+# the default run keeps the network's Adam at rest on the path; `-m slow` runs every variant
+DEFAULT = ("adaptive, NN J (adam)",)
 
 
 @pytest.mark.parametrize("start", ["at rest on the path", "offset"])
@@ -85,6 +84,7 @@ def test_gradient_of_every_tunable_key_is_finite(variant, start):
         ("tune.learning_rate=1e6", "non-finite value of controller.gains", 0),  # exp(1e6) = inf
     ],
 )
+@pytest.mark.slow
 def test_tune_stops_at_a_non_finite_loss_and_keeps_the_last_finite_step(
     bad, why, at, tmp_path, capsys
 ):

@@ -29,9 +29,8 @@ def _planted(tmp_path, theta):
     return _csv(tmp_path / "log.csv", identify.synthetic_log(theta, cmds, noise=NOISE, seed=1))
 
 
-@pytest.mark.parametrize(
-    "which", ["laser", pytest.param("no laser", marks=pytest.mark.slow)]
-)  # fmt: skip
+@pytest.mark.slow
+@pytest.mark.parametrize("which", ["laser", "no laser"])
 def test_a_planted_theta_is_recovered_and_step_2_is_never_worse(tmp_path, capsys, which):
     theta = np.asarray(PIONEER[which])
     log = _planted(tmp_path, theta)
@@ -95,6 +94,7 @@ def test_bad_logs_are_refused_in_one_line_with_nothing_written(tmp_path, capsys)
     _refused(["identify", str(tmp_path / "text.csv"), "--out", str(out)], capsys, "row 2", out)
 
 
+@pytest.mark.slow
 def test_a_run_folder_is_a_log(tmp_path, capsys):
     run = tmp_path / "run"
     assert main(["run", str(CONFIGS / "table1_pioneer3dx.toml"), "--out", str(run), "--no-figure",

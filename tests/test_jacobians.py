@@ -217,6 +217,7 @@ def _held_out_relative_errors(pb):
     return pred, jac
 
 
+@pytest.mark.slow
 def test_network_after_warmup_predicts_held_out_periods():
     """Held out: another excitation sequence (seed 99) than the warm-up's.  Measured with the
     table1 config, network seeds 0–4: prediction 2.7, 3.3, 3.1, 3.4, 3.5 %; Jacobian 6.0, 8.8,
@@ -274,6 +275,7 @@ def _J_rel(name, *sets):
     return np.linalg.norm(Je - Jn, axis=(1, 2)) / np.linalg.norm(Je, axis=(1, 2))
 
 
+@pytest.mark.slow
 def test_the_nominal_source_is_the_oracle_when_its_model_is_exact():
     """With no model error, no noise and no disturbance, autodiff through the nominal model is
     the exact Jacobian: to rounding on the velocity-input model (no internal state), and within
@@ -284,6 +286,7 @@ def test_the_nominal_source_is_the_oracle_when_its_model_is_exact():
     assert np.max(rel[1:]) < 1e-3 and rel[0] < 0.02
 
 
+@pytest.mark.slow
 def test_the_nominal_source_carries_its_stated_model_error():
     """30 % light (the default): the nominal model answers a command faster, so its Jacobian is
     larger than the oracle's in every period (measured: 1.34× on the PD stand-in, 1.39× on the
@@ -295,6 +298,7 @@ def test_the_nominal_source_carries_its_stated_model_error():
     assert 0.1 < np.median(_J_rel("table1")) < 1.0
 
 
+@pytest.mark.slow
 def test_the_comparison_runs_every_seed_and_says_which_one_the_figure_shows(tmp_path):
     from helpers import cfg
 

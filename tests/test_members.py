@@ -38,7 +38,7 @@ CASES = [
      "disturbance.torque=[1,0.5]"),
     ("sinusoid", "adaptation.enabled=false"),
 ]  # fmt: skip
-SLOW = CASES[5:]  # run by `pytest -m slow`: the default run's time (issue 13)
+SLOW = [CASES[1], CASES[3], *CASES[4:]]  # run by `pytest -m slow`: the default run's time
 
 
 def _batch(pb, M, paths):
@@ -93,6 +93,7 @@ def test_sweep_equals_vmap(case):
         _compare(*_both(*_batch(pb, M, paths)), tol)
 
 
+@pytest.mark.slow
 def test_sweep_equals_vmap_with_every_source_logged():
     pb = problem("table1", "sim.duration=1", "network.warmup=20")
     record = (Exact(), Analytic(), Nominal(jnp.asarray(-0.3)))
@@ -100,6 +101,7 @@ def test_sweep_equals_vmap_with_every_source_logged():
     _compare(*_both(varying, fixed, record=record))
 
 
+@pytest.mark.slow
 def test_sweep_of_mixed_reference_kinds_selects_each_members_own():
     """A reference kind per member evaluates every kind and selects, as vmap's switch does."""
     sq, circ = problem("square", "sim.duration=1"), problem("circle", "sim.duration=1")
@@ -123,6 +125,7 @@ def test_helpers_are_the_products_member_by_member():
         np.testing.assert_allclose(J[..., m], jax.jacfwd(f)(v[:, m]), rtol=1e-14)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "case",
     [

@@ -56,6 +56,7 @@ def reference_solution():
     return sol.y[:, -1]
 
 
+@pytest.mark.slow
 def test_rk4_matches_solve_ivp(reference_solution):
     assert float(P.a) != 0.0
     s = integrate(rk4, 0.005)

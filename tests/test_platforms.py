@@ -106,6 +106,7 @@ def test_eq52_for_the_velocity_input_model():
     assert jacobians.Analytic.applies_to(VelocityInput)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("source", ["exact", "analytic", "nn"])
 def test_adaptive_runs_on_it_with_every_source(source):
     pb = problem("table1", *VI, "sim.duration=10", "network.warmup=500",

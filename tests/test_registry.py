@@ -3,6 +3,7 @@ tuned, and docs/CONFIG.md is the page `wmrjax keys` prints."""
 
 import jax.numpy as jnp
 import numpy as np
+import pytest
 from helpers import CONFIGS, ROOT
 
 from wmrjax import config as C
@@ -59,6 +60,7 @@ def _two(name, v):
     return [v, np.where(v == 0, v + 0.05, v * 1.25)]
 
 
+@pytest.mark.slow
 def test_every_traced_key_is_an_axis_that_changes_the_run(tmp_path):
     covered = set()
     for name, sets in BASES.items():

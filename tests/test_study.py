@@ -90,6 +90,7 @@ def study():
     return Study(SHORT)
 
 
+@pytest.mark.slow
 def test_claims_report_what_the_runs_measure(study):
     study.bar = Bar(total=study.pieces(*claims.STAGES))  # the total, known up front
     res = {r["id"]: r for r in claims.check(study)}
@@ -197,6 +198,7 @@ def expected_arrays(name, st):
     }[name]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(figures.FIGURES))
 def test_every_figure_plots_the_logged_arrays(study, name, tmp_path):
     study.bar = Bar(total=study.pieces(*figures.FIGURES[name]["stages"]))
@@ -235,6 +237,7 @@ def test_the_robustifying_term_adds_damping_on_the_velocity_error():
     assert gain[0] > c.dynamic_nn.robust_gain * c.dynamic_nn.weight_bound  # ‖Ẑ‖_F > 0 adds to Z_M
 
 
+@pytest.mark.slow
 def test_the_eta_study_runs_every_network_seed():
     """The network's rows of the η study hold every seed (one vmapped call), under both of its
     readings; the row's own numbers are seed 0's, each seed is the run with that seed, and the

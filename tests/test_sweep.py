@@ -51,6 +51,7 @@ relative = true
 """
 
 
+@pytest.mark.slow
 def test_grid_equals_members_run_one_by_one(tmp_path):
     sw = sweep.load_sweep(write_sweep(tmp_path, GRID))
     table = sweep.run_sweep(sw, tmp_path / "out", quiet=True)
@@ -139,6 +140,7 @@ def test_changing_values_does_not_recompile(tmp_path):
     assert 5.0 in set(tb["adaptation.eta"])
 
 
+@pytest.mark.slow
 def test_reference_axis_runs_other_paths(tmp_path):
     body = '[[axis]]\nkey = "reference"\nvalues = ["base.toml", "circle.toml"]\n'
     t = sweep.run_sweep(sweep.load_sweep(write_sweep(tmp_path, body)), tmp_path / "o", quiet=True)
@@ -153,6 +155,7 @@ def test_reference_axis_runs_other_paths(tmp_path):
     np.testing.assert_allclose(t["mse"][1], float(run_metrics(pb).metrics.mse), rtol=1e-10)
 
 
+@pytest.mark.slow
 def test_sharded_over_four_cpu_devices_equals_one_device(tmp_path):
     path = write_sweep(tmp_path, GRID)
     one = sweep.run_sweep(sweep.load_sweep(path), tmp_path / "one", quiet=True)

@@ -48,6 +48,7 @@ def _on_devices(n, path, out, stop_after=None):
     assert p.returncode == 0, p.stderr[-2000:]
 
 
+@pytest.mark.slow
 def test_resumed_on_another_device_count_is_the_same_table(whole, tmp_path):
     """Begun on 1 device, resumed on 3 (the chunk of 5 is padded to 6 there), against one run
     on this process's 2: the chunk files are the same members, and every number agrees to
@@ -168,6 +169,7 @@ def test_the_digest_is_content_not_path_text(whole, tmp_path, monkeypatch):
     assert sweep.load_sweep(moved / "sweep.toml").digest() == d
 
 
+@pytest.mark.slow
 def test_editing_a_file_an_axis_names_changes_the_digest(tmp_path):
     body = '[[axis]]\nkey = "reference"\nvalues = ["base.toml", "circle.toml"]\n'
     path = write_sweep(tmp_path, body)

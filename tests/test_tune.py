@@ -13,6 +13,7 @@ from wmrjax.rollout import run
 from wmrjax.studies import robustness, tune
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "sets",
     [
@@ -63,6 +64,7 @@ def test_checkpoint_gives_the_same_gradient():
         np.testing.assert_array_equal(x, y)
 
 
+@pytest.mark.slow
 def test_tuning_beats_poor_gains_on_held_out_references_and_poses():
     c = cfg("tune", "sim.duration=10.0", "tune.steps=15")
     bar = Bar()
@@ -143,6 +145,7 @@ def test_velocity_noise_enters_only_when_drawn():
     assert np.any(noisy["s"] != quiet["s"])
 
 
+@pytest.mark.slow
 def test_robustness_study_has_one_row_per_controller(tmp_path):
     (tmp_path / "table1.toml").write_text((CONFIGS / "table1.toml").read_text())
     for f in ("linear.toml",):

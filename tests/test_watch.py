@@ -36,6 +36,7 @@ def runs(tmp_path_factory):
     return root
 
 
+@pytest.mark.slow
 def test_animation_has_one_frame_per_period_of_playback_and_the_robot_moves(runs, tmp_path):
     out = tmp_path / "a.gif"
     assert main(["animate", str(runs / "adaptive"), "--out", str(out), "--fps", "5"]) == 0
@@ -59,6 +60,7 @@ def test_animation_has_one_frame_per_period_of_playback_and_the_robot_moves(runs
     np.testing.assert_allclose(res["poses"][-1], log["s"][res["samples"][-1], :3])
 
 
+@pytest.mark.slow
 def test_an_mp4_is_an_mp4_of_the_same_frames(runs, tmp_path):
     """The `video` extra's ffmpeg writes an MP4 (an ISO base media file: an `ftyp` box first)
     whose frame count ffmpeg reads back."""
@@ -101,6 +103,7 @@ def _refused(argv, capsys, expect, written=None):
         assert not written.exists()
 
 
+@pytest.mark.slow
 def test_animate_refusals(runs, tmp_path, capsys, monkeypatch):
     run = str(runs / "adaptive")
     _refused(["animate", run, "--out", str(tmp_path / "a.avi")], capsys, "unsupported format")
@@ -138,6 +141,7 @@ def _uneven(path):
     np.savez(path, **log)
 
 
+@pytest.mark.slow
 def test_compare_overlays_runs_and_writes_the_table(runs, tmp_path, capsys):
     out = tmp_path / "c.png"
     dirs = [str(runs / n) for n in ("fixed", "adaptive", "fast")]
@@ -153,6 +157,7 @@ def test_compare_overlays_runs_and_writes_the_table(runs, tmp_path, capsys):
     assert "| 0.00 % | 0.00 % | 0.00 % |" in rows[0]  # the first against itself
 
 
+@pytest.mark.slow
 def test_compare_refuses_runs_on_another_reference_or_horizon(runs, tmp_path, capsys):
     out = tmp_path / "c.png"
     base = str(runs / "adaptive")
@@ -166,6 +171,7 @@ def test_compare_refuses_runs_on_another_reference_or_horizon(runs, tmp_path, ca
              "not a folder", out)  # fmt: skip
 
 
+@pytest.mark.slow
 def test_a_long_command_draws_one_bar_on_stderr_and_none_with_quiet(tmp_path, capsys):
     argv = ["tune", str(CONFIGS / "tune.toml"), "--out", str(tmp_path / "t")]
     argv += ["--set", "tune.steps=3", "--set", "sim.duration=2.0"]

@@ -133,7 +133,8 @@ SKIP = ["--ignore=tests/test_golden.py", "--ignore=tests/test_mutation_list.py"]
 
 def _pytest(work: Path, args: list, timeout: float) -> tuple[bool, str]:
     env = dict(os.environ, PYTHONPATH=str(work))
-    cmd = [sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", *SKIP, *args]
+    cmd = [sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", "-m", "slow or not slow",
+           *SKIP, *args]  # fmt: skip
     try:
         p = subprocess.run(cmd, cwd=work, env=env, capture_output=True, text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
