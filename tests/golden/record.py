@@ -15,7 +15,8 @@ The record is made as the `wmrjax` script runs, with the CPU tuning (`setup(cpu_
 
 Parts: `runs` (every shipped run config), `table1` and `table1_pioneer3dx` (each with its η
 studies), `jacobians`, `claims`, `sweep` (configs/sweep_eta_gamma.toml), `tune`
-(configs/tune.toml, 5 steps), `robustness` (16 draws).
+(configs/tune.toml, 5 steps), `robustness` (16 draws), `calibrate` (calibrate.toml beside
+this file: the shipped family, one short cell).
 """
 
 from __future__ import annotations
@@ -38,7 +39,8 @@ RUN_CONFIGS = (
     "table1_pioneer3dx",
 )  # fmt: skip
 PARTS = (
-    "runs", "table1", "table1_pioneer3dx", "jacobians", "claims", "sweep", "tune", "robustness"
+    "runs", "table1", "table1_pioneer3dx", "jacobians", "claims", "sweep", "tune", "robustness",
+    "calibrate",
 )  # fmt: skip
 
 
@@ -57,7 +59,9 @@ def _flat(prefix: str, obj, out: dict):
     """Every number (and bool) of a JSON tree as {dotted.path: value}."""
     if isinstance(obj, dict):
         for k, v in obj.items():
-            if k in ("provenance", "seconds", "config", "source", "command", "sets"):
+            if k in ("provenance", "seconds", "config", "source", "sets") or (
+                k == "command" and not isinstance(v, dict)  # a dict: calibrate's bound source
+            ):
                 continue
             _flat(f"{prefix}.{k}" if prefix else str(k), v, out)
     elif isinstance(obj, (list, tuple)):
@@ -123,6 +127,9 @@ def collect(parts=PARTS) -> dict:
                 "--quiet",
             )
             _flat("robustness", _json(tmp / "rob" / "robustness.json"), out)
+        if "calibrate" in parts:
+            _cli("calibrate", GOLDEN.with_name("calibrate.toml"), "--out", tmp / "cal", "--quiet")
+            _flat("calibrate", _json(tmp / "cal" / "calibration.json"), out)
     return out
 
 
