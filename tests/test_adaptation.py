@@ -81,6 +81,7 @@ def test_adaptation_beats_poor_fixed_gains(name, source):
         assert not np.allclose(out.final.K, [0.2, 5.0, 0.5])
 
 
+@pytest.mark.slow
 def test_paper_inputs_network_runs_and_is_recorded():
     pb = problem("table1", "sim.duration=5", "network.inputs='command'", "network.warmup=500")
     log = run_log(pb, (Exact(), Analytic())).log

@@ -61,6 +61,7 @@ def test_jit_equals_no_jit():
     tree_allclose(jitted, eager, rtol=1e-10, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_vmap_equals_loop():
     sets = [
         ("controller.gains=[1.0, 20.0, 3.0]", "reference.amplitude=1.0", "robot.mass=14.0"),

@@ -196,6 +196,7 @@ def test_welch_matches_scipy_for_odd_and_even_segments(nperseg):
     np.testing.assert_allclose(P, Ps, rtol=1e-12)
 
 
+@pytest.mark.slow
 def test_float32_run_agrees_with_float64():
     """The speed dtype: every array float32, the metrics within float32's reach of float64."""
     sets = ("sim.duration=10", "network.warmup=500")

@@ -41,6 +41,7 @@ def test_e_modification_keeps_the_weights_bounded():
     assert not np.all(np.isfinite(W_norm("dynamic_nn.kappa=0.0", "dynamic_nn.robust_gain=0.0")))
 
 
+@pytest.mark.slow
 def test_network_off_is_computed_torque_backstepping():
     c = cfg("table1", *DYN, "sim.duration=5", "dynamic_nn.network=false", "robot.mass=16.0")
     log = run_log(to_problem(c)).log
@@ -76,6 +77,7 @@ def test_network_off_is_computed_torque_backstepping():
     np.testing.assert_array_equal(np.asarray(still["s"]), s)
 
 
+@pytest.mark.slow
 def test_network_helps_under_model_error():
     """The robot 20 kg and 0.7 kg m², the controller's model 14 kg and 0.4 kg m² (30 % and 43 %
     light): the network's torque lowers the MSE of computed torque alone."""
