@@ -243,6 +243,7 @@ def test_recorded_sources_are_those_defined_for_the_platform():
     assert [s.name for s in recorded(cfg("table1"))] == ["exact", "nominal", "analytic", "nn"]
 
 
+@pytest.mark.slow
 def test_the_warm_up_has_its_own_clock_and_no_disturbance():
     """Issue 12, item 5: a disturbance window over the whole run (from t = 0, forever) reaches
     the tracking run but not the network's warm-up, which runs before t = 0."""

@@ -187,6 +187,7 @@ def test_a_long_command_draws_one_bar_on_stderr_and_none_with_quiet(tmp_path, ca
     assert "table1: 100%" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_a_diverged_run_is_animated_up_to_where_it_went(tmp_path):
     run = tmp_path / "bad"
     argv = ["run", SINUSOID, "--out", str(run), "--no-figure", *SHORT, "--set", "robot.mass=1e-4"]
