@@ -140,7 +140,8 @@ def _pytest(work: Path, args: list, timeout: float) -> tuple[bool, str]:
     except subprocess.TimeoutExpired:
         return False, "timeout"
     failed = [ln for ln in p.stdout.splitlines() if ln.startswith(("FAILED", "ERROR"))]
-    return p.returncode == 0, (failed[0].split(" ")[1] if failed else p.stdout.splitlines()[-1])
+    last = (p.stdout.strip() or p.stderr.strip() or f"exit {p.returncode}").splitlines()[-1]
+    return p.returncode == 0, (failed[0].split(" ")[1] if failed else last)
 
 
 def run(numbers=None, timeout: float = 1800.0):
