@@ -44,8 +44,9 @@ def integrate(method, dt, T=10.0):
 
 @pytest.fixture(scope="module")
 def reference_solution():
+    f_jit = jax.jit(f)  # one compile, then each of DOP853's many calls is cheap
     sol = solve_ivp(
-        lambda t, s: np.asarray(f(jnp.asarray(s), t)),
+        lambda t, s: np.asarray(f_jit(jnp.asarray(s), t)),
         (0.0, 10.0),
         S0,
         method="DOP853",
