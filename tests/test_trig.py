@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from wmrjax.trig import P1, P2, P3, cos_sin
+from wmrjax.trig import LIMIT, P1, P2, P3, cos_sin
 
 f = jax.jit(cos_sin)
 
@@ -18,7 +18,7 @@ def ulps(got, want):
     return np.abs(got - want) / np.spacing(np.abs(want))
 
 
-@pytest.mark.parametrize("limit", [1.0, 10.0, 1e3, 1.6e6, 1e7])
+@pytest.mark.parametrize("limit", [1.0, 10.0, 1e3, 1.6e6, LIMIT])
 def test_within_two_ulp_of_the_c_library(limit):
     x = np.random.default_rng(0).uniform(-limit, limit, 200_000)
     c, s = map(np.asarray, f(jnp.asarray(x)))
@@ -62,6 +62,16 @@ def test_the_derivative_is_minus_sin_and_cos_of_the_same_values():
     np.testing.assert_allclose(dc, -s, rtol=0, atol=1e-15)
     np.testing.assert_allclose(ds, c, rtol=0, atol=1e-15)
     np.testing.assert_allclose(d2s, -s, rtol=0, atol=1e-15)
+
+
+def test_beyond_the_exact_reduction_the_value_is_nan_not_a_wrong_number():
+    # the series alone gave |cos| > 1 at 1e18 and was off by 1.3e-10 at 1e17
+    below = np.nextafter(LIMIT, 0)
+    x = np.array([below, -below, LIMIT, -LIMIT, 1e7, 1e17, 1e18, 1e300, 1.7e308, 0.5])
+    c, s = map(np.asarray, f(jnp.asarray(x)))
+    assert ulps(c[:2], np.cos(x[:2])).max() <= 2 and ulps(s[:2], np.sin(x[:2])).max() <= 2
+    assert np.isnan(c[2:-1]).all() and np.isnan(s[2:-1]).all()
+    assert c[-1] == f(jnp.asarray([0.5]))[0][0]  # a near element beside them keeps its bits
 
 
 def test_non_finite_arguments_give_nan_and_zero_gives_the_identity():

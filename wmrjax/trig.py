@@ -6,12 +6,13 @@ and `jnp.sin` and recomputes them in every kernel that reads them; in float64 `c
 instead computes both from one Cody & Waite reduction (1980),
     n = round(x · 2/π),  r = x − n (P₁ + P₂ + P₃) ∈ [−π/4, π/4],
 with π/2 split so that n P₁ and n P₂ are exact for |n| < 2²⁰ (|x| < 1.6e6 rad), then Taylor
-series of sin r and cos r to r¹⁷ and r¹⁸, and the quadrant n mod 4.  It is within 2 ulp of the C
-library for |x| ≤ 1e7 rad, 1.6 million turns (tests/test_trig.py); beyond, its error grows with
-|x| (a library fallback there would change how XLA fuses every sweep, and its last bits); ±∞ and
-NaN give NaN; the derivative is a custom JVP; the series is its own `jax.jit`, so a program
-lowers it once per shape.  The speed it gives is measured in benchmarks/RESULTS.md.  In float32
-it is `jnp.cos` and `jnp.sin`.
+series of sin r and cos r to r¹⁷ and r¹⁸, and the quadrant n mod 4: within 2 ulp of the C
+library below `LIMIT` (tests/test_trig.py).  At and beyond it (260 000 turns) the reduction is
+not exact and the value is NaN, so a run that gets there is non-finite and flagged as diverged,
+not given a wrong number (a fallback to the library's values, selected or branched to, made the
+closed loop several times slower).  ±∞ and NaN give NaN; the derivative is a custom JVP; the
+series is its own `jax.jit`, so a program lowers it once per shape.  The speed it gives is
+measured in benchmarks/RESULTS.md.  In float32 it is `jnp.cos` and `jnp.sin`.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ P1 = float.fromhex("0x1.921fb54400000p+0")
 P2 = float.fromhex("0x1.0b4611a600000p-34")
 P3 = 2.0222662487959506e-21
 TWO_OVER_PI = 0.6366197723675814
+LIMIT = (2.0**20 - 1) * (P1 + P2)  # |n| < 2²⁰ below it: the reduction is exact
 
 SIN = [(-1) ** k / math.factorial(2 * k + 1) for k in range(1, 9)]  # of r³ … r¹⁷
 COS = [(-1) ** k / math.factorial(2 * k) for k in range(1, 10)]  # of r² … r¹⁸
@@ -55,7 +57,8 @@ def _series(x: Array) -> tuple[Array, Array]:
     odd = (q == 1) | (q == 3)
     sin = jnp.where(odd, c, s) * jnp.where(q >= 2, -1.0, 1.0)
     cos = jnp.where(odd, s, c) * jnp.where((q == 1) | (q == 2), -1.0, 1.0)
-    return cos, sin
+    near = jnp.abs(x) < LIMIT  # beyond, the reduction is not exact: NaN, not a wrong value
+    return jnp.where(near, cos, jnp.nan), jnp.where(near, sin, jnp.nan)
 
 
 @_cos_sin64.defjvp

@@ -18,6 +18,7 @@ from .. import direct_model  # noqa: F401  (defines the network's Jacobian sourc
 from ..jacobians import AbstractJacobian
 from ..platform import AbstractPlatform
 from ..references import KINDS
+from ..trig import LIMIT
 from .keys import (
     all_positive,
     key,
@@ -28,6 +29,16 @@ from .keys import (
     seed,
     unit_interval,
 )
+
+
+def exact_heading(v):
+    """A heading, or the θ of a pose or of poses, where `trig.cos_sin` is exact."""
+    if not isinstance(v, tuple):
+        thetas = [v]
+    else:
+        thetas = [p[2] for p in v] if v and isinstance(v[0], tuple) else [v[2]]
+    ok = all(abs(x) < LIMIT for x in thetas)
+    return None if ok else f"a heading within ±{LIMIT:.7g} rad (where cos and sin are exact)"
 
 
 def named_subclasses(base: type, attr: str) -> dict:
@@ -179,7 +190,9 @@ class SimConfig:
         convert=lambda v, cfg: cfg.N,
         fixed="changes array shapes (N = T / T_s periods)",
     )
-    initial_pose: tuple = key("vec", (0.0, 0.0, 0.0), "(x, y, θ) of A at t = 0", length=3, to="q0")
+    initial_pose: tuple = key(
+        "vec", (0.0, 0.0, 0.0), "(x, y, θ) of A at t = 0", exact_heading, length=3, to="q0"
+    )
     initial_velocity: tuple = key("vec", (0.0, 0.0), "(u, ω) at t = 0", length=2, to="v0")
     integrator: str = key(
         "str", "rk4", "plant integrator", choices=("rk4", "euler"), to="integrator"
@@ -219,7 +232,7 @@ class ReferenceConfig:
     )
     origin: tuple = key("vec", (0.0, 0.0), "p0, start point or offset [m]", length=2, to="ref.p0")
     speed: float = key("float", None, "v [m/s]", positive, to="ref.speed", convert=_or_one)
-    heading: float = key("float", 0.0, "φ [rad] (linear)", to="ref.heading")
+    heading: float = key("float", 0.0, "φ [rad] (linear)", exact_heading, to="ref.heading")
     amplitude: float = key(
         "float", None, "A [m] (sinusoid, figure8)", positive, to="ref.amplitude", convert=_or_one
     )
@@ -482,10 +495,18 @@ class TuneConfig:
     )
     held_out_references: tuple = key("strs", (), "config files whose [reference] to test on")
     initial_poses: tuple = key(
-        "vecs", (), "initial poses to tune on (default: [sim] initial_pose)", length=3
+        "vecs",
+        (),
+        "initial poses to tune on (default: [sim] initial_pose)",
+        exact_heading,
+        length=3,
     )
     held_out_poses: tuple = key(
-        "vecs", (), "initial poses to test on (default: none, only the training poses)", length=3
+        "vecs",
+        (),
+        "initial poses to test on (default: none, only the training poses)",
+        exact_heading,
+        length=3,
     )
 
 
