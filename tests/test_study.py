@@ -114,15 +114,23 @@ def test_claims_report_what_the_runs_measure(study):
         assert rms[name][0] == pytest.approx(np.sqrt(np.mean(e**2)), rel=1e-9)
     paper = cfg("disturbance", *SHORT)
     assert window_error(simulate(paper), paper)["max"] > 0.05  # the pulse does disturb the robot
-    # every gain set with the nominal model light and heavy: 4 variants × 5 seeds
-    assert len(res["fig07"]["per_condition"]) == 4 and res["fig07"]["n"] == 20
-    assert res["fig08"]["n"] == 3 * 4 * 5 * 2  # paths × variants × seeds, at η × 1 and × 100
+    # every gain set with the nominal model light and heavy (4 variants), each against the
+    # indirect controller with its three sources: × 5 seeds of the dynamic-level NN
+    assert len(res["fig07"]["per_condition"]) == 4 * 3 and res["fig07"]["n"] == 4 * 3 * 5
+    # paths × variants × seeds, for the three sources at η × 1 and the own one at η × 100
+    assert res["fig08"]["n"] == 3 * 4 * 5 * (3 + 1)
+    own = "indirect, NN J, increments"
+    for src in (own, "indirect, NN J, command → pose", "indirect, nominal J"):
+        assert sum(src in c for c in res["fig07"]["per_condition"]) == 4, src
     for claim in ("fig08", "table1-smc", "fig19"):  # also where adaptation moves the gains
         assert any("η × 100" in c for c in res[claim]["per_condition"]), claim
     assert not any("η × 100" in c for c in res["table1-mse-size"]["per_condition"])
     for g, r in res["fig07"]["values"]["rms"].items():
         k = sum(d < i for d, i in zip(r["dynamic"], r["indirect"]))
-        assert res["fig07"]["per_condition"][g] == f"{k} of 5"
+        assert res["fig07"]["per_condition"][f"{g}, {own}"] == f"{k} of 5"
+        assert len(r["indirect, nominal J"]) == 1  # a model-based source has no seed
+        k = sum(d < r["indirect, nominal J"][0] for d in r["dynamic"])
+        assert res["fig07"]["per_condition"][f"{g}, indirect, nominal J"] == f"{k} of 5"
     light, heavy = (res["fig07"]["values"]["rms"][f"gains (1, 120, 3), model {e}"] for e in
                     ("-30%", "+30%"))  # fmt: skip
     assert light["indirect"] == heavy["indirect"]  # the indirect controller has no model
@@ -130,8 +138,15 @@ def test_claims_report_what_the_runs_measure(study):
     t1 = study.table1
     pi = metrics.PI(t1["fixed"]["metrics"]["mse"], t1["adaptive"]["metrics"]["mse"])
     per = res["table1-mse"]["values"]
-    assert list(per) == ["PD stand-in", "Pioneer 3-DX"]  # every Table 1 claim on both platforms
-    assert per["PD stand-in"]["mse"][0] == pytest.approx(pi, rel=1e-9)  # seed 0
+    # every Table 1 claim on both platforms, with the three sources
+    srcs = ("NN J, increments", "NN J, command → pose", "nominal J")
+    assert list(per) == [f"{p}, {s}" for p in ("PD stand-in", "Pioneer 3-DX") for s in srcs]
+    assert per["PD stand-in, NN J, increments"]["mse"][0] == pytest.approx(pi, rel=1e-9)  # seed 0
+    assert len(per["PD stand-in, nominal J"]["mse"]) == 1
+    nominal = simulate(cfg("table1", *SHORT, "adaptation.jacobian=nominal"))
+    assert per["PD stand-in, nominal J"]["mse"][0] == pytest.approx(
+        metrics.PI(t1["fixed"]["metrics"]["mse"], nominal["metrics"]["mse"]), rel=1e-9
+    )
     assert res["table1-mse"]["holds"] == all(p > 0 for v in per.values() for p in v["mse"])
     for r in res.values():
         assert r["n"] == sum(int(v.split(" of ")[1]) for v in r["per_condition"].values())
@@ -140,9 +155,12 @@ def test_claims_report_what_the_runs_measure(study):
     assert len(report) == 3 * len(res) + 1
     for r, line in zip(res.values(), report[::3]):
         assert line.startswith(
-            {"holds": "[HOLDS]", "does not hold": "[DOES NOT HOLD]", "depends": "[DEPENDS: "}[
-                r["verdict"]
-            ]
+            {
+                "holds": "[HOLDS]",
+                "does not hold": "[DOES NOT HOLD]",
+                "depends": "[DEPENDS: ",
+                "depends on the network's reading": "[DEPENDS ON THE NETWORK'S READING (",
+            }[r["verdict"]]
         )
     n_holds = sum(r["verdict"] == "holds" for r in res.values())
     assert report[-1].startswith(f"{n_holds} of {len(res)} claims hold in every seed")
@@ -154,6 +172,18 @@ def test_a_verdict_is_holds_does_not_hold_or_depends():
     v = claims.verdict({"a": [True, False, True], "b": [False]})
     assert (v["verdict"], v["k"], v["n"], v["holds"]) == ("depends", 2, 4, False)
     assert v["per_condition"] == {"a": "2 of 3", "b": "0 of 1"}
+    inc, cmd = claims.READINGS
+    v = claims.verdict({f"x, {inc}": [True, True], f"x, {cmd}": [False], "x, nominal J": [True]})
+    assert (v["verdict"], v["k"], v["n"], v["holds"]) == (
+        "depends on the network's reading",
+        3,
+        4,
+        False,
+    )
+    assert v["by_reading"] == {inc: "holds", cmd: "does not hold"}
+    # the readings agree: the verdict is over every condition, as without them
+    v = claims.verdict({f"x, {inc}": [True, False], f"x, {cmd}": [False, True], "x, n": [True]})
+    assert v["verdict"] == "depends" and "by_reading" not in v
 
 
 def test_the_dynamic_level_model_is_30_percent_light_by_default():
@@ -277,7 +307,7 @@ def test_a_study_plans_its_pieces_before_it_runs():
     """`Study.pieces` counts each stage and those it reads once, and none already run."""
     st = Study(SHORT)
     assert st.pieces("table1_acting") == sum(
-        STAGES[s][0] for s in ("table1_acting", "table1_platforms", "table1", "table1_seeds")
+        STAGES[s][0] for s in ("table1_acting", "table1_platforms", "table1")
     )
     assert st.pieces("disturbance", "trajectories") == 2 + 6 + 1  # the gain grid once
     st.__dict__["dynamic_gains"] = (1.0, 1.0, 1.0)  # as if run

@@ -6,8 +6,11 @@ Every verdict is taken over the network seeds of `study.SEEDS` and the protocol 
 both (the paper's and the dynamic-level NN's linear-grid set), so one thing changes at a time,
 with the dynamic-level NN's nominal model light and heavy (`MODEL_ERRORS`); for the Table 1
 claims, on both platforms (`PLATFORMS`); Figs. 8, 19 and the SMC claim also at η × `ACTS`,
-where adaptation moves the gains.  **holds** (in every seed and variant), **does not hold**
-(in none) or **depends** (holds in k of n, per variant)."""
+where adaptation moves the gains.  The indirect controller runs with the config's Jacobian
+source and with each of `study.SOURCES` (the network under both readings of Sec. 3.2, the
+nominal model).  **holds** (in every seed and variant), **does not hold** (in none) or
+**depends** (holds in k of n, per variant); where the network's two readings give different
+verdicts, **depends on the network's reading**."""
 
 from __future__ import annotations
 
@@ -17,7 +20,17 @@ import numpy as np
 
 from .. import io, metrics
 from ..progress import Bar
-from .study import ACTS, CONTROLLERS, MODEL_ERRORS, PAPER_GAINS, PATHS, SEEDS, Study
+from .study import (
+    ACTS,
+    CONTROLLERS,
+    INDIRECT,
+    MODEL_ERRORS,
+    PAPER_GAINS,
+    PATHS,
+    SEEDS,
+    Study,
+    source_of,
+)  # fmt: skip
 from .table1 import PAPER_TABLE1
 
 
@@ -28,14 +41,26 @@ def _flatness(x: np.ndarray, fs: float) -> float:
     return float(np.exp(np.mean(np.log(P))) / np.mean(P))
 
 
+READINGS = ("NN J, increments", "NN J, command → pose")  # the network's, as conditions name them
+
+
 def verdict(ok: dict) -> dict:
     """{condition: [bool per seed]} -> holds (in every seed and condition), does not hold (in
-    none) or depends (holds in k of n), with the count per condition."""
+    none) or depends (holds in k of n), with the count per condition.  Where the conditions
+    naming one reading of `READINGS` and those naming the other have different verdicts, it is
+    "depends on the network's reading", with each reading's in `by_reading`."""
     flat = [bool(x) for v in ok.values() for x in v]
     k, n = sum(flat), len(flat)
     word = "holds" if k == n else "does not hold" if k == 0 else "depends"
     per = {c: f"{sum(bool(x) for x in v)} of {len(v)}" for c, v in ok.items()}
-    return dict(verdict=word, k=k, n=n, per_condition=per, holds=word == "holds")
+    out = dict(verdict=word, k=k, n=n, per_condition=per, holds=word == "holds")
+    parts = [{c: v for c, v in ok.items() if r in c} for r in READINGS]
+    if all(parts) and len({verdict(p)["verdict"] for p in parts}) > 1:
+        out.update(
+            verdict="depends on the network's reading",
+            by_reading={r: verdict(p)["verdict"] for r, p in zip(READINGS, parts)},
+        )
+    return out
 
 
 def _spread(x) -> str:
@@ -56,18 +81,26 @@ def check(study: Study) -> list[dict]:
     out = []
     c = study.controlled
     seeds = f"median (min … max) over network seeds {SEEDS[0]}–{SEEDS[-1]}"
+    own = source_of(study.cfg("table1"))
+    name = {n: f"indirect, {own}" if n == "indirect" else n for n in CONTROLLERS}  # as printed
     variants = (
         f"at the same kinematic gains for both, the paper's {_g(PAPER_GAINS)} and the "
         f"dynamic-level NN's {_g(study.dynamic_gains)}, with its nominal model "
         + " and ".join(f"{e:+.0%}" for e in MODEL_ERRORS)
-        + " in mass and inertia"
+        + " in mass and inertia, the indirect controller's Jacobian from "
+        + ", ".join(name[i].removeprefix("indirect, ") for i in INDIRECT)
+        + " (a model-based source has no seed)"
     )
 
     rms = {
         _c(*k): {n: [w["rms"] for w in r[n]["disturbance"]] for n in CONTROLLERS}
         for k, r in c.items()
     }
-    ok = {k: np.less(r["dynamic"], r["indirect"]).tolist() for k, r in rms.items()}
+    ok = {
+        f"{k}, {name[i]}": np.less(r["dynamic"], r[i]).tolist()
+        for k, r in rms.items()
+        for i in INDIRECT
+    }
     G, E = study.dynamic_gains, MODEL_ERRORS[0]
     split = ""
     if G != PAPER_GAINS:  # the uncontrolled comparison, split into its parts
@@ -75,13 +108,15 @@ def check(study: Study) -> list[dict]:
         ind_g, dyn_g = (np.median(rms[_c(G, E)][n]) for n in ("indirect", "dynamic"))
         gap = ind_p - dyn_g
         split = (
-            f"; of the gap between the indirect controller at {_g(PAPER_GAINS)} and the "
-            f"dynamic-level NN at {_g(G)} (model {E:+.0%}) ({gap:.4g} m), the gains make "
+            f"; of the gap between the indirect controller ({own}) at {_g(PAPER_GAINS)} and "
+            f"the dynamic-level NN at {_g(G)} (model {E:+.0%}) ({gap:.4g} m), the gains make "
             f"{ind_p - ind_g:.4g} m and the structure {ind_g - dyn_g:.4g} m"
         )
     ev = "; ".join(
-        f"{k}: indirect {_spread(r['indirect'])}, dynamic-level NN "
-        f"{_spread(r['dynamic'])}, computed torque alone {_spread(r['computed torque'])}"
+        f"{k}: "
+        + ", ".join(f"{name[i]} {_spread(r[i])}" for i in INDIRECT)
+        + f", dynamic-level NN {_spread(r['dynamic'])}, computed torque alone "
+        f"{_spread(r['computed torque'])}"
         for k, r in rms.items()
     )
     out.append(
@@ -99,18 +134,20 @@ def check(study: Study) -> list[dict]:
 
     mse = {_c(*k): {n: {p: r[n][p] for p in PATHS} for n in CONTROLLERS} for k, r in c.items()}
     fast = study.paths_acting  # the indirect controller where adaptation acts, η × ACTS
+    acts = f"indirect, η × {ACTS:g}"
     for gains, err in c:
-        mse[_c(gains, err)][f"indirect, η × {ACTS:g}"] = fast[gains]
+        mse[_c(gains, err)][acts] = fast[gains]
+    shown = {**name, acts: f"indirect, {own}, η × {ACTS:g}"}
     ok = {
-        f"{p}, {k}, η × {s:g}": np.less(m[name][p], m["dynamic"][p]).tolist()
-        for s, name in ((1.0, "indirect"), (ACTS, f"indirect, η × {ACTS:g}"))
+        f"{p}, {k}, {shown[i]}": np.less(m[i][p], m["dynamic"][p]).tolist()
+        for i in (*INDIRECT, acts)
         for k, m in mse.items()
         for p in PATHS
     }
     ev = "; ".join(
-        f"{p} at {k}: indirect {_spread(m['indirect'][p])} (η × {ACTS:g}: "
-        f"{_spread(m[f'indirect, η × {ACTS:g}'][p])}), dynamic-level NN "
-        f"{_spread(m['dynamic'][p])}"
+        f"{p} at {k}: "
+        + ", ".join(f"{shown[i]} {_spread(m[i][p])}" for i in (*INDIRECT, acts))
+        + f", dynamic-level NN {_spread(m['dynamic'][p])}"
         for k, m in mse.items()
         for p in PATHS
     )
@@ -127,25 +164,31 @@ def check(study: Study) -> list[dict]:
         )
     )
 
-    runs = study.table1_platforms
-    both = {  # the paper's η, and η × ACTS where adaptation acts
-        **{f"{plat}, η × 1": t for plat, t in runs.items()},
-        **{f"{plat}, η × {ACTS:g}": t for plat, t in study.table1_acting.items()},
+    both = {  # every source at the paper's η, and at η × ACTS where adaptation acts
+        f"{plat}, {src}, η × {s:g}": dict(fixed=t["fixed"], **r)
+        for s, runs in ((1.0, study.table1_platforms), (ACTS, study.table1_acting))
+        for plat, t in runs.items()
+        for src, r in t["sources"].items()
     }
     pis, pi, mf = {}, {}, {}
-    for plat, t in both.items():
-        mf[plat] = t["fixed"]["metrics"]
-        pis[plat] = [
-            {k: metrics.PI(mf[plat][k], r["metrics"][k]) for k in ("mse", "smc_u", "smc_w")}
+    for cond, t in both.items():
+        mf[cond] = t["fixed"]["metrics"]
+        pis[cond] = [
+            {k: metrics.PI(mf[cond][k], r["metrics"][k]) for k in ("mse", "smc_u", "smc_w")}
             for r in t["seeds"]
         ]
-        pi[plat] = {k: [p[k] for p in pis[plat]] for k in ("mse", "smc_u", "smc_w")}
-    on = f"on {' and '.join(runs)}, {seeds}"
-    pi1 = {p: pi[f"{p}, η × 1"] for p in runs}  # the paper's η: the Table 1 claims' own
-    mf1 = {p: mf[f"{p}, η × 1"] for p in runs}
+        pi[cond] = {k: [p[k] for p in pis[cond]] for k in ("mse", "smc_u", "smc_w")}
+    plats = list(study.table1_platforms)
+    on = (
+        f"on {' and '.join(plats)}, with the Jacobian from "
+        + ", ".join(next(iter(study.table1_platforms.values()))["sources"])
+        + f", {seeds} (a model-based source has no seed)"
+    )
+    at1 = [k for k in both if k.endswith(", η × 1")]  # the paper's η: the Table 1 claims' own
+    pi1 = {k.removesuffix(", η × 1"): pi[k] for k in at1}
 
-    def each(f, over=runs):
-        return "; ".join(f"{plat}: {f(plat)}" for plat in over)
+    def each(f, over):
+        return "; ".join(f"{cond}: {f(cond)}" for cond in over)
 
     out.append(
         dict(
@@ -154,26 +197,27 @@ def check(study: Study) -> list[dict]:
             "sinusoid (Table 1).",
             evidence=f"{on}: "
             + each(
-                lambda p: (
-                    f"MSE fixed {mf1[p]['mse']:.4g} m², adaptive "
-                    f"{_spread([r['metrics']['mse'] for r in runs[p]['seeds']])} m², PI "
-                    f"{_spread(pi1[p]['mse'])} %"
-                )
+                lambda k: (
+                    f"MSE fixed {mf[k]['mse']:.4g} m², adaptive "
+                    f"{_spread([r['metrics']['mse'] for r in both[k]['seeds']])} m², PI "
+                    f"{_spread(pi[k]['mse'])} %"
+                ),
+                at1,
             ),
             values=pi1,
-            **verdict({p: [x > 0 for x in pi1[p]["mse"]] for p in runs}),
+            **verdict({k: [x > 0 for x in v["mse"]] for k, v in pi1.items()}),
             command=study.command("table1"),
         )
     )
     paper_pi = PAPER_TABLE1["mse"][2]
-    near = {p: [paper_pi / 2 <= x <= 2 * paper_pi for x in v["mse"]] for p, v in pi1.items()}
+    near = {k: [paper_pi / 2 <= x <= 2 * paper_pi for x in v["mse"]] for k, v in pi1.items()}
     out.append(
         dict(
             id="table1-mse-size",
             claim=f"... by about as much as the paper's {paper_pi} % (within a "
             "factor of two) with the paper's learning rates.",
             evidence=f"PI {on}: "
-            + each(lambda p: f"{_spread(pi1[p]['mse'])} %")
+            + each(lambda k: f"{_spread(pi[k]['mse'])} %", at1)
             + f", against the paper's {paper_pi} %",
             values=pi1,
             **verdict(near),
@@ -187,30 +231,30 @@ def check(study: Study) -> list[dict]:
             claim="Adaptive gains lower SMC_u and raise SMC_ω (Table 1: PI 8.64 % and −6.28 %).",
             evidence=f"{on_both}: "
             + each(
-                lambda p: (
-                    f"PI SMC_u {_spread(pi[p]['smc_u'])} %, PI SMC_ω {_spread(pi[p]['smc_w'])} %"
+                lambda k: (
+                    f"PI SMC_u {_spread(pi[k]['smc_u'])} %, PI SMC_ω {_spread(pi[k]['smc_w'])} %"
                 ),
                 both,
             ),
             values=pi,
-            **verdict({p: [x["smc_u"] > 0 and x["smc_w"] < 0 for x in pis[p]] for p in both}),
+            **verdict({k: [x["smc_u"] > 0 and x["smc_w"] < 0 for x in pis[k]] for k in both}),
             command=study.command("table1"),
         )
     )
 
     ff, fa = {}, {}
-    for plat, t in both.items():
+    for cond, t in both.items():
         fs = 1.0 / t["config"].sim.control_period
-        ff[plat] = _flatness(metrics.e_tr(t["fixed"]["log"]), fs)
-        fa[plat] = [_flatness(metrics.e_tr(r["log"]), fs) for r in t["seeds"]]
+        ff[cond] = _flatness(metrics.e_tr(t["fixed"]["log"]), fs)
+        fa[cond] = [_flatness(metrics.e_tr(r["log"]), fs) for r in t["seeds"]]
     out.append(
         dict(
             id="fig19",
             claim="The fixed-gain trajectory error has the flatter spectrum (Fig. 19).",
             evidence=f"spectral flatness of the e_tr PSD {on_both}: "
-            + each(lambda p: f"fixed {ff[p]:.3g}, adaptive {_spread(fa[p])}", both),
+            + each(lambda k: f"fixed {ff[k]:.3g}, adaptive {_spread(fa[k])}", both),
             values=dict(fixed=ff, adaptive=fa),
-            **verdict({p: [ff[p] > a for a in fa[p]] for p in both}),
+            **verdict({k: [ff[k] > a for a in fa[k]] for k in both}),
             command=study.command("figures --only fig19"),
         )
     )
@@ -221,15 +265,20 @@ def _table(results: list[dict]) -> str:
     lines = []
     for r in results:
         word = r["verdict"].upper()
+        per = ", ".join(f"{c}: {v}" for c, v in r["per_condition"].items())
         if r["verdict"] == "depends":
-            per = ", ".join(f"{c}: {v}" for c, v in r["per_condition"].items())
             word = f"DEPENDS: holds in {r['k']} of {r['n']} ({per})"
+        elif "by_reading" in r:
+            each = ", ".join(f"{k}: {v}" for k, v in r["by_reading"].items())
+            word = (
+                f"DEPENDS ON THE NETWORK'S READING ({each}): holds in {r['k']} of {r['n']} ({per})"
+            )
         lines += [
             f"[{word}] {r['id']}: {r['claim']}",
             f"    measured: {r['evidence']}",
             f"    command: {r['command']}",
         ]
-    count = {w: sum(r["verdict"] == w for r in results) for w in ("holds", "depends")}
+    count = {w: sum(r["verdict"].startswith(w) for r in results) for w in ("holds", "depends")}
     lines.append(
         f"{count['holds']} of {len(results)} claims hold in every seed and variant tested, "
         f"{count['depends']} depend on them, {len(results) - sum(count.values())} hold in none."

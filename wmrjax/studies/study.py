@@ -47,9 +47,18 @@ GAMMA_Y = (1.0, 5.0, 20.0, 80.0)
 SEEDS = (0, 1, 2, 3, 4)  # network seeds of every claim (never one seed)
 ACTS = 100.0  # η × ACTS, where adaptation moves the gains: Figs. 8, 19 and SMC are checked there
 PAPER_GAINS = (1.0, 120.0, 3.0)
-# the controllers compared at the same kinematic gains (one change at a time)
+# the Jacobian sources the indirect controller's claims are checked with beside the config's own
+# (the network reading increments, in the shipped configs): the network under the paper's
+# literal Sec. 3.2 reading, and the nominal model (what a model-based user attains)
+SOURCES = {
+    "NN J, command → pose": ("adaptation.jacobian=nn", "network.inputs=command"),
+    "nominal J": ("adaptation.jacobian=nominal",),
+}
+# the controllers compared at the same kinematic gains (one change at a time): the indirect one
+# with the config's own source and with each of `SOURCES`, the dynamic-level NN and its model
 CONTROLLERS = {
     "indirect": (),
+    **{f"indirect, {k}": v for k, v in SOURCES.items()},
     "dynamic": ("controller.type=dynamic_nn", "adaptation.enabled=false"),
     "computed torque": (
         "controller.type=dynamic_nn",
@@ -57,10 +66,27 @@ CONTROLLERS = {
         "dynamic_nn.network=false",
     ),
 }
+INDIRECT = tuple(k for k in CONTROLLERS if k.startswith("indirect"))  # they have no model
 # the protocol variants every claim is checked in (a verdict holds in every one tested)
 PLATFORMS = {"PD stand-in": "table1", "Pioneer 3-DX": "table1_pioneer3dx"}  # Table 1 claims
 MODEL_ERRORS = (-0.3, 0.3)  # the dynamic-level NN's nominal model: 30 % light, 30 % heavy
 GAIN_GRID = dict(K_x=(0.5, 1.0, 2.0, 4.0), K_y=(10.0, 30.0, 60.0, 120.0), K_theta=(1.0, 3.0, 6.0))
+
+
+def source_of(cfg: C.Config) -> str:
+    """The label of cfg's own Jacobian source, as `SOURCES` names the others."""
+    if cfg.adaptation.jacobian == "nn":
+        return "NN J, " + ("command → pose" if cfg.network.inputs == "command" else "increments")
+    return "exact J (an oracle)" if cfg.adaptation.jacobian == "exact" else "nominal J"
+
+
+def seeds_of(cfg: C.Config) -> tuple:
+    """`SEEDS` where the network seed changes cfg's run (a network acts, or noise is drawn),
+    else cfg's own seed alone: a model-based source has no seed."""
+    model_based = cfg.adaptation.jacobian != "nn" and cfg.controller.type != "dynamic_nn"
+    if model_based and not any(x > 0 for x in cfg.sim.velocity_noise):
+        return (cfg.network.seed,)
+    return SEEDS
 
 
 def _gains(gains) -> str:
@@ -189,57 +215,73 @@ class Study:
     def _cases(self, gains, sets) -> dict:
         """{"disturbance": [window error per seed], path: [MSE per seed]} of one controller."""
         dcfg = self.cfg("disturbance", *sets, _gains(gains))
-        out = {"disturbance": [window_error(r, dcfg) for r in self._runs(dcfg, SEEDS)]}
+        out = {"disturbance": [window_error(r, dcfg) for r in self._runs(dcfg, seeds_of(dcfg))]}
         for path, psets in PATHS.items():
-            runs = self._runs(self.cfg("table1", *psets, *sets, _gains(gains)), SEEDS)
+            pcfg = self.cfg("table1", *psets, *sets, _gains(gains))
+            runs = self._runs(pcfg, seeds_of(pcfg))
             out[path] = [r["metrics"]["mse"] for r in runs]
         return out
 
-    @stage(2 * (1 + len(MODEL_ERRORS) * (len(CONTROLLERS) - 1)) * (1 + len(PATHS)), "dynamic_gains")
+    @stage(
+        2
+        * (len(INDIRECT) + len(MODEL_ERRORS) * (len(CONTROLLERS) - len(INDIRECT)))
+        * (1 + len(PATHS)),
+        "dynamic_gains",
+    )
     def controlled(self) -> dict:
         """Figs. 7 and 8 as controlled comparisons: every controller of `CONTROLLERS` at the
         same kinematic gains, the paper's and the dynamic-level NN's linear-grid set, with the
         dynamic-level NN's nominal model 30 % light and 30 % heavy (`MODEL_ERRORS`), for every
         seed of `SEEDS` (one vmapped call each).  {(gains, model error): {controller: {case:
         [per seed]}}}, a case being "disturbance" (its window error) or a path of Fig. 8 (its
-        MSE); the indirect controller has no model, so its runs are shared."""
+        MSE); the indirect controllers have no such model, so their runs are shared."""
         out, gain_sets = {}, (PAPER_GAINS, self.dynamic_gains)
         for gains in gain_sets:
-            indirect = self._cases(gains, CONTROLLERS["indirect"])
+            indirect = {name: self._cases(gains, CONTROLLERS[name]) for name in INDIRECT}
             for err in MODEL_ERRORS:
-                out[gains, err] = {"indirect": indirect} | {
+                out[gains, err] = indirect | {
                     name: self._cases(gains, (*sets, f"dynamic_nn.model_error={err}"))
                     for name, sets in CONTROLLERS.items()
-                    if name != "indirect"
+                    if name not in INDIRECT
                 }
         return out
 
-    @stage(2 * (len(PLATFORMS) - 1), "table1", "table1_seeds")
+    def _sources(self, name: str, *extra) -> dict:
+        """{source label: dict(seeds=[adaptive run per seed], config)} of config `name` with the
+        config's own Jacobian source and each of `SOURCES`, at the seeds of `seeds_of`."""
+        own = self.cfg(name, *extra)
+        out = {}
+        for label, sets in {source_of(own): (), **SOURCES}.items():
+            cfg = self.cfg(name, *extra, *sets)
+            out[label] = dict(seeds=self._runs(cfg, seeds_of(cfg)), config=cfg)
+        return out
+
+    @stage((len(PLATFORMS) - 1) + len(PLATFORMS) * (1 + len(SOURCES)), "table1")
     def table1_platforms(self) -> dict:
         """The Table 1 protocol on each platform of `PLATFORMS`: {label: dict(fixed=run,
-        seeds=[adaptive run per seed of `SEEDS`], config)}."""
+        sources=`_sources`, config)}."""
         out = {}
         for label, name in PLATFORMS.items():
             if name == "table1":
-                fixed, seeds = self.table1["fixed"], self.table1_seeds
+                fixed = self.table1["fixed"]
             else:
                 fixed = self._run(self.cfg(name, "adaptation.enabled=false"))
-                seeds = self._runs(self.cfg(name), SEEDS)
-            out[label] = dict(fixed=fixed, seeds=seeds, config=self.cfg(name))
+            out[label] = dict(fixed=fixed, sources=self._sources(name), config=self.cfg(name))
         return out
 
     def acting(self, cfg: C.Config) -> str:
         """The override that scales cfg's η by `ACTS`."""
         return "adaptation.eta=[" + ", ".join(f"{e * ACTS!r}" for e in cfg.adaptation.eta) + "]"
 
-    @stage(len(PLATFORMS), "table1_platforms")
+    @stage(len(PLATFORMS) * (1 + len(SOURCES)), "table1_platforms")
     def table1_acting(self) -> dict:
         """`table1_platforms` with the adaptive runs at η × ACTS (the same fixed runs)."""
         out = {}
         for label, name in PLATFORMS.items():
             base = self.table1_platforms[label]
-            cfg = self.cfg(name, self.acting(base["config"]))
-            out[label] = dict(fixed=base["fixed"], seeds=self._runs(cfg, SEEDS), config=cfg)
+            act = self.acting(base["config"])
+            out[label] = dict(fixed=base["fixed"], sources=self._sources(name, act),
+                              config=self.cfg(name, act))  # fmt: skip
         return out
 
     @stage(2 * len(PATHS), "dynamic_gains")
