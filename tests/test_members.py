@@ -89,8 +89,13 @@ def test_sweep_equals_vmap(case):
     if hasattr(pb.gains, "law"):
         paths.append(lambda p: p.gains.law.eta)
     tol = 1e-8 if "sim.control_delay=1" in case else TOL
-    for M in (2, 3) if case == CASES[0] else (2 + CASES.index(case) % 2,):
-        _compare(*_both(*_batch(pb, M, paths)), tol)
+    M = 3 if case == CASES[0] else 2 + CASES.index(case) % 2
+    varying, fixed = _batch(pb, M, paths)
+    a, b = _both(varying, fixed)
+    _compare(a, b, tol)
+    if case == CASES[0]:  # and M = 2: the sweep of the first two members against their vmap
+        two = jax.tree.map(lambda x: x[:2], varying)
+        _compare(jax.tree.map(lambda x: x[:2], a), eqx.filter_jit(sweep)(two, fixed), tol)
 
 
 @pytest.mark.slow

@@ -227,7 +227,7 @@ def test_a_different_sweep_in_a_used_folder_is_refused(tmp_path):
 def test_random_latin_hypercube(tmp_path):
     header = (
         '[sweep]\nbase = "base.toml"\nmode = "random"\nsamples = 8\nmethod = "lhs"\n'
-        "seed = 3\nchunk = 8\n"
+        "seed = 3\nchunk = 4\n"  # the chunk of the other sweeps of η and mass: one program
     )
     body = (
         '[[axis]]\nkey = "robot.mass"\nrange = [0.7, 1.3]\nrelative = true\n\n'
