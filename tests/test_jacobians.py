@@ -299,6 +299,24 @@ def test_the_nominal_source_carries_its_stated_model_error():
     assert 0.1 < np.median(_J_rel("table1")) < 1.0
 
 
+def test_a_held_nominal_model_stays_at_the_configs_robot_when_a_sweep_varies_it():
+    """`nominal_of = "config"`: a sweep member with a heavier robot keeps the config's model
+    (robustness' draws); by default the model follows each member's robot, as a run of that
+    robot alone does.  At the config's own robot the two are the same run."""
+    sets = ("sim.duration=2", "adaptation.jacobian=nominal")
+    follows = problem("table1", *sets)
+    held = problem("table1", *sets, "adaptation.nominal_of=config")
+    m = jnp.asarray([14.0, 20.0])  # the config's mass, and one 43 % heavier
+    mse = [
+        np.asarray(rollout.sweep_over(pb, lambda p: p.platform.robot.m, m, log=False).metrics.mse)
+        for pb in (follows, held)
+    ]
+    heavy = float(run_metrics(problem("table1", *sets, "robot.mass=20.0")).metrics.mse)
+    assert mse[0][0] == mse[1][0]
+    np.testing.assert_allclose(mse[0][1], heavy, rtol=1e-9)
+    assert abs(mse[1][1] - heavy) > 1e-6 * heavy  # its model did not learn the new mass
+
+
 @pytest.mark.slow
 def test_the_comparison_runs_every_seed_and_says_which_one_the_figure_shows(tmp_path):
     from helpers import cfg

@@ -164,7 +164,9 @@ def test_robustness_study_has_one_row_per_controller(tmp_path):
     assert bar.done == bar.total > 5
     assert list(res["summary"]) == list(robustness.CONTROLLERS)
     rows = [line for line in res["markdown"].splitlines() if line.startswith("| ")][1:]
-    assert len(rows) == 5
+    assert len(rows) == len(robustness.CONTROLLERS) == 6
+    # the nominal source's model is held at the nominal robot while the draws vary the robot
+    assert robustness._controller_cfg(st, "adaptive (nominal J)").adaptation.nominal_of == "config"
     # 3 s runs, a 5 s transient: the whole run is transient and the steady part has no samples
     assert "The transient part is the first 5 s" in res["markdown"]
     for s in res["summary"].values():
@@ -185,7 +187,7 @@ def test_robustness_study_has_one_row_per_controller(tmp_path):
         robustness.check_folder(st, tmp_path / "out")
     (tmp_path / "out" / "notes.txt").unlink()
     csv = (tmp_path / "out" / "robustness.csv").read_text().splitlines()
-    assert len(csv) == 1 + 5 * 8 * 5  # controllers × draws × network seeds
+    assert len(csv) == 1 + 6 * 8 * 5  # controllers × draws × network seeds
     # each draw under each network seed 0-4, and each statistic is its spread over the seeds
     seed = np.asarray(t["paper fixed gains"]["network.seed"])
     np.testing.assert_array_equal(seed, np.repeat(np.arange(5), 8))

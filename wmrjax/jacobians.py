@@ -7,7 +7,8 @@ the period just run.  `Problem.gains` uses one; `rollout.run(pb, record=(...))` 
   command, through its loop, limits and substeps; asking for it runs the period in forward mode
   (`linearise`), so the step and J cost one pass.
 - `Nominal`: the same through the platform with its mass and inertia (θ1, θ2) wrong by
-  `[adaptation] nominal_error`, no disturbance, no noise: what a model-based user computes.
+  `[adaptation] nominal_error`, no disturbance, no noise: what a model-based user computes;
+  the platform is the simulated one, or the config's held in `model` (`nominal_of = "config"`).
 - `Analytic`: Eq. 52 over one period (`AbstractPlatform.first_order`).
 - `direct_model.Network`: the network's input Jacobian (Eq. 56–62), learnt online.
 
@@ -25,6 +26,7 @@ from jax import Array
 from jaxtyping import Float
 
 from . import members
+from .platform import AbstractPlatform
 from .robot import S_A
 
 
@@ -71,6 +73,7 @@ class Nominal(AbstractJacobian):
 
     name: ClassVar[str] = "nominal"
     error: Float[Array, ""]  # relative error of the model's mass and inertia (θ1, θ2)
+    model: AbstractPlatform | None = None  # the platform it models; None: the simulated one
 
     @classmethod
     def applies_to(cls, platform_type) -> bool:
@@ -80,7 +83,7 @@ class Nominal(AbstractJacobian):
         return pb.s0[3:]  # the last command sent: as if holding the initial velocity
 
     def observe(self, pb, state, obs, J_forward):
-        model = pb.platform.nominal(self.error)
+        model = (pb.platform if self.model is None else self.model).nominal(self.error)
         s = obs.s_meas
         memory = model.init(None, s, model.limit(state))  # the PD memory from the last command
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 
@@ -15,6 +16,7 @@ from ..adaptation import Adaptation, Adaptive, Fixed
 from ..controllers import VelocityLoop
 from ..direct_model import Excitation
 from ..dynamic_nn import DynamicNN
+from ..jacobians import Nominal
 from ..platform import Disturbance, Quiet, VelocityNoise
 from ..references import Reference
 from ..robot import Robot
@@ -73,7 +75,16 @@ def _build(cls, prefix: str, values: dict, nodes: dict):
 def to_problem(cfg: Config, record_dtype: str | None = None) -> Problem:
     """The `rollout.Problem` of a config, built from the registry: each key's value lands at its
     `to` path, inside the variant types that `variants(cfg)` chooses."""
-    return _build(Problem, "", placed(cfg, dtype(cfg, record_dtype)), variants(cfg))
+    pb = _build(Problem, "", placed(cfg, dtype(cfg, record_dtype)), variants(cfg))
+    held = cfg.adaptation.nominal_of == "config"
+    if held and isinstance(getattr(pb.gains, "source", None), Nominal):
+        # the model holds the config's platform: a sweep axis of the robot leaves it as it is
+        pb = eqx.tree_at(lambda p: p.gains.source.model, pb, pb.platform, is_leaf=_is_none)
+    return pb
+
+
+def _is_none(x) -> bool:
+    return x is None
 
 
 def require_dtype(name: str, source: str) -> None:

@@ -356,6 +356,14 @@ class AdaptationConfig:
         relative_error,
         to="gains.source.error",
     )
+    nominal_of: str = key(
+        "str",
+        "robot",
+        "what the nominal model is built from: robot (the simulated robot, each sweep member's "
+        "own) or config (the config's robot, held while a sweep or a robustness draw varies "
+        "the simulated one)",
+        choices=("robot", "config"),
+    )
     gamma: tuple = key(
         "vec", (1.0, 20.0, 1.0), "cost weights (γ_x, γ_y, γ_θ)", nonneg, 3, to="gains.law.gamma"
     )

@@ -2,13 +2,14 @@
 uncertainty the paper's experiment faced but its simulation did not model.
 
 Controllers, one compiled sweep each: the paper's fixed gains; tuned fixed gains (`tune`);
-adaptive with the exact Jacobian (an oracle) and with the network's, at η × `eta_scale`; the
-dynamic-level NN of Fig. 5.  Uncertainty, a Latin hypercube over the ranges:
+adaptive at η × `eta_scale` with the exact Jacobian (an oracle), the nominal model's and the
+network's; the dynamic-level NN of Fig. 5.  Uncertainty, a Latin hypercube over the ranges:
 mass, inertia, CoM offset and wheel radius relative to the nominal robot, velocity noise, a
 one-period control delay (a Bernoulli draw) and a torque limit; the controllers' models keep
-the nominal robot.  Every draw runs with each network seed, the same seeds for every
-controller; each statistic is its median and range over the seeds.  The draws × seeds are the
-members of a sweep (`sweep.run_sweep`): sharded, resumable, divergent members flagged.
+the nominal robot (the nominal source's by `nominal_of = "config"`).  Every draw runs with each
+network seed, the same seeds for every controller; each statistic is its median and range over
+the seeds.  The draws × seeds are the members of a sweep (`sweep.run_sweep`): sharded,
+resumable, divergent members flagged.
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ CONTROLLERS = (
     "paper fixed gains",
     "tuned fixed gains",
     "adaptive (exact J)",
+    "adaptive (nominal J)",
     "adaptive (NN J)",
     "dynamic-level NN",
 )
@@ -160,6 +162,12 @@ def _controller_cfg(st: Robustness, name: str, gains=None) -> C.Config:
         "paper fixed gains": ["adaptation.enabled=false", "controller.gains=[1.0, 120.0, 3.0]"],
         "tuned fixed gains": ["adaptation.enabled=false", g],
         "adaptive (exact J)": ["adaptation.enabled=true", "adaptation.jacobian=exact", *eta],
+        "adaptive (nominal J)": [
+            "adaptation.enabled=true",
+            "adaptation.jacobian=nominal",
+            "adaptation.nominal_of=config",
+            *eta,
+        ],
         "adaptive (NN J)": ["adaptation.enabled=true", "adaptation.jacobian=nn", *eta],
         "dynamic-level NN": ["adaptation.enabled=false", "controller.type=dynamic_nn", g],
     }[name]
