@@ -45,6 +45,7 @@ NOT_AXES = {
     "sim.control_period", "sim.substeps", "sim.duration", "sim.integrator", "sim.dtype",
     "reference.kind", "controller.type", "platform.kind", "adaptation.enabled",
     "adaptation.jacobian",
+    "adaptation.nominal_of",  # where the nominal model comes from: a static choice
     "network.inputs", "network.hidden", "network.optimizer", "network.warmup",
     "network.excitation_hold", "dynamic_nn.network", "dynamic_nn.hidden",
     "dynamic_nn.model_error",  # sets nominal_mass/inertia's defaults; their leaves are axes

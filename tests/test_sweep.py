@@ -224,6 +224,27 @@ def test_a_different_sweep_in_a_used_folder_is_refused(tmp_path):
     assert (tmp_path / "out" / "results.npz").read_bytes() == before
 
 
+def test_a_sweep_sets_its_base_and_says_which_jacobian_its_members_use(tmp_path):
+    """`[sweep] set` and `wmrjax sweep --set` change the base before the axes (a static key
+    such as the network's reading too); the digest follows, so a resume under another reading
+    is refused, and the report names the source."""
+    plain = sweep.load_sweep(write_sweep(tmp_path, GRID))
+    header = (
+        '[sweep]\nbase = "base.toml"\nmode = "grid"\nchunk = 4\nset = ["network.inputs=command"]\n'
+    )
+    in_file = sweep.load_sweep(write_sweep(tmp_path, GRID, "c.toml", header))
+    on_cli = sweep.load_sweep(tmp_path / "sweep.toml", ["network.inputs=command"])
+    assert plain.base.network.inputs == "increment"
+    assert in_file.base.network.inputs == on_cli.base.network.inputs == "command"
+    assert in_file.digest() == on_cli.digest() != plain.digest()
+    table = dict(member=np.arange(1), status=np.array(["ok"]), seconds=1.0, mse=np.ones(1))
+    text = sweep.report(dict(table=table, source="s", workdir=tmp_path,
+                             source_of_J="NN J, command → pose"))  # fmt: skip
+    assert "the adaptive law's Jacobian: NN J, command → pose" in text
+    with pytest.raises(ConfigError, match="network.nope"):
+        sweep.load_sweep(tmp_path / "sweep.toml", ["network.nope=1"])
+
+
 def test_random_latin_hypercube(tmp_path):
     header = (
         '[sweep]\nbase = "base.toml"\nmode = "random"\nsamples = 8\nmethod = "lhs"\n'

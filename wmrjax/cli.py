@@ -117,6 +117,8 @@ def _parser() -> argparse.ArgumentParser:
         "DIR/summary.json and DIR/sweep.png.",
     )
     w.add_argument("config", help="sweep TOML file")
+    _add_set(w, SET_HELP + " of the base config, after [sweep] set; a static key such as "
+             "network.inputs=command runs the same sweep under another variant")  # fmt: skip
     w.add_argument(
         "--out",
         type=Path,
@@ -359,7 +361,7 @@ def _sweep(args):
         join(args.coordinator, args.num_processes, args.process_id, args.timeout)
     from .studies.sweep import load_sweep
 
-    return load_sweep(args.config)
+    return load_sweep(args.config, args.set)
 
 
 def _calibrate(args):

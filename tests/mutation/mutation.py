@@ -96,11 +96,13 @@ MUTANTS = [
     ("platform", "A * (Ts / self.theta[:2])[None]", "A * (Ts * self.theta[:2])[None]", "velocity-input platform: Eq. 52 × θ instead of ÷ θ"),
     ("platform", "model.theta.at[:2].multiply(1.0 + error)", "model.theta.at[:2].multiply(1.0 - error)", "velocity-input nominal model heavy, not light"),
     ("platform", "jnp.clip(v_c[1], -r.w_max, r.w_max)", "jnp.clip(v_c[1], -r.u_max, r.u_max)", "ω command limited by u_max"),
-    ("jacobians", "model = pb.platform.nominal(self.error)", "model = pb.platform.nominal(0.0 * self.error)", "nominal source ignores its model error"),
+    ("jacobians", "self.model).nominal(self.error)", "self.model).nominal(0.0 * self.error)", "nominal source ignores its model error"),
     ("studies/calibrate", "d = np.sum(r**2, -1)", "d = np.sum(r, -1)", "calibrate: misfit of signed log ratios"),
     ("studies/calibrate", "better = np.isfinite(d) & (d < best_d)", "better = np.isfinite(d)", "calibrate: refinement keeps the last step, not the best"),
     ("studies/sweep/store", 'elif str(res["inputs"]) != inputs:', "elif False:", "sweep store: a chunk of other inputs kept"),
     ("studies/sweep/store", "cols[a.name] = v * (b[a.index] if isinstance(b, tuple) else b)", "cols[a.name] = v", "sweep store: a relative axis' column holds its multiplier"),
+    ("jacobians", "(pb.platform if self.model is None else self.model)", "pb.platform", "nominal_of = config ignored: the model follows the simulated robot"),
+    ("trig", "near = jnp.abs(x) < LIMIT", "near = jnp.abs(x) < jnp.inf", "beyond the exact reduction a wrong value, not NaN"),
 ]
 # fmt: on
 
@@ -119,6 +121,7 @@ COVERS = {
     ],
     "adaptation": ["test_adaptation.py", "test_equations.py", "test_jacobians.py"],
     "jacobians": ["test_jacobians.py", "test_platforms.py"],
+    "trig": ["test_trig.py"],
     "direct_model": ["test_adaptation.py", "test_jacobians.py"],
     "dynamic_nn": ["test_equations.py", "test_study.py"],
     "metrics": ["test_metrics.py", "test_equations.py"],

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ... import io
+from ..study import source_of
 from .engine import RESUME_RTOL, TRACES, chunk_problem, chunks, mesh, run_sweep
 from .spec import METRICS, Axis, Sweep, lhs, load_sweep, members
 from .store import PI_METRICS, STATUS, check_paths, read_manifest
@@ -36,7 +37,8 @@ def run(sw: Sweep, workdir, quiet: bool = False, figure=None) -> dict:
         profile = column(sw.profile) if sw.profile else None
         for path in [workdir / "sweep.png"] + ([figure] if figure else []):
             io.write_figure(path, plots.sweep_figure(table, heatmap, profile, Path(sw.source).name))
-    return dict(table=table, source=sw.source, workdir=workdir)
+    J = source_of(sw.base) if sw.base.adaptation.enabled else None
+    return dict(table=table, source=sw.source, workdir=workdir, source_of_J=J)
 
 
 def report(res: dict) -> str:
@@ -47,6 +49,8 @@ def report(res: dict) -> str:
         f"{res['source']}: {n} members, {int(ok.sum())} ok, {n - int(ok.sum())} diverged, "
         f"{table['seconds']:.1f} s"
     ]
+    if res.get("source_of_J"):
+        lines.append(f"  the adaptive law's Jacobian: {res['source_of_J']}")
     if ok.any():
         best = int(np.argmin(np.where(ok, table["mse"], np.inf)))
         vals = ", ".join(

@@ -117,6 +117,9 @@ class SweepSection:
     """[sweep]: the sweep's own keys."""
 
     base: str = C.key("str", doc="the path of a base config, relative to this file")
+    set: tuple = C.key(
+        "strs", (), "overrides of the base config, KEY=VALUE as --set, before the axes"
+    )
     mode: str = C.key("str", "grid", "how axes combine", choices=("grid", "zip", "random"))
     chunk: int = C.key("int", 256, "members per compiled call", C.positive)
     error_bound: float = C.key(
@@ -139,7 +142,8 @@ class AxisSection:
     relative: bool = C.key("bool", False, "values multiply the base config's value")
 
 
-def load_sweep(path: str | Path) -> Sweep:
+def load_sweep(path: str | Path, sets=()) -> Sweep:
+    """The sweep of a file; `sets` (`wmrjax sweep --set`) add to its `[sweep] set`."""
     path = Path(path)
     raw = C.read_toml(path)
     src = str(path)
@@ -149,7 +153,7 @@ def load_sweep(path: str | Path) -> Sweep:
     if "sweep" not in raw:
         raise _err(src, "[sweep]", "missing section (expected base, mode, chunk, ...)")
     sw = C.section(src, "[sweep]", raw["sweep"], SweepSection)
-    base = C.load(path.parent / sw.base)
+    base = C.load(path.parent / sw.base, [*sw.set, *sets])
     if sw.mode == "random" and sw.samples is None:
         raise _err(src, "[sweep] samples", "missing (expected the number of random members)")
     tables = raw.get("axis", [])
