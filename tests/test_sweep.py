@@ -1,5 +1,6 @@
 """Sweeps: equal to single runs, on 4 devices, resumable, divergence, one compilation, bad input."""
 
+import dataclasses
 import json
 import os
 import subprocess
@@ -13,6 +14,7 @@ from helpers import CONFIGS, ROOT, problem, run_metrics, tables_agree
 from wmrjax import ConfigError
 from wmrjax.cli import main
 from wmrjax.studies import sweep
+from wmrjax.studies.study import source_of
 
 BASE_SETS = {"sim": {"duration": 4.0}, "network": {"warmup": 300}}
 
@@ -241,6 +243,14 @@ def test_a_sweep_sets_its_base_and_says_which_jacobian_its_members_use(tmp_path)
     text = sweep.report(dict(table=table, source="s", workdir=tmp_path,
                              source_of_J="NN J, command → pose"))  # fmt: skip
     assert "the adaptive law's Jacobian: NN J, command → pose" in text
+    labels = {  # each source by its own name, the exact one an oracle
+        s: source_of(dataclasses.replace(plain.base, adaptation=dataclasses.replace(
+            plain.base.adaptation, jacobian=s)))
+        for s in ("nn", "nominal", "analytic", "exact")
+    }  # fmt: skip
+    assert labels == {"nn": "NN J, increments", "nominal": "nominal J",
+                      "analytic": "analytic J", "exact": "exact J (an oracle)"}  # fmt: skip
+    assert source_of(in_file.base) == "NN J, command → pose"
     with pytest.raises(ConfigError, match="network.nope"):
         sweep.load_sweep(tmp_path / "sweep.toml", ["network.nope=1"])
 

@@ -77,7 +77,8 @@ def source_of(cfg: C.Config) -> str:
     """The label of cfg's own Jacobian source, as `SOURCES` names the others."""
     if cfg.adaptation.jacobian == "nn":
         return "NN J, " + ("command → pose" if cfg.network.inputs == "command" else "increments")
-    return "exact J (an oracle)" if cfg.adaptation.jacobian == "exact" else "nominal J"
+    j = cfg.adaptation.jacobian
+    return "exact J (an oracle)" if j == "exact" else f"{j} J"
 
 
 def seeds_of(cfg: C.Config) -> tuple:
