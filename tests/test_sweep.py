@@ -3,6 +3,7 @@
 import dataclasses
 import json
 import os
+import shutil
 import subprocess
 import sys
 import textwrap
@@ -302,7 +303,7 @@ def test_an_eta_axis_with_zero_gives_each_member_its_fixed_gain_pi(tmp_path):
 
 
 def test_the_pi_table_gives_the_median_and_range_over_seeds():
-    from wmrjax.studies.sweep import _pi_table
+    from wmrjax.studies.sweep.tables import pi_table
 
     nan = float("nan")
     pis = [0.0] * 3 + [1.0, 5.0, 2.0] + [nan, nan, nan] + [nan, 4.0, 3.0]
@@ -317,7 +318,7 @@ def test_the_pi_table_gives_the_median_and_range_over_seeds():
         "PI_smc_u": pis,
         "PI_smc_w": [0.0] * 3 + [nan] * 9,  # speed 0.1: its members ran, so their twins did not
     }
-    rows = [r for r in _pi_table(table).splitlines() if r.startswith("| 0.")]
+    rows = [r for r in pi_table(table).splitlines() if r.startswith("| 0.")]
     assert len(rows) == 2  # the adaptive members only, one row per setting across the seeds
     assert rows[0] == "| 0.1 | 0.9 | " + "2.0 % (1.0 … 5.0) | " * 4 + "fixed-gain twin diverged |"
     assert rows[1] == (
@@ -336,3 +337,96 @@ def test_a_figure_of_a_vector_axis_and_overlapping_axes_are_refused(tmp_path):
     part = '[[axis]]\nkey = "adaptation.eta[1]"\nvalues = [1.0, 2.0]\n'
     with pytest.raises(ConfigError, match=r"adaptation.eta\[1\] overlaps"):
         sweep.load_sweep(write_sweep(tmp_path, vector + part))
+
+
+VARIANTS = """
+[[axis]]
+key = "adaptation.eta"
+values = [0.0, 90.0]
+
+[[axis]]
+key = "adaptation.gamma[1]"
+values = [5.0, 20.0]
+
+[[axis]]
+key = "robot.mass"
+values = [1.0]
+relative = true
+
+[[variant]]
+name = "slow"
+
+[[variant]]
+name = "fast / 2"
+set = ["reference.speed=0.45"]
+"""
+
+
+def test_variants_run_the_whole_sweep_each_and_compare_side_by_side(tmp_path, capsys):
+    """Each [[variant]] is the sweep with its `set`, in its own folder, equal to the sweep
+    run with that --set; comparison.md puts each setting's variants in adjacent rows, with
+    whether they agree; a rerun resumes; every folder is checked before anything runs."""
+    path = write_sweep(tmp_path, VARIANTS)  # the axes' leaves and chunk of GRID: one program
+    sw = sweep.load_sweep(path)
+    assert [n for n, _ in sw.variants] == ["slow", "fast / 2"]
+    assert sweep.variants.differing(sw) == ["reference.speed"]
+    assert main(["sweep", str(path), "--out", str(tmp_path / "o"), "--quiet"]) == 0
+    said = capsys.readouterr().out
+    plain = sweep.run_sweep(sweep.load_sweep(path), tmp_path / "p", quiet=True)  # no variants
+    fast = sweep.load_sweep(path, ["reference.speed=0.45"])
+    alone = sweep.run_sweep(dataclasses.replace(fast, variants=()), tmp_path / "f", quiet=True)
+    for folder, want in (("slow", plain), ("fast_2", alone)):
+        got = dict(np.load(tmp_path / "o" / folder / "results.npz"))
+        tables_agree(got, {k: v for k, v in want.items() if k != "seconds"}, rtol=0)
+    text = (tmp_path / "o" / "comparison.md").read_text()
+    rows = [r for r in text.splitlines() if r.startswith("| 90 |")]
+    assert [r.split(" | ")[3] for r in rows] == ["slow", "fast / 2"] * 2  # side by side
+    assert rows[0].endswith("depends on the variant |") or "the variants agree" in rows[0]
+    assert rows[1].endswith("|  |")  # the verdict once per setting
+    assert text.split("\n", 2)[2] in said and "wrote" in said and "fast_2/" in said
+    chunk = tmp_path / "o" / "fast_2" / "chunks" / "chunk_00000.npz"
+    stamp = chunk.stat().st_mtime_ns
+    assert main(["sweep", str(path), "--out", str(tmp_path / "o"), "--quiet"]) == 0
+    assert text.split("\n", 2)[2] in capsys.readouterr().out  # resumed: the same table
+    assert (
+        chunk.stat().st_mtime_ns == stamp and (tmp_path / "o" / "comparison.md").read_text() == text
+    )
+    (tmp_path / "o" / "x.txt").write_text("mine")
+    assert main(["sweep", str(path), "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    assert "holds 'x.txt', which this sweep's variants do not write" in capsys.readouterr().err
+    (tmp_path / "o" / "x.txt").unlink()
+    (tmp_path / "q").mkdir()  # a variant's folder holding another sweep: refused before any runs
+    shutil.copytree(tmp_path / "o" / "slow", tmp_path / "q" / "fast_2")
+    assert main(["sweep", str(path), "--out", str(tmp_path / "q"), "--quiet"]) == 2
+    assert "holds the results of a different sweep" in capsys.readouterr().err
+    assert sorted(os.listdir(tmp_path / "q")) == ["fast_2"]
+    plain_into = sweep.load_sweep(path, ["reference.speed=0.2"])
+    with pytest.raises(ConfigError, match="holds no sweep manifest"):
+        sweep.run_sweep(dataclasses.replace(plain_into, variants=()), tmp_path / "o", quiet=True)
+
+
+@pytest.mark.parametrize(
+    "variant,message",
+    [
+        ('[[variant]]\nname = "b"\nset = ["network.nope=1"]\n', "[[variant]] #2 set"),
+        ('[[variant]]\nname = "a?"\n', "'a?' gives the same folder as 'a'"),
+        ('[[variant]]\nname = "//"\n', "'//' gives no folder name"),
+        ('[[variant]]\nname = "b"\nsett = []\n', "[[variant]] #2 sett: unknown key"),
+    ],
+)
+def test_bad_variants_are_refused_before_anything_runs(tmp_path, capsys, variant, message):
+    path = write_sweep(tmp_path, GRID + '\n[[variant]]\nname = "a"\n\n' + variant)
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert message in err and str(path) in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists()
+
+
+def test_variants_of_the_network_reading_are_said_to_depend_on_it(tmp_path):
+    body = GRID + '\n[[variant]]\nname = "inc"\n\n[[variant]]\nname = "cmd"\n'
+    sw = sweep.load_sweep(write_sweep(tmp_path, body + 'set = ["network.inputs=command"]\n'))
+    assert sweep.variants.differing(sw) == ["network.inputs"]
+    agree = sweep.variants.agreement(sw)
+    assert agree([[1.0, 2.0], [-1.0, 3.0]]) == "depends on the network's reading"
+    other = sweep.load_sweep(write_sweep(tmp_path, body + 'set = ["reference.speed=0.2"]\n'))
+    assert sweep.variants.agreement(other)([[1.0, 2.0], [1.5, 2.5]]).startswith("the variants")

@@ -114,7 +114,9 @@ def _parser() -> argparse.ArgumentParser:
         "chunks of one jit(vmap(run)) sharded over the visible devices; each chunk "
         "is saved at once, so rerunning the same command resumes.  Writes "
         "DIR/manifest.json, DIR/chunks/, DIR/results.npz, DIR/results.csv, "
-        "DIR/summary.json and DIR/sweep.png.",
+        "DIR/summary.json and DIR/sweep.png.  A sweep with [[variant]] tables runs once "
+        "per variant into DIR/<variant>/ and writes DIR/comparison.md, their PI side by side "
+        "(--figure PATH: one PATH-<variant> each).",
     )
     w.add_argument("config", help="sweep TOML file")
     _add_set(w, SET_HELP + " of the base config, after [sweep] set; a static key such as "

@@ -103,6 +103,8 @@ MUTANTS = [
     ("studies/sweep/store", "cols[a.name] = v * (b[a.index] if isinstance(b, tuple) else b)", "cols[a.name] = v", "sweep store: a relative axis' column holds its multiplier"),
     ("jacobians", "(pb.platform if self.model is None else self.model)", "pb.platform", "nominal_of = config ignored: the model follows the simulated robot"),
     ("trig", "near = jnp.abs(x) < LIMIT", "near = jnp.abs(x) < jnp.inf", "beyond the exact reduction a wrong value, not NaN"),
+    ("studies/sweep/spec", "sw, [*sets, *v.set])", "sw, sets)", "sweep variants: a variant's set dropped"),
+    ("studies/sweep/variants", "        check_claim(sub, manifest_of(v, M), v)", "        pass", "sweep variants: a variant's folder not checked before the first runs"),
 ]
 # fmt: on
 
@@ -128,6 +130,8 @@ COVERS = {
     "rollout": ["test_closed_loop.py", "test_equations.py"],
     "studies/calibrate": ["test_calibrate.py"],
     "studies/sweep/store": ["test_sweep_integrity.py", "test_sweep.py"],
+    "studies/sweep/spec": ["test_sweep.py"],
+    "studies/sweep/variants": ["test_sweep.py"],
 }
 # the golden record fails for any change of any number, and the mutation list's own test for
 # any mutant (its snippet is gone): neither says whether a test of the code caught the slip

@@ -375,18 +375,21 @@ def _eta_table(rows: list) -> list[str]:
     return lines
 
 
-def readings_agree(per_reading: list) -> str:
+def readings_agree(
+    per_reading: list, what: str = "the network's reading", both: str = "both readings"
+) -> str:
     """Whether PIs under two network readings agree: every seed of both of one sign, and the
     medians within a factor of two; else the result depends on the reading.  `per_reading`:
-    one list of per-seed PIs (None where a seed diverged) per reading."""
+    one list of per-seed PIs (None where a seed diverged) per reading; `what` and `both` name
+    them otherwise (a sweep's variants)."""
     flat = [x for v in per_reading for x in v]
     if any(x is None or not np.isfinite(x) for x in flat):
-        return "depends on the network's reading (a seed diverged)"
+        return f"depends on {what} (a seed diverged)"
     meds = [float(np.median(v)) for v in per_reading]
     same = all(x > 0 for x in flat) or all(x < 0 for x in flat)
     if same and max(abs(m) for m in meds) <= 2 * min(abs(m) for m in meds):
-        return "both readings agree (one sign, medians within a factor of two)"
-    return "depends on the network's reading"
+        return f"{both} agree (one sign, medians within a factor of two)"
+    return f"depends on {what}"
 
 
 def _readings_verdict(rows: list) -> str:

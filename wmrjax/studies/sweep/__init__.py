@@ -3,18 +3,22 @@ sharded over the devices, resumable.
 
 `spec` reads and validates a sweep file into a `Sweep` and draws its members; `engine` runs
 chunks of members sharded over the devices; `store` claims the output folder, keeps the chunks
-and writes the results.
+and writes the results; `tables` gives the PI table; `variants` runs a sweep's [[variant]]
+tables side by side.
 """
 
 from pathlib import Path
 
+import jax
 import numpy as np
 
 from ... import io
 from ..study import source_of
+from . import variants
 from .engine import RESUME_RTOL, TRACES, chunk_problem, chunks, mesh, run_sweep
 from .spec import METRICS, Axis, Sweep, lhs, load_sweep, members
-from .store import PI_METRICS, STATUS, check_paths, read_manifest
+from .store import STATUS, check_paths, read_manifest
+from .tables import pi_table
 
 __all__ = [
     "METRICS", "RESUME_RTOL", "STATUS", "TRACES", "Axis", "Sweep", "check_paths", "chunk_problem",
@@ -23,12 +27,19 @@ __all__ = [
 
 
 def run(sw: Sweep, workdir, quiet: bool = False, figure=None) -> dict:
-    """`wmrjax sweep`: run or resume the sweep in workdir, then its figure."""
+    """`wmrjax sweep`: run or resume the sweep in workdir, then its figure; a sweep with
+    [[variant]] tables runs each variant into workdir/<variant>/ (`variants`)."""
+    if sw.variants:
+        return variants.run_variants(sw, Path(workdir), quiet, figure, _one)
+    return _one(sw, Path(workdir), figure, None, quiet)
+
+
+def _one(sw: Sweep, workdir: Path, figure, bar, quiet: bool = True) -> dict:
+    """One sweep into workdir, then its figure; its progress on `bar` if given."""
     from ... import plots  # matplotlib, only when a figure is asked for
 
-    workdir = Path(workdir)
-    table = run_sweep(sw, workdir, quiet=quiet)
-    if sw.heatmap or sw.profile:
+    table = run_sweep(sw, workdir, quiet=quiet, bar=bar)
+    if (sw.heatmap or sw.profile) and jax.process_index() == 0:
 
         def column(name):  # a relative vector axis' column holds its multiplier
             return name if name in table else f"{name} (x base)"
@@ -42,6 +53,22 @@ def run(sw: Sweep, workdir, quiet: bool = False, figure=None) -> dict:
 
 
 def report(res: dict) -> str:
+    if "variants" in res:
+        lines = [_head(r) for r in res["variants"].values()]
+        if res["comparison"]:
+            lines += ["", res["comparison"]]
+        folders = ", ".join(f"{r['workdir'].name}/" for r in res["variants"].values())
+        done = "comparison.md, " if res["comparison"] else ""
+        return "\n".join([*lines, f"wrote {res['workdir']}/: {done}{folders}"])
+    lines = [_head(res)]
+    if "PI_mse" in res["table"]:
+        lines += ["", pi_table(res["table"])]
+    lines.append(f"wrote {res['workdir']}/")
+    return "\n".join(lines)
+
+
+def _head(res: dict) -> str:
+    """A sweep's first lines: its members, the Jacobian its law uses, its best member."""
     table = res["table"]
     n = len(table["member"])
     ok = table["status"] == "ok"
@@ -60,51 +87,4 @@ def report(res: dict) -> str:
             and not k.startswith(("final_", "PI_"))
         )
         lines.append(f"  best MSE {table['mse'][best]:.6g} m² at {vals}")
-    if "PI_mse" in table:
-        lines += ["", _pi_table(table)]
-    lines.append(f"wrote {res['workdir']}/")
-    return "\n".join(lines)
-
-
-def _pi_table(table: dict, most: int = 60) -> str:
-    """The adaptive members' PI against their η = 0 (fixed-gain) twins, as a markdown table;
-    with a `network.seed` axis, one row per setting of the other axes: the median and range of
-    the PI over the seeds, and how many seeds are not finite."""
-    skip = {"member", "status", "seconds", *METRICS}
-    axes = [k for k in table if k not in skip and not k.startswith(("final_", "PI_"))]
-    pis = tuple(f"PI_{k}" for k in PI_METRICS)
-    adaptive = np.flatnonzero(np.asarray(table["adaptation.eta"], float) != 0.0)
-    seeded = "network.seed" in axes
-    shown = [k for k in axes if k != "network.seed"]
-    groups: dict = {}
-    for i in adaptive:
-        groups.setdefault(tuple(str(table[k][i]) for k in shown), []).append(i)
-
-    def fmt(k, i):
-        return table[k][i] if isinstance(table[k][i], str) else f"{table[k][i]:.4g}"
-
-    def pi(k, rows):
-        v = np.asarray(table[k], float)[rows]
-        ok = np.isfinite(v)
-        if not ok.any():  # these members or their fixed-gain twins diverged
-            mine = [table["status"][i] != "ok" for i in rows]
-            if all(mine):
-                return "diverged"
-            return "fixed-gain twin diverged" if not any(mine) else "diverged, or its twin"
-        if len(rows) == 1:
-            return f"{v[0]:.1f} %"
-        bad = f"; {int((~ok).sum())} of {len(v)} not finite" if not ok.all() else ""
-        return f"{np.median(v[ok]):.1f} % ({v[ok].min():.1f} … {v[ok].max():.1f}{bad})"
-
-    names = ["PI MSE", "PI MSE t < T_tr", "PI MSE t ≥ T_tr", "PI SMC_u", "PI SMC_ω"]
-    note = ""
-    if seeded:
-        n = len(set(table["network.seed"]))
-        note = f", median (min … max) over {n} network seeds (of those whose PI is finite)"
-    head = "| " + " | ".join([*shown, *names]) + " |"
-    lines = [f"PI against the same member with η = 0 (fixed gains){note}:", "", head]
-    lines.append("|" + "---|" * (len(shown) + len(names)))
-    for rows in list(groups.values())[:most]:
-        cells = [*(fmt(k, rows[0]) for k in shown), *(pi(k, rows) for k in pis)]
-        lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)

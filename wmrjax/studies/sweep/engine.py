@@ -30,7 +30,15 @@ from ... import config as C
 from ...config import ConfigError
 from ...rollout import sweep
 from .spec import METRICS, Axis, Sweep, members
-from .store import FORMAT, claim, collect, inputs_digest, read_chunk, write_chunk, write_results
+from .store import (
+    claim,
+    collect,
+    inputs_digest,
+    manifest_of,
+    read_chunk,
+    write_chunk,
+    write_results,
+)
 
 
 def _getter(axis: Axis):
@@ -151,8 +159,8 @@ def run_sweep(
     out = Path(out)
     values = members(sw) if values is None else values
     M = len(next(iter(values.values())))
-    digest = sw.digest()
-    manifest = dict(sw.describe(), digest=digest, chunk=sw.chunk, members=M, format=FORMAT)
+    manifest = manifest_of(sw, M)
+    digest = manifest["digest"]
     if jax.process_count() > 1:  # process 0 claims the folder; the others then check its claim
         from jax.experimental import multihost_utils
 

@@ -1,4 +1,4 @@
-"""Sweep specs: a sweep file's [sweep] and [[axis]] tables, validated, and its members.
+"""Sweep specs: a sweep file's [sweep], [[axis]] and [[variant]] tables, validated; its members.
 
 A sweep file (configs/sweep_*.toml) names a base config (relative to the file), a mode (grid,
 zip or random: `samples`, `method` lhs | uniform, `seed`), a chunk size, an error bound past
@@ -6,7 +6,8 @@ which a member is flagged diverged, and optional `heatmap` and `profile` axes.  
 has a traced key (`key[i]` picks one element of a vector), and `values` (grid, zip) or `range`
 (random), optionally `relative` to the base's value; `key = "reference"` takes whole reference
 paths from other config files.  Keys that change array shapes or the program (duration,
-substeps, T_s, network width, warm-up, integrator, source, dtype) are not axes.
+substeps, T_s, network width, warm-up, integrator, source, dtype) are not axes; a [[variant]]
+(`name`, `set`) runs the whole sweep once more with such a key changed (`variants`).
 
 Every member is validated with the config's own checks before anything runs.  The members run
 in chunks of one shape (one compilation), each written atomically under DIR/chunks/ beside
@@ -19,6 +20,7 @@ import dataclasses
 import hashlib
 import json
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -70,6 +72,7 @@ class Sweep:
     heatmap: tuple | None
     profile: str | None
     raw: dict  # the sweep file's tables, for the manifest
+    variants: tuple = ()  # ((name, Sweep), ...): the same sweep under each [[variant]]
 
     def describe(self) -> dict:
         return dict(sweep=self.raw, base=self.base.to_dict(), source=self.source)
@@ -133,6 +136,14 @@ class SweepSection:
 
 
 @dataclass(frozen=True)
+class VariantSection:
+    """[[variant]]: the whole sweep once more, its base changed (a static key too)."""
+
+    name: str = C.key("str", doc="the variant's name, in the tables and its folder's name")
+    set: tuple = C.key("strs", (), "overrides of the base config, KEY=VALUE, after [sweep] set")
+
+
+@dataclass(frozen=True)
 class AxisSection:
     """[[axis]]: one axis over a traced config key (or key = 'reference')."""
 
@@ -142,17 +153,52 @@ class AxisSection:
     relative: bool = C.key("bool", False, "values multiply the base config's value")
 
 
+def folder_of(name: str) -> str:
+    """The sub-folder of variant `name`: its letters, digits, '.', '-' and '_'."""
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("_.")
+
+
 def load_sweep(path: str | Path, sets=()) -> Sweep:
-    """The sweep of a file; `sets` (`wmrjax sweep --set`) add to its `[sweep] set`."""
+    """The sweep of a file; `sets` (`wmrjax sweep --set`) add to its `[sweep] set`.  With
+    [[variant]] tables, each variant is the whole sweep with its own `set` after those, checked
+    here, before anything runs."""
     path = Path(path)
     raw = C.read_toml(path)
     src = str(path)
-    unknown = sorted(set(raw) - {"sweep", "axis"})
+    unknown = sorted(set(raw) - {"sweep", "axis", "variant"})
     if unknown:
-        raise _err(src, f"[{unknown[0]}]", "unknown section (expected [sweep] and [[axis]])")
+        raise _err(
+            src, f"[{unknown[0]}]", "unknown section (expected [sweep], [[axis]], [[variant]])"
+        )
     if "sweep" not in raw:
         raise _err(src, "[sweep]", "missing section (expected base, mode, chunk, ...)")
     sw = C.section(src, "[sweep]", raw["sweep"], SweepSection)
+    plain = {k: v for k, v in raw.items() if k != "variant"}
+    whole = _build(path, src, plain, sw, sets)
+    if "variant" not in raw:
+        return whole
+    tables = raw["variant"]
+    if not isinstance(tables, list) or not tables:
+        raise _err(src, "[[variant]]", "expected at least one [[variant]] table")
+    variants, seen = [], {}
+    for i, t in enumerate(tables):
+        where = f"[[variant]] #{i + 1}"
+        v = C.section(src, where, t, VariantSection)
+        folder = folder_of(v.name)
+        if not folder or folder in seen:
+            why = f"the same folder as {seen[folder]!r}" if folder else "no folder name"
+            raise _err(src, f"{where} name", f"{v.name!r} gives {why} (expected another name)")
+        seen[folder] = v.name
+        try:
+            one = _build(path, f"{src} [{v.name}]", dict(plain, variant=t), sw, [*sets, *v.set])
+        except ConfigError as e:
+            raise _err(src, f"{where} set", str(e)) from None
+        variants.append((v.name, one))
+    return dataclasses.replace(whole, variants=tuple(variants))
+
+
+def _build(path: Path, src: str, raw: dict, sw: SweepSection, sets) -> Sweep:
+    """The sweep of a file's checked [sweep] section `sw`, its base changed by `sets`."""
     base = C.load(path.parent / sw.base, [*sw.set, *sets])
     if sw.mode == "random" and sw.samples is None:
         raise _err(src, "[sweep] samples", "missing (expected the number of random members)")

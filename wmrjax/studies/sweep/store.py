@@ -65,9 +65,20 @@ def check_paths(out: Path, src: str) -> None:
                 )
 
 
+def manifest_of(sw: Sweep, members: int) -> dict:
+    """What a sweep's manifest.json holds: the sweep, its digest, chunk and member count."""
+    return dict(sw.describe(), digest=sw.digest(), chunk=sw.chunk, members=members, format=FORMAT)
+
+
 def claim(out: Path, manifest: dict, sw: Sweep):
     """Refuse a non-empty folder that holds another sweep (or one run with another chunk size,
     or a damaged manifest, or folders where its files go); write the manifest otherwise."""
+    if check_claim(out, manifest, sw) and jax.process_index() == 0:
+        io.write_json(out / "manifest.json", manifest)
+
+
+def check_claim(out: Path, manifest: dict, sw: Sweep) -> bool:
+    """`claim`'s checks, writing nothing: whether the folder is still to be claimed."""
     check_paths(out, sw.source)
     mf = out / "manifest.json"
     if mf.exists():
@@ -88,14 +99,13 @@ def claim(out: Path, manifest: dict, sw: Sweep):
                 f"{sw.source}: [sweep] chunk: {out} holds this sweep run with chunk = "
                 f"{old.get('chunk')}; expected the same to resume it, got {manifest['chunk']}"
             )
-        return
+        return False
     if out.exists() and any(out.iterdir()):
         raise ConfigError(
             f"{sw.source}: --out {out}: is not empty and holds no sweep manifest; "
             "refusing to write into it (choose another --out)"
         )
-    if jax.process_index() == 0:
-        io.write_json(mf, manifest)
+    return True
 
 
 def inputs_digest(digest: str, values: dict, idx: np.ndarray) -> str:
