@@ -115,6 +115,36 @@ def test_a_part_without_samples_is_undefined():
         assert metrics.summary(run_log(pb).log, N_tr=pb.N_tr)[f"mse_{empty}"] is None
 
 
+def test_rate_limits_ramp_the_setpoint_the_platform_acts_on():
+    """[platform] du_max, dw_max: each period the setpoint moves from the last one toward the
+    clipped command by at most (du_max, dω_max) T_s and is held: the same period as the
+    unramped platform under that setpoint; within the ramp the command passes unchanged; the
+    exact Jacobian differentiates through the ramp (a rate-limited component's column is
+    zero)."""
+    for kind in ("pd", "velocity_input"):
+        sets = (f'platform.kind="{kind}"', "platform.w_max=3.0")
+        pb = problem("table1", *sets, "platform.du_max=0.5", "platform.dw_max=2.0")
+        free = problem("table1", *sets)
+        s = jnp.asarray([0.0, 0.0, 0.3, 0.2, 0.1])
+        last = jnp.asarray([0.2, 0.1])
+        t0 = jnp.asarray(0.0)
+
+        def period(v, pb=pb, s=s, last=last):
+            return pb.platform.period(pb.platform.init(None, s, last), s, v, t0, pb.Ts, pb.n)
+
+        big = jnp.asarray([0.9, -4.0])  # ω clipped to −3 first, then ramped
+        s1, (acted, _), _ = period(big)
+        Ts = float(pb.Ts)
+        np.testing.assert_allclose(acted, [0.2 + 0.5 * Ts, 0.1 - 2.0 * Ts], rtol=1e-15)
+        alone = free.platform.period(free.platform.init(None, s, last), s, acted, t0, pb.Ts, pb.n)
+        np.testing.assert_array_equal(s1, alone[0])
+        near = last + jnp.asarray([0.4, -1.5]) * Ts  # within both ramps
+        np.testing.assert_array_equal(period(near)[1][0], near)
+        J = jax.jacfwd(lambda v, period=period: period(v)[0][:3])
+        assert np.all(np.asarray(J(big)) == 0.0)
+        assert np.all(np.abs(np.asarray(J(near))).sum(0) > 0)
+
+
 @pytest.mark.slow
 def test_command_limits_clip_what_the_platform_acts_on():
     """[platform] u_max, w_max: the platform acts on the clipped command (the same period as

@@ -34,7 +34,7 @@ def test_exact_matches_central_differences():
     for _ in range(8):
         s, e_prev, v_c = random_case(pb)
         t0 = jnp.asarray(RNG.uniform(0, 10))
-        J, (s1, _, _) = exact_jit(pb.platform, s, e_prev, v_c, t0, pb.Ts, pb.n, "rk4")
+        J, (s1, _, _) = exact_jit(pb.platform, s, (v_c, e_prev), v_c, t0, pb.Ts, pb.n, "rk4")
         h = 1e-6
         fd = np.stack(
             [
@@ -99,7 +99,7 @@ def _eq37_both_ways(pb, s, e_prev, t, K, Jn):
         return 0.5 * jnp.sum(gamma * e**2)
 
     v_c = backstepping(e_p, v_r, w_r, K)
-    J, _ = jacobians.exact(pb.platform, s, e_prev, v_c, t, pb.Ts, pb.n, "rk4")
+    J, _ = jacobians.exact(pb.platform, s, (v_c, e_prev), v_c, t, pb.Ts, pb.n, "rk4")
     e1 = tracking_error(q1, q_r1)
     with_exact_J = gain_gradient(e1, q1[2], J, e_p, v_r, gamma), jax.grad(F)(K)
 
@@ -133,7 +133,7 @@ def ratio_theory(Ts, tau):
 @eqx.filter_jit
 def _one_case(pb, s, v_c, e_p, e_p1):
     e_prev = v_c - s[3:]  # no derivative kick (K_D = 0 here anyway)
-    Je, (s1, _, _) = jacobians.exact(pb.platform, s, e_prev, v_c, 0.0, pb.Ts, pb.n, "rk4")
+    Je, (s1, _, _) = jacobians.exact(pb.platform, s, (v_c, e_prev), v_c, 0.0, pb.Ts, pb.n, "rk4")
     Ja = jacobians.analytic(pb.platform, s[2], pb.Ts)
     args = (e_p, jnp.asarray(0.3, s.dtype), pb.gains.law.gamma)
     return (Je, Ja, gain_gradient(e_p1, s1[2], Je, *args), gain_gradient(e_p1, s1[2], Ja, *args))
@@ -210,7 +210,7 @@ def _held_out_relative_errors(pb):
         d["v_c"], d["s"]
     )
     Jx = jax.vmap(
-        lambda v, s: jacobians.exact(pb.platform, s, jnp.zeros(2), v, 0.0, pb.Ts, pb.n, "rk4")[0]
+        lambda v, s: jacobians.exact(pb.platform, s, (v, 0 * v), v, 0.0, pb.Ts, pb.n, "rk4")[0]
     )(d["v_c"], d["s"])
     pred = jnp.linalg.norm(yh - y, axis=1) / jnp.linalg.norm(y, axis=1)
     jac = jnp.linalg.norm(Jn - Jx, axis=(1, 2)) / jnp.linalg.norm(Jx, axis=(1, 2))
@@ -283,6 +283,9 @@ def test_the_nominal_source_is_the_oracle_when_its_model_is_exact():
     2.4e-4 after the first period on the PD stand-in, whose loop memory the source rebuilds from
     the last command and the measured sample (0.8 % in the first period, from rest)."""
     assert np.max(_J_rel("table1_pioneer3dx", "adaptation.nominal_error=0.0")) < 1e-12
+    ramped = ("platform.du_max=0.3", "platform.dw_max=1.0")  # it tracks the firmware's setpoint
+    Je, Jn = _J_logs("table1_pioneer3dx", "adaptation.nominal_error=0.0", *ramped)
+    assert np.max(np.abs(Je - Jn)) <= 1e-12 * np.max(np.abs(Je)) and np.any(Je == 0.0)
     rel = _J_rel("table1", "adaptation.nominal_error=0.0")
     assert np.max(rel[1:]) < 1e-3 and rel[0] < 0.02
 

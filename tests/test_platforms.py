@@ -16,6 +16,8 @@ from wmrjax.platform import VelocityInput
 PIONEER = (0.2604, 0.2509, -0.0005, 0.9965, 0.0026, 1.0768)  # Martins et al. 2008, with laser
 VI = ('platform.kind="velocity_input"',)
 
+AT_REST = (jnp.zeros(2), ())  # velocity_input: the last command acted on (no ramp), no memory
+
 
 def _model(theta, v_c, a=(0.0, 0.0)):
     """The model's ODE, with a constant acceleration `a` added to (u̇, ω̇)."""
@@ -44,7 +46,7 @@ def test_a_disturbance_accelerates_it_by_its_force_over_the_reduced_inertia():
     m, I_c, a = float(r.m), float(r.I_c), float(r.a)
     s0, v_c = np.array([0.1, -0.2, 0.4, 0.2, -0.3]), np.array([0.5, 0.8])
     s, Ts = jnp.asarray(s0), float(pb.Ts)
-    period = jax.jit(lambda s, v_c, t: pb.platform.period((), s, v_c, t, pb.Ts, pb.n)[0])
+    period = jax.jit(lambda s, v_c, t: pb.platform.period(AT_REST, s, v_c, t, pb.Ts, pb.n)[0])
     for k in range(round(1.0 / Ts)):
         s = period(s, jnp.asarray(v_c), jnp.asarray(Ts * k))
     acc = (d[0] / m, d[1] / (I_c + m * a**2))
@@ -60,7 +62,7 @@ def test_period_integrates_the_identified_model():
     s0 = np.array([0.1, -0.2, 0.4, 0.2, -0.3])
     v_c = np.array([0.5, 0.8])
     s, Ts = jnp.asarray(s0), float(pb.Ts)
-    period = jax.jit(lambda s, v_c, t: pb.platform.period((), s, v_c, t, pb.Ts, pb.n)[0])
+    period = jax.jit(lambda s, v_c, t: pb.platform.period(AT_REST, s, v_c, t, pb.Ts, pb.n)[0])
     for k in range(round(1.0 / Ts)):  # 1 s
         s = period(s, jnp.asarray(v_c), jnp.asarray(Ts * k))
     ref = solve_ivp(_model(PIONEER, v_c), (0, 1.0), s0, method="DOP853", rtol=1e-12, atol=1e-12)
@@ -73,7 +75,7 @@ def test_steady_state_under_a_held_reference():
     pb = problem("table1", *VI)
     t1, t2, t3, t4, t5, t6 = PIONEER
     # compiled once: run eagerly, each call of the period's scan was traced and compiled anew
-    period = jax.jit(lambda s, v_c, t: pb.platform.period((), s, v_c, t, pb.Ts, pb.n)[0])
+    period = jax.jit(lambda s, v_c, t: pb.platform.period(AT_REST, s, v_c, t, pb.Ts, pb.n)[0])
     for v_c in ([0.4, 0.0], [0.0, 0.6], [0.3, 0.5]):
         u, w = 0.0, 0.0
         for _ in range(200):
@@ -94,7 +96,7 @@ def test_eq52_for_the_velocity_input_model():
         s, v_c = jnp.asarray([0.0, 0.0, 0.3, 0.2, 0.1]), jnp.asarray([0.3, 0.2])
         _, J = jacobians.linearise(
             (jacobians.Exact(),),
-            lambda v: pb.platform.period((), s, v, jnp.asarray(0.0), pb.Ts, pb.n),
+            lambda v: pb.platform.period(AT_REST, s, v, jnp.asarray(0.0), pb.Ts, pb.n),
             v_c,
         )
         Ja = jacobians.analytic(pb.platform, s[2], pb.Ts)

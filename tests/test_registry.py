@@ -35,6 +35,8 @@ SPECIAL = {  # two values that make a difference where a ±25 % change need not
     "robot.torque_limit": (2.0, 3.0),
     "platform.u_max": (0.2, 0.3),  # the default is inf: none
     "platform.w_max": (0.5, 1.0),
+    "platform.du_max": (0.2, 0.4),  # the default is inf: none
+    "platform.dw_max": (0.5, 1.0),
     "sim.control_delay": (0.0, 1.0),
     "network.seed": (0.0, 1.0),
     "adaptation.gain_max": ((1.0, 120.0, 3.0), (100.0, 1000.0, 100.0)),

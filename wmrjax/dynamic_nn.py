@@ -50,7 +50,7 @@ class DynamicNN(AbstractPlatform):
     network: bool = eqx.field(static=True, default=True)
     hidden: int = eqx.field(static=True, default=10)
 
-    def init(self, key, s, v_c_prev):
+    def start(self, key, s, v_c_prev):
         W, V = per_member(
             lambda k: init_weights(jax.random.fold_in(k, 2), self.hidden, s.dtype), key
         )
@@ -73,7 +73,7 @@ class DynamicNN(AbstractPlatform):
         (z_next, (W, V)), taus = lax.scan(substep, carry, jnp.arange(n, dtype=s.dtype))
         return drop(z_next), DynState(W, V, v_c), taus
 
-    def log(self, state):
+    def log_memory(self, state):
         return dict(W_norm=jnp.sqrt(norm2(state.W, 2) + norm2(state.V, 2)))
 
 

@@ -80,7 +80,7 @@ class Nominal(AbstractJacobian):
         return platform_type.defines("nominal")
 
     def init(self, pb, key):
-        return pb.s0[3:]  # the last command sent: as if holding the initial velocity
+        return pb.s0[3:]  # the last command acted on: as if holding the initial velocity
 
     def observe(self, pb, state, obs, J_forward):
         model = (pb.platform if self.model is None else self.model).nominal(self.error)
@@ -91,7 +91,8 @@ class Nominal(AbstractJacobian):
             t0 = jnp.zeros_like(obs.Ts)  # the model has no disturbance: its clock is unused
             return model.period(memory, s, vc, t0, obs.Ts, pb.n, pb.integrator)[0][:3]
 
-        return members.jacfwd(pose_next, obs.v_c), obs.v_c
+        acted = model.ramp(memory[0], obs.v_c, obs.Ts)  # the setpoint it models the robot at
+        return members.jacfwd(pose_next, obs.v_c), acted
 
 
 class Analytic(AbstractJacobian):
@@ -127,10 +128,11 @@ def linearise(sources, period_fn, v_c):
     return out, J
 
 
-def exact(platform, s, e_c_prev, v_c, t0, Ts, n: int, integrator: str, noise=None):
-    """(J (3×2), (s_next, e_c_prev_next, τ)) of the PD platform from one forward-mode pass."""
+def exact(platform, s, state, v_c, t0, Ts, n: int, integrator: str, noise=None):
+    """(J (3×2), (s_next, state_next, τ)) of a platform in `state` (`AbstractPlatform.init`)
+    from one forward-mode pass."""
     out, J = linearise(
-        (Exact(),), lambda vc: platform.period(e_c_prev, s, vc, t0, Ts, n, integrator, noise), v_c
+        (Exact(),), lambda vc: platform.period(state, s, vc, t0, Ts, n, integrator, noise), v_c
     )
     return J, out
 

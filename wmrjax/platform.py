@@ -2,9 +2,11 @@
 §Platforms, §Time).
 
 A platform is an `AbstractPlatform` (equinox's abstract/final pattern) with array leaves:
-`init` gives its own state (its controller's memory); `period` clips the command to the
-robot's command limits (`limit`) and advances s = (x, y, θ, u, ω) and that state by `n`
-substeps (RK4 or Euler) of the subclass's `respond`.  A new platform: a final class and keys.
+its state is the command it acted on last and its controller's memory (`start`); `period`
+clips the command to the robot's command limits (`limit`), moves its setpoint toward it by at
+most the robot's rate limits × T_s (`ramp`), and advances s = (x, y, θ, u, ω) and that state
+by `n` substeps (RK4 or Euler) of the subclass's `respond`.  A new platform: a final class and
+keys.
 
 - `PDLoop` (`pd`): Eq. 25 under the built-in digital PD velocity loop (Eq. 28–29).
 - `VelocityInput` (`velocity_input`): the identified model of a robot with its own velocity
@@ -53,9 +55,14 @@ class AbstractPlatform(eqx.Module):
     disturbance: eqx.AbstractVar[Disturbance]
     kind: ClassVar[str | None] = None  # its `[platform] kind` (None: chosen otherwise)
 
-    @abc.abstractmethod
     def init(self, key: Array, s: Array, v_c_prev: Array):
-        """The platform's state at s, as if it had been holding the command v_c_prev."""
+        """The platform's state at s: its setpoint at the velocity it has (where a ramp starts),
+        and its controller's memory as if it had been holding the command v_c_prev (`start`)."""
+        return (s[3:], self.start(key, s, v_c_prev))
+
+    @abc.abstractmethod
+    def start(self, key: Array, s: Array, v_c_prev: Array):
+        """Its controller's memory at s, as if it had been holding the command v_c_prev."""
 
     def limit(self, v_c: Array) -> Array:
         """The command the platform acts on: each component of v_c clipped to the robot's
@@ -63,18 +70,34 @@ class AbstractPlatform(eqx.Module):
         r = self.robot
         return stack([jnp.clip(v_c[0], -r.u_max, r.u_max), jnp.clip(v_c[1], -r.w_max, r.w_max)])
 
+    def ramp(self, acted: Array, v_c: Array, Ts: Array) -> Array:
+        """The setpoint of this period: `limit(v_c)`, moved from the last one (`acted`) by at
+        most (du_max, dω_max) T_s, a firmware's acceleration limits (inf: none, exactly v_c)."""
+        r, v = self.robot, self.limit(v_c)
+        step = stack([r.du_max, r.dw_max]) * Ts
+        return jnp.clip(v, acted - step, acted + step)
+
     def period(self, state, s, v_c, t0, Ts, n: int, integrator: str = "rk4", noise=None):
         """(s_next, state_next, τ of every substep (n, 2)) under the command v_c held from t0,
-        limited (`limit`) before the platform acts on it; `noise` (n, 2) or None is added to
-        the velocity measured at each substep.  The Jacobians differentiate through the clip."""
-        return self.respond(state, s, self.limit(v_c), t0, Ts, n, integrator, noise)
+        limited and ramped (`ramp`) before the platform acts on it; `noise` (n, 2) or None is
+        added to the velocity measured at each substep.  The Jacobians differentiate through
+        both clips."""
+        acted, memory = state
+        v = self.ramp(acted, v_c, Ts)
+        s1, memory1, tau = self.respond(memory, s, v, t0, Ts, n, integrator, noise)
+        return s1, (v, memory1), tau
 
     @abc.abstractmethod
     def respond(self, state, s, v_c, t0, Ts, n: int, integrator: str, noise):
-        """`period` under a command already within the limits."""
+        """`period` of the controller's memory `state` under a command already within the
+        limits: (s_next, memory_next, τ)."""
 
     def log(self, state) -> dict:
-        """Extra per-sample log entries of this platform's state (none by default)."""
+        """Extra per-sample log entries of this platform's state (its memory's: `log_memory`)."""
+        return self.log_memory(state[1])
+
+    def log_memory(self, memory) -> dict:
+        """Extra log entries of the controller's memory (none by default)."""
         return {}
 
     def nominal(self, error: Array) -> AbstractPlatform:
@@ -124,7 +147,7 @@ class PDLoop(AbstractPlatform):
     disturbance: Disturbance
     kind: ClassVar[str] = "pd"
 
-    def init(self, key, s, v_c_prev):
+    def start(self, key, s, v_c_prev):
         return v_c_prev - s[3:]  # e_c(−1): no derivative kick when v_c_prev is the first command
 
     def respond(self, state, s, v_c, t0, Ts, n, integrator="rk4", noise=None):
@@ -193,7 +216,7 @@ class VelocityInput(AbstractPlatform):
         """u̇ and ω̇ take u_ref/θ1 and ω_ref/θ2: diag(T_s/θ1, T_s/θ2)."""
         return A * (Ts / self.theta[:2])[None]
 
-    def init(self, key, s, v_c_prev):
+    def start(self, key, s, v_c_prev):
         return ()
 
     def respond(self, state, s, v_c, t0, Ts, n, integrator="rk4", noise=None):

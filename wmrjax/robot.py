@@ -37,6 +37,8 @@ class Robot(eqx.Module):
     tau_max: Float[Array, ""]  # per-wheel torque limit [N m]; inf = none
     u_max: Float[Array, ""] = math.inf  # command limits of its velocity controller [m/s]
     w_max: Float[Array, ""] = math.inf  # [rad/s]; inf = none (`platform.AbstractPlatform.limit`)
+    du_max: Float[Array, ""] = math.inf  # rate limits of its setpoint [m/s², rad/s²]; inf =
+    dw_max: Float[Array, ""] = math.inf  # none (`platform.AbstractPlatform.ramp`)
 
 
 def S_A(theta: Array) -> Array:

@@ -105,6 +105,8 @@ MUTANTS = [
     ("trig", "near = jnp.abs(x) < LIMIT", "near = jnp.abs(x) < jnp.inf", "beyond the exact reduction a wrong value, not NaN"),
     ("studies/sweep/spec", "sw, [*sets, *v.set])", "sw, sets)", "sweep variants: a variant's set dropped"),
     ("studies/sweep/variants", "        check_claim(sub, manifest_of(v, M), v)", "        pass", "sweep variants: a variant's folder not checked before the first runs"),
+    ("platform", "step = stack([r.du_max, r.dw_max]) * Ts", "step = stack([r.du_max, r.du_max]) * Ts", "ω setpoint ramped at du_max"),
+    ("jacobians", "acted = model.ramp(memory[0], obs.v_c, obs.Ts)", "acted = model.limit(obs.v_c)", "nominal source: its model's setpoint not ramped"),
 ]
 # fmt: on
 

@@ -168,6 +168,23 @@ class PlatformConfig:
         to="platform.robot.w_max",
         inf_ok=True,
     )
+    du_max: float = key(
+        "float",
+        math.inf,
+        "acceleration limit of the platform's forward setpoint [m/s²] (inf: none): each period "
+        "it moves toward the clipped command by at most du_max T_s",
+        positive,
+        to="platform.robot.du_max",
+        inf_ok=True,
+    )
+    dw_max: float = key(
+        "float",
+        math.inf,
+        "acceleration limit of the platform's turn-rate setpoint [rad/s²] (inf: none)",
+        positive,
+        to="platform.robot.dw_max",
+        inf_ok=True,
+    )
 
 
 @dataclass(frozen=True)

@@ -185,11 +185,12 @@ def simulate(theta, v0, commands, Ts, n: int):
     s0 = jnp.concatenate([jnp.zeros(3, v0.dtype), v0])
     Ts = jnp.asarray(Ts, v0.dtype)
 
-    def step(s, vc):
-        s1 = plat.period((), s, vc, jnp.zeros((), v0.dtype), Ts, n)[0]
-        return s1, s1[3:]
+    def step(carry, vc):
+        s, state = carry
+        s1, state1, _ = plat.period(state, s, vc, jnp.zeros((), v0.dtype), Ts, n)
+        return (s1, state1), s1[3:]
 
-    _, v = jax.lax.scan(step, s0, commands)
+    _, v = jax.lax.scan(step, (s0, plat.init(None, s0, commands[0])), commands)
     return jnp.concatenate([v0[None], v])
 
 
