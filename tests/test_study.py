@@ -303,6 +303,18 @@ def test_two_readings_agree_only_in_sign_and_size():
     assert "a seed diverged" in readings_agree([[1.6, None], [2.0, 2.5]])
 
 
+def test_every_source_is_labelled_one_way_and_a_diverged_seed_is_said():
+    from wmrjax.jacobians import label
+    from wmrjax.studies.claims import _spread
+    from wmrjax.studies.table1 import source_label
+
+    assert source_label(dict(source="nn", reading="command")) == label("nn", "command")
+    assert label("nn", "command") == "NN J, command → pose"
+    assert source_label(dict(source="exact", reading=None)) == "exact J (an oracle)"
+    assert _spread([1.0, float("nan"), 3.0]) == "2 (1 … 3; 1 of 3 diverged)"
+    assert _spread([float("nan")] * 2) == "diverged (every seed)"
+
+
 def test_a_study_plans_its_pieces_before_it_runs():
     """`Study.pieces` counts each stage and those it reads once, and none already run."""
     st = Study(SHORT)

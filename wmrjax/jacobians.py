@@ -109,9 +109,15 @@ class Analytic(AbstractJacobian):
         return analytic(pb.platform, obs.s[2], obs.Ts), state
 
 
-def label(name: str) -> str:
-    """A source's name as reports print it: the exact one is always called an oracle."""
-    return "exact (an oracle)" if name == "exact" else name
+READINGS = {"increment": "increments", "command": "command → pose"}  # [network] inputs
+
+
+def label(name: str, reading: str | None = None) -> str:
+    """A source's name as every report prints it ('NN J, increments', 'nominal J'), the
+    network's with its reading where one is given; the exact one is always called an oracle."""
+    if name == "nn":
+        return "NN J" + (f", {READINGS[reading]}" if reading else "")
+    return "exact J (an oracle)" if name == "exact" else f"{name} J"
 
 
 def linearise(sources, period_fn, v_c):

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import io, metrics
+from ..jacobians import label
 from ..progress import Bar
 from .study import (
     ACTS,
@@ -41,7 +42,7 @@ def _flatness(x: np.ndarray, fs: float) -> float:
     return float(np.exp(np.mean(np.log(P))) / np.mean(P))
 
 
-READINGS = ("NN J, increments", "NN J, command → pose")  # the network's, as conditions name them
+READINGS = tuple(label("nn", r) for r in ("increment", "command"))  # as conditions name them
 
 
 def verdict(ok: dict) -> dict:
@@ -64,8 +65,13 @@ def verdict(ok: dict) -> dict:
 
 
 def _spread(x) -> str:
+    """median (min … max) over the seeds that stayed finite, and how many did not."""
     x = np.asarray(x, float)
-    return f"{np.median(x):.4g} ({x.min():.4g} … {x.max():.4g})"
+    ok = x[np.isfinite(x)]
+    if not ok.size:
+        return "diverged (every seed)"
+    bad = f"; {x.size - ok.size} of {x.size} diverged" if ok.size < x.size else ""
+    return f"{np.median(ok):.4g} ({ok.min():.4g} … {ok.max():.4g}{bad})"
 
 
 def _g(gains) -> str:

@@ -17,6 +17,7 @@ import numpy as np
 
 from .. import io
 from ..config import ConfigError, load, shipped
+from ..jacobians import label
 from ..progress import Bar
 from . import claims as C
 from . import table1 as T
@@ -80,7 +81,7 @@ def findings(tables: dict, cmd: dict, n_seeds: int) -> list[dict]:
             f"{paper} %",
             verdict="reproduces (within a factor of two)" if paper / 2 <= med <= 2 * paper
             else "does not reproduce (not within a factor of two)",
-            conditions=f"{plat}, η = 0.9, nn ({T.READINGS[inc]}), whole run and parts",
+            conditions=f"{plat}, η = 0.9, {label('nn', inc)}, whole run and parts",
             effect=eff, n=seeds, command=cmd[plat],
         ))  # fmt: skip
     for plat, t1 in tables.items():
@@ -90,7 +91,7 @@ def findings(tables: dict, cmd: dict, n_seeds: int) -> list[dict]:
             finding=f"Where adaptation acts, on the {plat}: the η scale of the largest median "
             "PI(MSE), and the part of the run it comes from",
             verdict=f"largest at η × {best['eta_scale']:g}",
-            conditions=f"{plat}, nn ({T.READINGS[t1['reading']]}), η × "
+            conditions=f"{plat}, {label('nn', t1['reading'])}, η × "
             + ", ".join(f"{r['eta_scale']:g}" for r in rows),
             effect="; ".join(f"{w}: {_effect(_pis(best, k))}" for k, w in PARTS.items()),
             n=seeds, command=cmd[plat],
@@ -119,7 +120,7 @@ def _strongest(tables: dict, cmd: dict, n_seeds: int) -> list[dict]:
             finding=f"Against the strongest baseline on the {plat}: adaptation started from "
             "the tuned fixed gains, against them held fixed",
             verdict=_change(_pis(best, "mse"), "improves on them", "worsens them"),
-            conditions=f"{plat}, nn ({T.READINGS[t1['reading']]}), the best of η × "
+            conditions=f"{plat}, {label('nn', t1['reading'])}, the best of η × "
             + ", ".join(f"{r['eta_scale']:g}" for r in rows) + f" (× {best['eta_scale']:g})",
             effect="; ".join(f"{w}: {_effect(_pis(best, k))}" for k, w in PARTS.items()),
             n=f"{n_seeds} network seeds", command=cmd[plat],

@@ -26,6 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import config as C
+from .. import jacobians
 from ..config import shipped
 from ..progress import Bar
 from ..rollout import sweep_over
@@ -51,8 +52,8 @@ PAPER_GAINS = (1.0, 120.0, 3.0)
 # (the network reading increments, in the shipped configs): the network under the paper's
 # literal Sec. 3.2 reading, and the nominal model (what a model-based user attains)
 SOURCES = {
-    "NN J, command → pose": ("adaptation.jacobian=nn", "network.inputs=command"),
-    "nominal J": ("adaptation.jacobian=nominal",),
+    jacobians.label("nn", "command"): ("adaptation.jacobian=nn", "network.inputs=command"),
+    jacobians.label("nominal"): ("adaptation.jacobian=nominal",),
 }
 # the controllers compared at the same kinematic gains (one change at a time): the indirect one
 # with the config's own source and with each of `SOURCES`, the dynamic-level NN and its model
@@ -74,11 +75,9 @@ GAIN_GRID = dict(K_x=(0.5, 1.0, 2.0, 4.0), K_y=(10.0, 30.0, 60.0, 120.0), K_thet
 
 
 def source_of(cfg: C.Config) -> str:
-    """The label of cfg's own Jacobian source, as `SOURCES` names the others."""
-    if cfg.adaptation.jacobian == "nn":
-        return "NN J, " + ("command → pose" if cfg.network.inputs == "command" else "increments")
+    """The label of cfg's own Jacobian source (`jacobians.label`), as `SOURCES` names others."""
     j = cfg.adaptation.jacobian
-    return "exact J (an oracle)" if j == "exact" else f"{j} J"
+    return jacobians.label(j, cfg.network.inputs if j == "nn" else None)
 
 
 def seeds_of(cfg: C.Config) -> tuple:

@@ -23,6 +23,7 @@ import numpy as np
 
 from .. import io, rollout
 from ..config import SOURCES, Config, to_problem, variants
+from ..jacobians import READINGS as J_READINGS
 from ..jacobians import label
 from ..metrics import PI
 from ..progress import Bar
@@ -116,8 +117,8 @@ def eta_study(
 
 
 READINGS = {
-    "increment": "increments",
-    "command": "command → pose, the paper's literal Sec. 3.2",
+    **J_READINGS,
+    "command": f"{J_READINGS['command']}, the paper's literal Sec. 3.2",
 }  # [network] inputs: what the network maps the command to (docs/MODEL.md §The network)
 
 
@@ -157,10 +158,8 @@ def pieces(cfg: Config, study: bool = True) -> int:
 
 
 def source_label(row: dict) -> str:
-    """A study row's source as tables print it: the network with its reading, exact an oracle."""
-    if row.get("reading"):
-        return f"nn ({READINGS[row['reading']]})"
-    return label(row["source"])
+    """A study row's source as tables print it (`jacobians.label`)."""
+    return label(row["source"], row.get("reading"))
 
 
 def tuned_gains(cfg: Config, bar: Bar | None = None) -> dict:
@@ -229,6 +228,7 @@ def table1(
         ),
         status="ok" if fixed["status"] == adaptive["status"] == "ok" else "diverged",
         jacobian=cfg.adaptation.jacobian,
+        reading=cfg.network.inputs,
         eta=list(cfg.adaptation.eta),
         transient=cfg.metrics.transient,
         nominal_error=cfg.adaptation.nominal_error,
@@ -264,7 +264,8 @@ def _num(x, fmt: str) -> str:
 def markdown(res: dict) -> str:
     src = res["jacobian"]
     lines = [
-        f"Table 1 reproduction ({res['config']}; adaptive: {label(src)} Jacobian, "
+        f"Table 1 reproduction ({res['config']}; the adaptive law's Jacobian: "
+        f"{label(src, res['reading'] if src == 'nn' else None)}, "
         f"η = {res['eta']}; transient part t < T_tr = {res['transient']:g} s, steady part "
         "the rest)",
         "",
