@@ -85,8 +85,22 @@ def test_planted_protocol_is_recovered_and_a_rerun_resumes(tmp_path):
     assert best["values"]["reference.speed"] == pytest.approx(PLANTED["speed"], rel=0.02)
     assert best["values"]["sim.initial_pose[1]"] == pytest.approx(PLANTED["y0"], rel=0.02)
     assert np.asarray(best["PI"]).shape == (2, 2, 3)  # etas × seeds × (MSE, SMC_u, SMC_ω)
+    # the prediction under the other sources: the paper's literal reading, the nominal model
+    assert res["jacobian"] == "NN J, increments"
+    assert list(best["by_source"]) == ["command", "nominal"]
+    assert np.asarray(best["by_source"]["command"]["PI"]).shape == (2, 2, 3)
+    v = best["values"]
+    alone = run_metrics(wmrjax.to_problem(cfg(
+        "table1", "network.warmup=200", "sim.duration=6.0", "adaptation.jacobian=nominal",
+        f"reference.speed={v['reference.speed']!r}",
+        f"sim.initial_pose=[0.0, {v['sim.initial_pose[1]']!r}, 0.0]",
+    ))).metrics  # fmt: skip
+    np.testing.assert_allclose(
+        best["by_source"]["nominal"]["adaptive"][0][0][0], float(alone.mse), rtol=1e-9
+    )
     md = (out / "calibration.md").read_text()
     assert "refined protocols fit" in md and (out / "calibration.png").exists()
+    assert "under each Jacobian source" in md and "the network's two readings" in md
     assert cli.main(["calibrate", str(path), "--out", str(out), "--quiet"]) == 0
     again = json.loads((out / "calibration.json").read_text())
     assert again["protocols"] == res["protocols"]  # resumed from the chunks, same numbers

@@ -311,7 +311,7 @@ def test_every_source_is_labelled_one_way_and_a_diverged_seed_is_said():
     assert source_label(dict(source="nn", reading="command")) == label("nn", "command")
     assert label("nn", "command") == "NN J, command → pose"
     assert source_label(dict(source="exact", reading=None)) == "exact J (an oracle)"
-    assert _spread([1.0, float("nan"), 3.0]) == "2 (1 … 3; 1 of 3 diverged)"
+    assert _spread([1.0, float("nan"), 3.0], " %") == "2 (1 … 3; 1 of 3 diverged) %"
     assert _spread([float("nan")] * 2) == "diverged (every seed)"
 
 

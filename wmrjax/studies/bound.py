@@ -22,6 +22,7 @@ import optax
 
 from .. import config as C
 from .. import rollout
+from ..jacobians import label
 from . import sweep
 
 SOURCES = {  # the adaptive law's Jacobian: the settings that choose it
@@ -29,6 +30,11 @@ SOURCES = {  # the adaptive law's Jacobian: the settings that choose it
     "command": ("adaptation.jacobian=nn", "network.inputs=command"),
     "nominal": ("adaptation.jacobian=nominal",),
 }
+LABELS = {
+    "increment": label("nn", "increment"),
+    "command": label("nn", "command"),
+    "nominal": label("nominal"),
+}  # as every report names them
 CHAOS_STEP = 1e-12  # relative change of one protocol value
 CHAOS_POINTS = 5.0  # PI points it may move a protocol that is not chaotic
 RHO = (10.0, 1e4)  # the penalty weight: its start and its cap (doubled at each multiplier update)
@@ -61,13 +67,13 @@ KEYS = dict(  # [calibrate] keys of the bound
 )
 
 
-def configs(cell_load, cells, cs) -> dict:
+def configs(cell_load, cells, sources) -> dict:
     """{(cell index, source): the adaptive Config}, every one loaded (and refused) up front;
     `cell_load(T_s, T, sets)` loads the base with the cell's settings and these."""
     return {
         (c, s): cell_load(*cell[:2], ["adaptation.enabled=true", *SOURCES[s]])
         for c, cell in enumerate(cells)
-        for s in cs.bound_sources
+        for s in sources
     }
 
 
@@ -291,14 +297,14 @@ def markdown(b: dict, names) -> list:
         p, w = r["best"], r["best_chaotic"]
         wild = f"{w['PI']:.1f} % (of {r['chaotic']})" if w else "none"
         if p is None:
-            lines.append(f"| {s} | no protocol found that fits |" + " |" * (len(names) + 7)
+            lines.append(f"| {LABELS[s]} | no protocol found that fits |" + " |" * (len(names) + 7)
                          + f" {wild} |")  # fmt: skip
             continue
         spread = (f"{p['PI_min']:.1f} … {p['PI_max']:.1f}" if p["PI_min"] is not None else "–") + (
             f", {p['diverged']} diverged" if p["diverged"] else ""
         )
         lines.append(
-            f"| {s} | {p['PI']:.1f} % | {spread} | {p['control_period']:g} | "
+            f"| {LABELS[s]} | {p['PI']:.1f} % | {spread} | {p['control_period']:g} | "
             f"{p['duration']:g} | {p['control_delay']} | "
             + " | ".join(f"{p['values'][n]:.4g}" for n in names) + " | "
             + " | ".join(f"{x:.4g}" for x in p["fixed"]) + f" | {wild} |"

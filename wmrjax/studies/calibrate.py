@@ -10,7 +10,8 @@ family of protocols: its base, target and tolerance, the (T_s, T) cells, the unk
    mapped onto its range by a sigmoid, so a protocol stays in the family.
 3. Prediction: every refined protocol runs the paper's adaptive law at each η of `etas` over
    network seeds (DIR/predict/); its PI (Eq. 67) against its own fixed-gain run predicts the
-   paper's adaptive row rather than fitting it.
+   paper's adaptive row rather than fitting it.  It runs with the config's Jacobian source and
+   with each other of `bound.SOURCES` (the network's two readings, the nominal model).
 4. Bound: the largest PI at the paper's η found in the family under the fit (`bound`).
 """
 
@@ -30,6 +31,7 @@ import optax
 from .. import config as C
 from .. import io, limits, rollout
 from ..config import ConfigError
+from ..jacobians import label
 from ..progress import Bar
 from . import bound as B
 from . import sweep
@@ -99,6 +101,7 @@ class Calibration:
     cells: tuple  # ((T_s, T, fixed Config, adaptive Config), ...)
     raw: dict
     bound: dict  # {(cell index, source): the adaptive Config of the bound}
+    others: dict  # {(cell index, source): the adaptive Config of a prediction beside the own}
 
 
 def _cell_sets(ts, T):
@@ -151,7 +154,11 @@ def load(path) -> Calibration:
     pairs = [(float(ts), float(T)) for ts in cs.control_periods for T in cs.durations]
     cells = [(*c, *(cell_load(*c, [f"adaptation.enabled={on}"]) for on in ("false", "true")))
              for c in pairs]  # fmt: skip
-    bound = B.configs(cell_load, cells, cs) if cs.bound_steps else {}
+    bound = B.configs(cell_load, cells, cs.bound_sources) if cs.bound_steps else {}
+    others = {
+        k: cfg for k, cfg in B.configs(cell_load, cells, B.SOURCES).items()
+        if cfg.to_dict() != cells[k[0]][3].to_dict()
+    }  # fmt: skip
     n_pred = cs.refine_cells * cs.keep * len(cs.seeds) * len(cs.etas)
     limits.check_members(src, max(cs.samples, n_pred), "[calibrate] samples")
     longest = max(cells, key=lambda c: c[2].N)
@@ -163,7 +170,7 @@ def load(path) -> Calibration:
     limits.check(longest[3], members=n_pred, log=False, where=src)
     n_bound = (cs.keep + cs.bound_starts) * len(cs.bound_delays)
     limits.check(longest[3], members=n_bound * (len(cs.seeds) + len(axes)), log=False, where=src)
-    return Calibration(src, base_path, cs, axes, tuple(cells), raw, bound)
+    return Calibration(src, base_path, cs, axes, tuple(cells), raw, bound, others)
 
 
 def _label(ts, T) -> str:
@@ -276,9 +283,9 @@ def refine(cal: Calibration, cfg: C.Config, ts, T, start: dict, bar: Bar | None 
     return dict(values=values, numbers=best_m, d=best_d)
 
 
-def predict(cal: Calibration, cfg: C.Config, ts, T, values: dict, out: Path, bar: Bar):
+def predict(cal: Calibration, cfg: C.Config, ts, T, values: dict, out: Path, bar: Bar, tag=""):
     """Step 3: the adaptive law on every refined protocol for every η and network seed (one
-    sweep); its numbers (k, etas, seeds, 3)."""
+    sweep, in DIR/predict/<cell><tag>); its numbers (k, etas, seeds, 3)."""
     cs = cal.section
     seeds, etas = np.asarray(cs.seeds, float), np.asarray(cs.etas, float)
     k, E, S = len(next(iter(values.values()))), len(etas), len(seeds)
@@ -290,17 +297,23 @@ def predict(cal: Calibration, cfg: C.Config, ts, T, values: dict, out: Path, bar
     vals = {n: np.repeat(np.asarray(v, float), E * S) for n, v in values.items()}
     vals["adaptation.eta"] = np.tile(np.repeat(etas, S), k)
     vals["network.seed"] = np.tile(seeds, k * E)
-    sw = _sweep(cal, cfg, ts, T, "predict", axes=axes, samples=k * E * S)
-    table = sweep.run_sweep(sw, out / "predict" / _label(ts, T), values=vals, bar=bar)
+    sw = _sweep(cal, cfg, ts, T, "predict" + tag, axes=axes, samples=k * E * S)
+    table = sweep.run_sweep(sw, out / "predict" / (_label(ts, T) + tag), values=vals, bar=bar)
     return _numbers(table).reshape(k, E, S, 3)
 
 
-def _refined(cs, k: int) -> int:
-    """The progress bar's pieces of one cell's refinement and prediction from k protocols."""
+def _refined(cs, k: int, sources: int = 1) -> int:
+    """The progress bar's pieces of one cell's refinement and prediction from k protocols,
+    under `sources` Jacobian sources."""
     return (
-        cs.refine_steps + 1 + sweep.chunks(cs.chunk, k * len(cs.etas) * len(cs.seeds))
+        cs.refine_steps + 1 + sources * sweep.chunks(cs.chunk, k * len(cs.etas) * len(cs.seeds))
         + B.pieces(cs)
     )  # fmt: skip
+
+
+def _others(cal: Calibration, c: int) -> list:
+    """The sources of cell c's prediction beside the config's own."""
+    return [s for s in B.SOURCES if (c, s) in cal.others]
 
 
 def pieces(cal: Calibration) -> int:
@@ -308,7 +321,8 @@ def pieces(cal: Calibration) -> int:
     and prediction chunks of each cell refined (a cell refined from fewer protocols, or none,
     steps what it does not run)."""
     cs = cal.section
-    refined = min(cs.refine_cells, len(cal.cells)) * _refined(cs, cs.keep)
+    n = 1 + len(_others(cal, 0))
+    refined = min(cs.refine_cells, len(cal.cells)) * _refined(cs, cs.keep, n)
     return len(cal.cells) * sweep.chunks(cs.chunk, cs.samples) + refined
 
 
@@ -318,19 +332,23 @@ def calibrate(cal: Calibration, out: Path, bar: Bar | None = None) -> dict:
     order = sorted(range(len(found)), key=lambda c: float(np.min(found[c]["d"])))
     protocols, bounds = [], {}
     for c in order[: cs.refine_cells]:
-        f = found[c]
+        f, n = found[c], 1 + len(_others(cal, c))
         if not np.isfinite(np.min(f["d"])):
             if bar.planned:
-                bar.step(_refined(cs, cs.keep))
+                bar.step(_refined(cs, cs.keep, n))
             continue
         best = np.argsort(f["d"])[: cs.keep]
         best = best[np.isfinite(f["d"][best])]
         if bar.planned:
-            bar.step(_refined(cs, cs.keep) - _refined(cs, len(best)))
+            bar.step(_refined(cs, cs.keep, n) - _refined(cs, len(best), n))
         start = {n: v[best] for n, v in f["values"].items()}
         fixed, adaptive = cal.cells[c][2], cal.cells[c][3]
         r = refine(cal, fixed, f["ts"], f["T"], start, bar)
         pred = predict(cal, adaptive, f["ts"], f["T"], r["values"], out, bar)
+        beside = {
+            s: predict(cal, cal.others[(c, s)], f["ts"], f["T"], r["values"], out, bar, f"_{s}")
+            for s in _others(cal, c)
+        }
         if cs.bound_steps:
             maps = {a.name: _sigmoid_map(a) for a in cal.axes}
             sweep_of = lambda cfg, axes, f=f: _sweep(cal, cfg, f["ts"], f["T"], "bound", axes)  # noqa: E731
@@ -340,6 +358,11 @@ def calibrate(cal: Calibration, out: Path, bar: Bar | None = None) -> dict:
         for j in range(len(best)):
             fixed_m = r["numbers"][j]
             pi = (fixed_m - pred[j]) / fixed_m * 100.0  # Eq. 67, (etas, seeds, 3)
+            by_source = {}
+            for s, ps in beside.items():
+                pi_s = (fixed_m - ps[j]) / fixed_m * 100.0
+                by_source[s] = dict(adaptive=ps[j].tolist(), PI=pi_s.tolist(),
+                                    **_spread(pi_s, cs.etas))  # fmt: skip
             protocols.append(
                 dict(
                     control_period=f["ts"],
@@ -356,6 +379,7 @@ def calibrate(cal: Calibration, out: Path, bar: Bar | None = None) -> dict:
                     adaptive=pred[j].tolist(),
                     PI=pi.tolist(),
                     **_spread(pi, cs.etas),
+                    by_source=by_source,
                 )
             )
     protocols.sort(key=lambda p: p["misfit"])
@@ -371,9 +395,19 @@ def calibrate(cal: Calibration, out: Path, bar: Bar | None = None) -> dict:
         )
         for f in found
     ]
+    own = cal.cells[0][3]
     return dict(
         source=cal.source,
+        jacobian=label(
+            own.adaptation.jacobian, own.network.inputs if own.adaptation.jacobian == "nn" else None
+        ),
         summary=_summary(protocols, cs.etas),
+        summary_by_source={
+            s: _summary(
+                [dict(p, **p["by_source"][s]) for p in protocols if s in p["by_source"]], cs.etas
+            )
+            for s in dict.fromkeys(s for p in protocols for s in p["by_source"])
+        },
         target=list(cs.target),
         tolerance=cs.tolerance,
         etas=list(cs.etas),
@@ -445,6 +479,39 @@ def _pi(p: dict, e: int, j: int) -> str:
     return text + (f", {d} diverged" if d else "")
 
 
+def _by_source(res: dict) -> list:
+    """calibration.md's prediction at the first η under each Jacobian source, per refined
+    protocol, and whether the network's two readings agree (`table1.readings_agree`)."""
+    from .table1 import readings_agree
+
+    others = list(res.get("summary_by_source") or {})
+    if not others or not res["protocols"]:
+        return []
+    other = {label("nn", "increment"): "command", label("nn", "command"): "increment"}
+    pair = other.get(res["jacobian"]) if other.get(res["jacobian"]) in others else None
+    heads = [res["jacobian"], *(B.LABELS[s] for s in others)]
+    heads += ["the network's two readings"] if pair else []
+    lines = [
+        "",
+        f"The prediction at η = {res['etas'][0]:g} under each Jacobian source: PI(MSE) mean "
+        f"(min … max) over network seeds {res['seeds']}.",
+        "",
+        "| T_s [s] | T [s] | fits | " + " | ".join(heads) + " |",
+        "|" + "---|" * (3 + len(heads)),
+    ]
+    for p in res["protocols"]:
+        cells = [_pi(p, 0, 0), *(_pi(p["by_source"][s], 0, 0) for s in others)]
+        if pair:
+            per = [[x[0] if np.isfinite(x[0]) else None for x in q["PI"][0]]
+                   for q in (p, p["by_source"][pair])]  # fmt: skip
+            cells.append(readings_agree(per))
+        lines.append(
+            f"| {p['control_period']:g} | {p['duration']:g} | {'yes' if p['fits'] else 'no'} | "
+            + " | ".join(cells) + " |"
+        )  # fmt: skip
+    return lines
+
+
 def _num(x) -> str:
     return f"{x:.4g}" if np.isfinite(x) else "–"
 
@@ -497,6 +564,7 @@ def markdown(res: dict) -> str:
                 f"| {r['eta']:g} | " + " | ".join(cells)
                 + f" | {r['diverged']} of {r['runs']} | {r['reaching']} of {r['protocols']} |"
             )  # fmt: skip
+    lines += _by_source(res)
     names = [a["name"] for a in res["axes"]]
     if res.get("bound"):
         lines += B.markdown(res["bound"], names)
@@ -567,9 +635,11 @@ def run(cal: Calibration, workdir: Path, quiet: bool = False, figure: Path | Non
     """`wmrjax calibrate`: DIR/calibration.json and DIR/calibration.md, the sweeps under
     DIR/search/ and DIR/predict/ (rerunning the same command resumes them)."""
     workdir = Path(workdir)
-    for ts, T, _, _ in cal.cells:  # the sweeps' folders, before any of them runs
-        for stage in ("search", "predict"):
-            sweep.check_paths(workdir / stage / _label(ts, T), cal.source)
+    for c, (ts, T, _, _) in enumerate(cal.cells):  # the sweeps' folders, before any runs
+        tags = ("", *(f"_{s}" for s in _others(cal, c)))
+        for folder in ("search/", *(f"predict/{t}" for t in tags)):
+            stage, tag = folder.split("/")
+            sweep.check_paths(workdir / stage / (_label(ts, T) + tag), cal.source)
     t0 = time.perf_counter()
     with Bar("calibrate", quiet, total=pieces(cal)) as bar:
         res = calibrate(cal, workdir, bar)

@@ -64,14 +64,14 @@ def verdict(ok: dict) -> dict:
     return out
 
 
-def _spread(x) -> str:
-    """median (min … max) over the seeds that stayed finite, and how many did not."""
+def _spread(x, unit: str = "") -> str:
+    """median (min … max) [unit] over the seeds that stayed finite, and how many did not."""
     x = np.asarray(x, float)
     ok = x[np.isfinite(x)]
     if not ok.size:
         return "diverged (every seed)"
     bad = f"; {x.size - ok.size} of {x.size} diverged" if ok.size < x.size else ""
-    return f"{np.median(ok):.4g} ({ok.min():.4g} … {ok.max():.4g}{bad})"
+    return f"{np.median(ok):.4g} ({ok.min():.4g} … {ok.max():.4g}{bad}){unit}"
 
 
 def _g(gains) -> str:
@@ -205,8 +205,8 @@ def check(study: Study) -> list[dict]:
             + each(
                 lambda k: (
                     f"MSE fixed {mf[k]['mse']:.4g} m², adaptive "
-                    f"{_spread([r['metrics']['mse'] for r in both[k]['seeds']])} m², PI "
-                    f"{_spread(pi[k]['mse'])} %"
+                    f"{_spread([r['metrics']['mse'] for r in both[k]['seeds']], ' m²')}, PI "
+                    f"{_spread(pi[k]['mse'], ' %')}"
                 ),
                 at1,
             ),
@@ -223,7 +223,7 @@ def check(study: Study) -> list[dict]:
             claim=f"... by about as much as the paper's {paper_pi} % (within a "
             "factor of two) with the paper's learning rates.",
             evidence=f"PI {on}: "
-            + each(lambda k: f"{_spread(pi[k]['mse'])} %", at1)
+            + each(lambda k: _spread(pi[k]["mse"], " %"), at1)
             + f", against the paper's {paper_pi} %",
             values=pi1,
             **verdict(near),
@@ -238,7 +238,8 @@ def check(study: Study) -> list[dict]:
             evidence=f"{on_both}: "
             + each(
                 lambda k: (
-                    f"PI SMC_u {_spread(pi[k]['smc_u'])} %, PI SMC_ω {_spread(pi[k]['smc_w'])} %"
+                    f"PI SMC_u {_spread(pi[k]['smc_u'], ' %')}, "
+                    f"PI SMC_ω {_spread(pi[k]['smc_w'], ' %')}"
                 ),
                 both,
             ),
