@@ -160,7 +160,7 @@ def test_the_bound_ascends_from_the_refined_protocols_and_keeps_what_fits(tmp_pa
         top = b["sources"][s]["best"] or b["sources"][s]["best_chaotic"]
         assert top["PI"] == best
     md = K.markdown(res)
-    assert "The bound." in md and "| command |" in md and "| nominal |" in md
+    assert "The bound." in md and all(f"| {B.LABELS[s]} |" in md for s in B.SOURCES)
 
 
 def test_a_protocol_whose_pi_jumps_at_the_last_bit_is_chaotic():
