@@ -115,34 +115,41 @@ def test_a_part_without_samples_is_undefined():
         assert metrics.summary(run_log(pb).log, N_tr=pb.N_tr)[f"mse_{empty}"] is None
 
 
-def test_rate_limits_ramp_the_setpoint_the_platform_acts_on():
+@eqx.filter_jit
+def _ramped(pb, free, s, last, v):
+    """One period of pb's platform from the setpoint `last` under v: (s_next, the setpoint it
+    acted on, free's period under that setpoint, ∂pose/∂v)."""
+    t0 = jnp.zeros((), s.dtype)
+
+    def period(v):
+        return pb.platform.period(pb.platform.init(None, s, last), s, v, t0, pb.Ts, pb.n)
+
+    s1, (acted, _), _ = period(v)
+    alone = free.platform.period(free.platform.init(None, s, last), s, acted, t0, pb.Ts, pb.n)
+    return s1, acted, alone[0], jax.jacfwd(lambda v: period(v)[0][:3])(v)
+
+
+@pytest.mark.parametrize("kind", ["velocity_input", pytest.param("pd", marks=pytest.mark.slow)])
+def test_rate_limits_ramp_the_setpoint_the_platform_acts_on(kind):
     """[platform] du_max, dw_max: each period the setpoint moves from the last one toward the
     clipped command by at most (du_max, dω_max) T_s and is held: the same period as the
     unramped platform under that setpoint; within the ramp the command passes unchanged; the
     exact Jacobian differentiates through the ramp (a rate-limited component's column is
     zero)."""
-    for kind in ("pd", "velocity_input"):
-        sets = (f'platform.kind="{kind}"', "platform.w_max=3.0")
-        pb = problem("table1", *sets, "platform.du_max=0.5", "platform.dw_max=2.0")
-        free = problem("table1", *sets)
-        s = jnp.asarray([0.0, 0.0, 0.3, 0.2, 0.1])
-        last = jnp.asarray([0.2, 0.1])
-        t0 = jnp.asarray(0.0)
-
-        def period(v, pb=pb, s=s, last=last):
-            return pb.platform.period(pb.platform.init(None, s, last), s, v, t0, pb.Ts, pb.n)
-
-        big = jnp.asarray([0.9, -4.0])  # ω clipped to −3 first, then ramped
-        s1, (acted, _), _ = period(big)
-        Ts = float(pb.Ts)
-        np.testing.assert_allclose(acted, [0.2 + 0.5 * Ts, 0.1 - 2.0 * Ts], rtol=1e-15)
-        alone = free.platform.period(free.platform.init(None, s, last), s, acted, t0, pb.Ts, pb.n)
-        np.testing.assert_array_equal(s1, alone[0])
-        near = last + jnp.asarray([0.4, -1.5]) * Ts  # within both ramps
-        np.testing.assert_array_equal(period(near)[1][0], near)
-        J = jax.jacfwd(lambda v, period=period: period(v)[0][:3])
-        assert np.all(np.asarray(J(big)) == 0.0)
-        assert np.all(np.abs(np.asarray(J(near))).sum(0) > 0)
+    sets = (f'platform.kind="{kind}"', "platform.w_max=3.0")
+    pb = problem("table1", *sets, "platform.du_max=0.5", "platform.dw_max=2.0")
+    free = problem("table1", *sets)
+    s = jnp.asarray([0.0, 0.0, 0.3, 0.2, 0.1])
+    last, Ts = jnp.asarray([0.2, 0.1]), float(pb.Ts)
+    big = jnp.asarray([0.9, -4.0])  # ω clipped to −3 first, then ramped
+    s1, acted, alone, J = _ramped(pb, free, s, last, big)
+    np.testing.assert_allclose(acted, [0.2 + 0.5 * Ts, 0.1 - 2.0 * Ts], rtol=1e-15)
+    np.testing.assert_array_equal(s1, alone)
+    assert np.all(np.asarray(J) == 0.0)
+    near = last + jnp.asarray([0.4, -1.5]) * Ts  # within both ramps
+    _, acted, _, J = _ramped(pb, free, s, last, near)
+    np.testing.assert_array_equal(acted, near)
+    assert np.all(np.abs(np.asarray(J)).sum(0) > 0)
 
 
 @pytest.mark.slow
