@@ -1,12 +1,10 @@
 """Platforms: what turns the held command v_c into motion over one period (docs/MODEL.md
 §Platforms, §Time).
 
-A platform is an `AbstractPlatform` (equinox's abstract/final pattern) with array leaves:
-its state is the command it acted on last and its controller's memory (`start`); `period`
-clips the command to the robot's command limits (`limit`), moves its setpoint toward it by at
-most the robot's rate limits × T_s (`ramp`), and advances s = (x, y, θ, u, ω) and that state
-by `n` substeps (RK4 or Euler) of the subclass's `respond`.  A new platform: a final class and
-keys.
+An `AbstractPlatform` (equinox's abstract/final pattern) has array leaves; its state is the
+setpoint it acted on last and its controller's memory (`start`).  `period` clips the command
+(`limit`), ramps the setpoint toward it (`ramp`), and advances s = (x, y, θ, u, ω) and the
+state by `n` substeps of the subclass's `respond`.  A new platform: a final class and keys.
 
 - `PDLoop` (`pd`): Eq. 25 under the built-in digital PD velocity loop (Eq. 28–29).
 - `VelocityInput` (`velocity_input`): the identified model of a robot with its own velocity
