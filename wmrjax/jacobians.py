@@ -80,12 +80,12 @@ class Nominal(AbstractJacobian):
         return platform_type.defines("nominal")
 
     def init(self, pb, key):
-        return pb.s0[3:]  # the last command acted on: as if holding the initial velocity
+        return pb.s0[3:]  # the setpoint last acted on: the initial velocity, as the platform's
 
     def observe(self, pb, state, obs, J_forward):
         model = (pb.platform if self.model is None else self.model).nominal(self.error)
         s = obs.s_meas
-        memory = model.init(None, s, model.limit(state))  # the PD memory from the last command
+        memory = model.init(None, s, model.limit(state), acted=state)  # from the last setpoint
 
         def pose_next(vc):
             t0 = jnp.zeros_like(obs.Ts)  # the model has no disturbance: its clock is unused

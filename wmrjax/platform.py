@@ -53,10 +53,11 @@ class AbstractPlatform(eqx.Module):
     disturbance: eqx.AbstractVar[Disturbance]
     kind: ClassVar[str | None] = None  # its `[platform] kind` (None: chosen otherwise)
 
-    def init(self, key: Array, s: Array, v_c_prev: Array):
-        """The platform's state at s: its setpoint at the velocity it has (where a ramp starts),
-        and its controller's memory as if it had been holding the command v_c_prev (`start`)."""
-        return (s[3:], self.start(key, s, v_c_prev))
+    def init(self, key: Array, s: Array, v_c_prev: Array, acted: Array | None = None):
+        """The platform's state at s: its setpoint at `acted` (default: the velocity it has,
+        where a ramp starts), and its controller's memory as if it had been holding the command
+        v_c_prev (`start`)."""
+        return (s[3:] if acted is None else acted, self.start(key, s, v_c_prev))
 
     @abc.abstractmethod
     def start(self, key: Array, s: Array, v_c_prev: Array):
