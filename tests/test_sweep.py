@@ -339,20 +339,9 @@ def test_a_figure_of_a_vector_axis_and_overlapping_axes_are_refused(tmp_path):
         sweep.load_sweep(write_sweep(tmp_path, vector + part))
 
 
-VARIANTS = """
-[[axis]]
-key = "adaptation.eta"
-values = [0.0, 90.0]
-
-[[axis]]
-key = "adaptation.gamma[1]"
-values = [5.0, 20.0]
-
-[[axis]]
-key = "robot.mass"
-values = [1.0]
-relative = true
-
+VARIANTS = (  # GRID's axes and chunk, so its one compiled program; η = 0 for the PI
+    GRID.replace("[0.9, 90.0, 900.0]", "[0.0, 90.0]").replace("[0.8, 1.2]", "[1.0]")
+    + """
 [[variant]]
 name = "slow"
 
@@ -360,6 +349,7 @@ name = "slow"
 name = "fast / 2"
 set = ["reference.speed=0.45"]
 """
+)
 
 
 def test_variants_run_the_whole_sweep_each_and_compare_side_by_side(tmp_path, capsys):
@@ -381,7 +371,11 @@ def test_variants_run_the_whole_sweep_each_and_compare_side_by_side(tmp_path, ca
     text = (tmp_path / "o" / "comparison.md").read_text()
     rows = [r for r in text.splitlines() if r.startswith("| 90 |")]
     assert [r.split(" | ")[3] for r in rows] == ["slow", "fast / 2"] * 2  # side by side
-    assert rows[0].endswith("depends on the variant |") or "the variants agree" in rows[0]
+    first = [  # the first setting (γ_y 5): each variant's PI(MSE), one seed
+        [float(t["PI_mse"][(t["adaptation.eta"] == 90.0) & (t["adaptation.gamma[1]"] == 5.0)][0])]
+        for t in (plain, alone)
+    ]
+    assert rows[0].endswith(f"| {sweep.variants.agreement(sw)(first)} |")
     assert rows[1].endswith("|  |")  # the verdict once per setting
     assert text.split("\n", 2)[2] in said and "wrote" in said and "fast_2/" in said
     chunk = tmp_path / "o" / "fast_2" / "chunks" / "chunk_00000.npz"

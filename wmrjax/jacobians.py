@@ -114,7 +114,8 @@ READINGS = {"increment": "increments", "command": "command → pose"}  # [networ
 
 def label(name: str, reading: str | None = None) -> str:
     """A source's name as every report prints it ('NN J, increments', 'nominal J'), the
-    network's with its reading where one is given; the exact one is always called an oracle."""
+    network's with its reading where one is given (the others have none: it is ignored); the
+    exact one is always called an oracle."""
     if name == "nn":
         return "NN J" + (f", {READINGS[reading]}" if reading else "")
     return "exact J (an oracle)" if name == "exact" else f"{name} J"

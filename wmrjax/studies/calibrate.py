@@ -400,9 +400,7 @@ def calibrate(cal: Calibration, out: Path, bar: Bar | None = None) -> dict:
     own = cal.cells[0][3]
     return dict(
         source=cal.source,
-        jacobian=label(
-            own.adaptation.jacobian, own.network.inputs if own.adaptation.jacobian == "nn" else None
-        ),
+        jacobian=label(own.adaptation.jacobian, own.network.inputs),
         summary=_summary(protocols, cs.etas),
         summary_by_source={
             s: _summary(
@@ -477,10 +475,13 @@ def run(cal: Calibration, workdir: Path, quiet: bool = False, figure: Path | Non
     DIR/search/ and DIR/predict/ (rerunning the same command resumes them)."""
     workdir = Path(workdir)
     for c, (ts, T, _, _) in enumerate(cal.cells):  # the sweeps' folders, before any runs
+        cell = _label(ts, T)
         tags = ("", *(f"_{s}" for s in _others(cal, c)))
-        for folder in ("search/", *(f"predict/{t}" for t in tags)):
-            stage, tag = folder.split("/")
-            sweep.check_paths(workdir / stage / (_label(ts, T) + tag), cal.source)
+        for folder in (
+            workdir / "search" / cell,
+            *(workdir / "predict" / (cell + t) for t in tags),
+        ):
+            sweep.check_paths(folder, cal.source)
     t0 = time.perf_counter()
     with Bar("calibrate", quiet, total=pieces(cal)) as bar:
         res = calibrate(cal, workdir, bar)

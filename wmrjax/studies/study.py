@@ -76,8 +76,7 @@ GAIN_GRID = dict(K_x=(0.5, 1.0, 2.0, 4.0), K_y=(10.0, 30.0, 60.0, 120.0), K_thet
 
 def source_of(cfg: C.Config) -> str:
     """The label of cfg's own Jacobian source (`jacobians.label`), as `SOURCES` names others."""
-    j = cfg.adaptation.jacobian
-    return jacobians.label(j, cfg.network.inputs if j == "nn" else None)
+    return jacobians.label(cfg.adaptation.jacobian, cfg.network.inputs)
 
 
 def seeds_of(cfg: C.Config) -> tuple:

@@ -265,7 +265,7 @@ def markdown(res: dict) -> str:
     src = res["jacobian"]
     lines = [
         f"Table 1 reproduction ({res['config']}; the adaptive law's Jacobian: "
-        f"{label(src, res['reading'] if src == 'nn' else None)}, "
+        f"{label(src, res['reading'])}, "
         f"η = {res['eta']}; transient part t < T_tr = {res['transient']:g} s, steady part "
         "the rest)",
         "",
