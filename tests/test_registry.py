@@ -26,7 +26,13 @@ BASES = {  # each traced key is swept on the first base where it has an effect
         "disturbance.start=1.0",
         "disturbance.end=2.0",
     ),
-    "circle": SHORT,
+    "circle": (
+        *SHORT,
+        "change.at=1.0",
+        "change.mass_scale=1.2",
+        "robot.torque_limit=3.0",
+        "change.wheel_torque_scale=[0.9, 1.0]",
+    ),  # fmt: skip
     "table1_pioneer3dx": (*SHORT, "platform.wheel_accel=[2.0, 8.0]"),  # inf: no leaf
     "square": ("sim.duration=12.0", "reference.side=1.0", "reference.corner_radius=0.3"),
     "linear": SHORT,
@@ -40,6 +46,8 @@ SPECIAL = {  # two values that make a difference where a ±25 % change need not
     "platform.dw_max": (0.5, 1.0),
     "platform.wheel_accel": ((0.5, 2.0), (1.0, 4.0)),
     "sim.control_delay": (0.0, 1.0),
+    "change.at": (0.5, 1.5),
+    "change.wheel_torque_scale": ((0.05, 1.0), (0.1, 1.0)),  # a limit that binds
     "network.seed": (0.0, 1.0),
     "adaptation.gain_max": ((1.0, 120.0, 3.0), (100.0, 1000.0, 100.0)),
     "adaptation.gain_min": ((0.01, 0.01, 0.01), (1.0, 120.0, 3.0)),
@@ -53,6 +61,7 @@ NOT_AXES = {
     "network.inputs", "network.hidden", "network.optimizer", "network.warmup",
     "network.excitation_hold", "dynamic_nn.network", "dynamic_nn.hidden",
     "dynamic_nn.model_error",  # sets nominal_mass/inertia's defaults; their leaves are axes
+    "change.model_knows",  # a static choice: whether the nominal model sees the change
     "metrics.transient",  # splits the metrics, not the run (a static count of samples)
     *(k for k in C.KEYS if k.startswith(("tune.", "plant."))),  # no part of a simulated run
 }  # fmt: skip

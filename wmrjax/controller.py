@@ -44,7 +44,7 @@ def _first(pb: Problem, carry, s, k):
 
 
 def _learn(pb: Problem, carry, pending: Command, s, k):
-    obs = Observation(pending.s, pending.s, pending.v_c, s, pb.Ts)
+    obs = Observation(pending.s, pending.s, pending.v_c, s, pb.Ts, pending.t)
     tau = jnp.zeros((pb.n, 2), s.dtype)  # an outside plant's torques are not seen
     return learn(pb, carry, pending, obs, None, carry.platform, tau, k - 1)
 

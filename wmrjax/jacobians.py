@@ -40,6 +40,7 @@ class Observation(NamedTuple):
     v_c: Array
     s1: Array
     Ts: Array
+    t: Array  # t_k, when the period began
 
 
 class AbstractJacobian(eqx.Module):
@@ -98,8 +99,11 @@ class AbstractModelBased(AbstractJacobian):
         s = obs.s_meas
         memory = model.init(None, s, model.limit(state), acted=state)  # from the last setpoint
 
+        known = getattr(model, "change", None) is not None  # `platform.Change.model_knows`
+
         def pose_next(vc):
-            t0 = jnp.zeros_like(obs.Ts)  # the model has no disturbance: its clock is unused
+            # the model has no disturbance: its clock is unused unless it knows of a change
+            t0 = obs.t if known else jnp.zeros_like(obs.Ts)
             return model.period(memory, s, vc, t0, obs.Ts, pb.n, pb.integrator)[0][:3]
 
         acted = model.ramp(memory[0], obs.v_c, obs.Ts)  # the setpoint it models the robot at

@@ -11,8 +11,9 @@ state by `n` substeps of the subclass's `respond`.  A new platform: a final clas
   controller (De La Cruz & Carelli 2006; Martins et al. 2008); no torques.
 - `dynamic_nn.DynamicNN`: the dynamic-level NN torque controller of Fig. 5 on Eq. 25.
 
-A disturbance d(t) enters Eq. 25 over a window; `VelocityNoise` adds noise to the velocity the
-loops measure.  Arrays may carry a trailing member axis (`members`).
+A disturbance d(t) enters Eq. 25 over a window; a `Change` alters the robot from a time on;
+`VelocityNoise` adds noise to the velocity the loops measure.  Arrays may carry a trailing
+member axis (`members`).
 """
 
 from __future__ import annotations
@@ -44,6 +45,48 @@ class Disturbance(eqx.Module):
 def disturbance_at(t: Array, dist: Disturbance) -> Array:
     on = (t >= dist.start) & (t < dist.end)
     return jnp.where(on, dist.d, jnp.zeros_like(dist.d))
+
+
+class Change(eqx.Module):
+    """The robot from t ≥ at on: m and I_c (θ1, θ2 of `VelocityInput`) × mass_scale, a viscous
+    drag d = −b ⊙ (u, ω) added to Eq. 25's right side, each wheel's torque limit × its
+    wheel_torque_scale (right, left), and the loop's K_P and K_D × loop_scale.  `model_knows`:
+    the nominal model (`AbstractPlatform.nominal`) changes with it; by default it does not."""
+
+    at: Float[Array, ""]  # [s]
+    mass_scale: Float[Array, ""]
+    drag: Float[Array, "2"]  # (b_u [N s/m], b_ω [N m s/rad])
+    wheel_torque_scale: Float[Array, "2"]
+    loop_scale: Float[Array, ""]
+    model_knows: bool = eqx.field(static=True, default=False)
+
+
+def on(change: Change, t: Array) -> Array:
+    """Whether the change is in effect at t."""
+    return t >= change.at
+
+
+def changed_robot(change: Change | None, robot: Robot, t: Array) -> Robot:
+    """The robot in effect at t: its mass, inertia and per-wheel torque limits (2,) changed
+    from `change.at` on (the robot itself without a change)."""
+    if change is None:
+        return robot
+    now, s = on(change, t), change.mass_scale
+    limit = robot.tau_max * change.wheel_torque_scale
+    return eqx.tree_at(
+        lambda r: (r.m, r.I_c, r.tau_max),
+        robot,
+        (jnp.where(now, robot.m * s, robot.m), jnp.where(now, robot.I_c * s, robot.I_c),
+         jnp.where(now[None], limit, robot.tau_max)),
+    )  # fmt: skip
+
+
+def drag_at(change: Change | None, t: Array, v: Array) -> Array:
+    """The change's drag force −b ⊙ v on the generalised axes from `change.at` on (zero
+    before, and without a change)."""
+    if change is None:
+        return jnp.zeros_like(v)
+    return jnp.where(on(change, t)[None], -change.drag * v, jnp.zeros_like(v))
 
 
 class AbstractPlatform(eqx.Module):
@@ -120,6 +163,14 @@ def _undisturbed(platform: AbstractPlatform) -> AbstractPlatform:
     return eqx.tree_at(lambda p: p.disturbance.d, platform, jnp.zeros_like(platform.disturbance.d))
 
 
+def _unchanged(platform: AbstractPlatform) -> AbstractPlatform:
+    """The platform without its change, unless the model is to know it (`Change.model_knows`)."""
+    change = getattr(platform, "change", None)
+    if change is None or change.model_knows:
+        return platform
+    return eqx.tree_at(lambda p: p.change, platform, None, is_leaf=lambda x: x is None)
+
+
 def lift(s: Array) -> tuple:
     """The state integrated by `robot.dynamics_cs`: the components of s, then cos θ and sin θ,
     as a tuple of scalars (`integrators`)."""
@@ -144,6 +195,7 @@ class PDLoop(AbstractPlatform):
     robot: Robot
     loop: VelocityLoop
     disturbance: Disturbance
+    change: Change | None = None  # None: the robot stays as it is
     kind: ClassVar[str] = "pd"
 
     def start(self, key, s, v_c_prev):
@@ -156,7 +208,7 @@ class PDLoop(AbstractPlatform):
         r = self.robot
         return eqx.tree_at(
             lambda p: (p.robot.m, p.robot.I_c),
-            _undisturbed(self),
+            _unchanged(_undisturbed(self)),
             (r.m * (1.0 + error), r.I_c * (1.0 + error)),
         )
 
@@ -185,13 +237,19 @@ def period(
     dt = Ts / n
     rob = platform.robot
 
+    change = platform.change
+
     def substep(carry, j):
         z, e_prev = carry
         t = t0 + j * dt
         e_c = v_c - measured(z, noise, j)
-        tau = pd_torque(e_c, e_prev, dt, platform.loop, rob)
-        d = disturbance_at(t, platform.disturbance)
-        step = INTEGRATORS[integrator](lambda zz, tt: dynamics_cs(zz, tau, d, rob))
+        rob_t, loop = changed_robot(change, rob, t), platform.loop
+        if change is not None:
+            k = jnp.where(on(change, t), change.loop_scale, jnp.ones_like(change.loop_scale))
+            loop = VelocityLoop(loop.kp * k[None], loop.kd * k[None])
+        tau = pd_torque(e_c, e_prev, dt, loop, rob_t)
+        d = disturbance_at(t, platform.disturbance) + drag_at(change, t, stack([z[3], z[4]]))
+        step = INTEGRATORS[integrator](lambda zz, tt: dynamics_cs(zz, tau, d, rob_t))
         return (step(z, t, dt), e_c), tau
 
     (z_next, e_last), taus = lax.scan(substep, (lift(s), e_c_prev), jnp.arange(n, dtype=s.dtype))
@@ -205,11 +263,12 @@ class VelocityInput(AbstractPlatform):
     theta: Float[Array, "6"]  # (6,)
     disturbance: Disturbance
     wheel_accel: Float[Array, "2"] | None = None  # (a_u, a_ω) of `torque_limited`; None: none
+    change: Change | None = None  # None: the robot stays as it is (its loop_scale is refused)
     kind: ClassVar[str] = "velocity_input"
 
     def nominal(self, error):
         """θ1 and θ2, its mass-like and inertia-like parameters, × (1 + error)."""
-        model = _undisturbed(self)
+        model = _unchanged(_undisturbed(self))
         return eqx.tree_at(lambda p: p.theta, model, model.theta.at[:2].multiply(1.0 + error))
 
     def first_order(self, A, Ts):
@@ -224,13 +283,23 @@ class VelocityInput(AbstractPlatform):
         th = self.theta
         scale = 1.0 / M_bar_diag(self.robot)
 
+        change = self.change
+
         def field(z, t):
             u, w, c, sn = z[3], z[4], z[5], z[6]
             d = scale * disturbance_at(t, self.disturbance)
-            u_dot = (th[2] * w**2 - th[3] * u + v_c[0]) / th[0]
-            w_dot = (-th[4] * u * w - th[5] * w + v_c[1]) / th[1]
+            th_t, wheels = th, None
+            if change is not None:  # θ1, θ2 and M̄ scale with the mass; the drag adds to d
+                now = on(change, t)
+                k = jnp.where(now, change.mass_scale, jnp.ones_like(change.mass_scale))[None]
+                th_t = th.at[:2].multiply(k)
+                force = disturbance_at(t, self.disturbance) + drag_at(change, t, stack([u, w]))
+                d = scale / k * force
+                wheels = jnp.where(now[None], change.wheel_torque_scale, 1.0)
+            u_dot = (th_t[2] * w**2 - th_t[3] * u + v_c[0]) / th_t[0]
+            w_dot = (-th_t[4] * u * w - th_t[5] * w + v_c[1]) / th_t[1]
             if self.wheel_accel is not None:
-                u_dot, w_dot = torque_limited(u_dot, w_dot, self.wheel_accel)
+                u_dot, w_dot = torque_limited(u_dot, w_dot, self.wheel_accel, wheels)
             return (u * c, u * sn, w, u_dot + d[0], w_dot + d[1], -sn * w, c * w)
 
         step = INTEGRATORS[integrator](field)
@@ -242,16 +311,18 @@ class VelocityInput(AbstractPlatform):
         return drop(z), (), jnp.zeros((n, 2, *s.shape[1:]), s.dtype)  # no torques: it takes v_c
 
 
-def torque_limited(u_dot, w_dot, a):
+def torque_limited(u_dot, w_dot, a, wheels=None):
     """(u̇, ω̇) of a loop whose wheels share a torque limit: each wheel's share of the demand,
-    u̇/a_u ± ω̇/a_ω (right +, left −), clipped to ±1, where a = (a_u, a_ω) are the largest
-    accelerations the limit allows when the other is zero, 2 τ_max/(m R) and 2 τ_max L/(I R) on
-    Eq. 25.  a = inf: the demand unchanged (an inf-safe `where`, so gradients stay finite)."""
-    on = jnp.isfinite(a[0]) & jnp.isfinite(a[1])
-    au, aw = jnp.where(on, a[0], 1.0), jnp.where(on, a[1], 1.0)
+    u̇/a_u ± ω̇/a_ω (right +, left −), clipped to ±1 (± wheels (right, left), a weaker wheel's
+    share of the limit), where a = (a_u, a_ω) are the largest accelerations the limit allows
+    when the other is zero, 2 τ_max/(m R) and 2 τ_max L/(I R) on Eq. 25.  a = inf: the demand
+    unchanged (an inf-safe `where`, so gradients stay finite)."""
+    lim = jnp.isfinite(a[0]) & jnp.isfinite(a[1])
+    au, aw = jnp.where(lim, a[0], 1.0), jnp.where(lim, a[1], 1.0)
     p, q = u_dot / au, w_dot / aw
-    r, l = jnp.clip(p + q, -1.0, 1.0), jnp.clip(p - q, -1.0, 1.0)
-    return jnp.where(on, au * (r + l) / 2, u_dot), jnp.where(on, aw * (r - l) / 2, w_dot)
+    wr, wl = (1.0, 1.0) if wheels is None else (wheels[0], wheels[1])
+    r, l = jnp.clip(p + q, -wr, wr), jnp.clip(p - q, -wl, wl)
+    return jnp.where(lim, au * (r + l) / 2, u_dot), jnp.where(lim, aw * (r - l) / 2, w_dot)
 
 
 class Quiet(eqx.Module):

@@ -222,7 +222,7 @@ def step(pb: Problem, carry: Carry, k: Array, record: tuple = ()):
         lambda v: pb.platform.period(carry.platform, s, v, c.t, pb.Ts, pb.n, pb.integrator, noise),
         c.v_c,
     )
-    obs = Observation(s, s if noise is None else s.at[3:].add(noise[0]), c.v_c, s1, pb.Ts)
+    obs = Observation(s, s if noise is None else s.at[3:].add(noise[0]), c.v_c, s1, pb.Ts, c.t)
     return learn(pb, carry, c, obs, J_fwd, plat1, tau, k, record)
 
 

@@ -91,7 +91,7 @@ MUTANTS = [
     ("dynamic_nn", "+ c.K_Z * (Z + c.Z_M) * e_c", "- c.K_Z * (Z + c.Z_M) * e_c", "sign of the robustifying term"),
     ("platform", "(r.m * (1.0 + error), r.I_c * (1.0 + error))", "(r.m * (1.0 - error), r.I_c * (1.0 - error))", "nominal model heavy, not light"),
     ("platform", "u_dot + d[0], w_dot", "u_dot, w_dot", "velocity-input platform: disturbance dropped from u̇"),
-    ("platform", "w_dot = (-th[4] * u * w - th[5] * w", "w_dot = (th[4] * u * w - th[5] * w", "velocity-input platform: sign of θ5 u ω"),
+    ("platform", "w_dot = (-th_t[4] * u * w - th_t[5] * w", "w_dot = (th_t[4] * u * w - th_t[5] * w", "velocity-input platform: sign of θ5 u ω"),
     ("platform", "d = scale * disturbance_at(t, self.disturbance)", "d = disturbance_at(t, self.disturbance)", "velocity-input platform: disturbance not divided by M̄"),
     ("platform", "A * (Ts / self.theta[:2])[None]", "A * (Ts * self.theta[:2])[None]", "velocity-input platform: Eq. 52 × θ instead of ÷ θ"),
     ("platform", "model.theta.at[:2].multiply(1.0 + error)", "model.theta.at[:2].multiply(1.0 - error)", "velocity-input nominal model heavy, not light"),
@@ -118,6 +118,10 @@ MUTANTS = [
     ("descent", "opt.update(finite_gradient(g), state, theta)", "opt.update(g, state, theta)", "descent: a non-finite gradient entry not held"),
     ("studies/identify", 'bad += [(i, "a negative damping") for i in (3, 5) if theta[i] < 0]', "pass", "identify: a negative damping accepted"),
     ("studies/sweep/spec", 'if k in swept or (k.startswith("reference.") and "reference" in swept):', "if False:", "sweep: a set of an axis' key silently overwritten"),
+    ("platform", "jnp.where(now, robot.I_c * s, robot.I_c)", "jnp.where(now, robot.I_c, robot.I_c)", "change: a payload leaves the inertia"),
+    ("platform", "return jnp.where(on(change, t)[None], -change.drag * v,", "return jnp.where(on(change, t)[None], change.drag * v,", "change: drag pushes instead of drags"),
+    ("platform", "th_t = th.at[:2].multiply(k)", "th_t = th.at[:1].multiply(k)", "change: payload on velocity_input scales θ1 only"),
+    ("platform", "_unchanged(_undisturbed(self)),", "_undisturbed(self),", "change: the PD nominal model sees the change untold"),
 ]
 # fmt: on
 
@@ -135,6 +139,7 @@ COVERS = {
     "references": ["test_references.py", "test_equations.py"],
     "platform": [
         "test_platforms.py",
+        "test_change.py",
         "test_equations.py",
         "test_plant.py",
         "test_closed_loop.py",

@@ -1,6 +1,6 @@
-"""The plant's sections: [robot] (Eq. 25), [velocity_loop] (Eq. 28–29), [platform] and
-[disturbance]; `PLATFORMS`, the platform kinds read off `platform.AbstractPlatform`'s final
-subclasses (`variants.Registry`)."""
+"""The plant's sections: [robot] (Eq. 25), [velocity_loop] (Eq. 28–29), [platform],
+[disturbance] and [change]; `PLATFORMS`, the platform kinds read off
+`platform.AbstractPlatform`'s final subclasses (`variants.Registry`)."""
 
 from __future__ import annotations
 
@@ -147,6 +147,39 @@ class DisturbanceConfig:
         inf_ok=True,
     )
     torque: tuple = key("vec", (0.0, 0.0), "(d_u, d_ω)", length=2, to="platform.disturbance.d")
+
+
+@dataclass(frozen=True)
+class ChangeConfig:
+    """The robot changed during the run, from t = at on (`platform.Change`): a payload picked
+    up or dropped, a drag, a weaker wheel, a retuned velocity loop.  The exact Jacobian (an
+    oracle) follows it; the nominal model does not unless model_knows."""
+
+    at: float = key(
+        "float", math.inf, "when the robot changes [s] (inf: never; a sweep over the change "
+        "needs a finite value here)", nonneg, to="platform.change.at", inf_ok=True,
+    )  # fmt: skip
+    mass_scale: float = key(
+        "float", 1.0, "m and I_c (θ1 and θ2 of velocity_input) × this", positive,
+        to="platform.change.mass_scale",
+    )  # fmt: skip
+    drag: tuple = key(
+        "vec", (0.0, 0.0), "a viscous drag (b_u [N s/m], b_ω [N m s/rad]) added to Eq. 25: "
+        "d = −b ⊙ (u, ω)", nonneg, 2, to="platform.change.drag",
+    )  # fmt: skip
+    wheel_torque_scale: tuple = key(
+        "vec", (1.0, 1.0), "each wheel's (right, left) torque limit × this ([robot] "
+        "torque_limit on pd, [platform] wheel_accel on velocity_input)", all_positive, 2,
+        to="platform.change.wheel_torque_scale",
+    )  # fmt: skip
+    loop_scale: float = key(
+        "float", 1.0, "the velocity loop's K_P and K_D × this (pd)", positive,
+        to="platform.change.loop_scale",
+    )  # fmt: skip
+    model_knows: bool = key(
+        "bool", False, "the nominal model changes with the robot (default: it does not)",
+        to="platform.change.model_knows",
+    )  # fmt: skip
 
 
 @dataclass(frozen=True)

@@ -7,6 +7,7 @@ strings and bools as static fields), inside the variant types the config selects
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import equinox as eqx
 import jax
@@ -17,7 +18,7 @@ from ..controllers import VelocityLoop
 from ..direct_model import Excitation
 from ..dynamic_nn import DynamicNN
 from ..jacobians import AbstractModelBased
-from ..platform import Disturbance, Quiet, VelocityNoise
+from ..platform import Change, Disturbance, Quiet, VelocityNoise
 from ..references import Reference
 from ..robot import Robot
 from ..rollout import Problem
@@ -30,11 +31,13 @@ def variants(cfg: Config) -> dict:
     source are the types named by `[platform] kind` and `[adaptation] jacobian`."""
     platform = DynamicNN if cfg.controller.type == "dynamic_nn" else PLATFORMS[cfg.platform.kind]
     noisy = any(v > 0 for v in cfg.sim.velocity_noise)
+    change = {"platform.change": Change} if math.isfinite(cfg.change.at) else {}
     return {
         "platform": platform,
         "platform.robot": Robot,
         "platform.loop": VelocityLoop,
         "platform.disturbance": Disturbance,
+        **change,  # none: the platform's change stays None (the robot stays as it is)
         "ref": Reference,
         "law": LAWS[cfg.controller.law],
         "gains": Adaptive if cfg.adaptation.enabled else Fixed,

@@ -12,7 +12,7 @@ import numpy as np
 
 from ..references import PATHS, parameters
 from .keys import PER_GAIN, ConfigError, preview, section
-from .sections import KEYS, LAWS, SECTIONS, Config, ReferenceConfig
+from .sections import KEYS, LAWS, SECTIONS, ChangeConfig, Config, ReferenceConfig
 
 
 def _check_reference(src: str, ref: ReferenceConfig, table: dict):
@@ -109,6 +109,7 @@ def from_dict(raw: dict, source: str = "<dict>") -> Config:
         raise ConfigError(
             f"{source}: [disturbance] end: expected a window end ≥ start = {d.start} s, got {d.end}"
         )
+    _check_change(source, cfg)
     ad = cfg.adaptation
     if cfg.controller.type == "dynamic_nn" and cfg.platform.kind != "pd":
         raise ConfigError(
@@ -133,6 +134,32 @@ def from_dict(raw: dict, source: str = "<dict>") -> Config:
             f"gain_max] of [adaptation], got {list(cfg.controller.gains)}"
         )
     return cfg
+
+
+def _check_change(source: str, cfg: Config) -> None:
+    """Refuse a [change] that would not act: values set but no time, a kind the platform
+    does not have, a torque limit scaled where there is none."""
+    ch, default = cfg.change, ChangeConfig()
+    values = [f for f in ("mass_scale", "drag", "wheel_torque_scale", "loop_scale")
+              if getattr(ch, f) != getattr(default, f)]  # fmt: skip
+    where = f"{source}: [change]"
+    if math.isinf(ch.at):
+        if values:
+            raise ConfigError(f"{where} at: expected the time of the change [s], since "
+                              f"{', '.join(values)} is set (at = inf: never)")  # fmt: skip
+        return
+    if cfg.controller.type == "dynamic_nn":
+        raise ConfigError(f"{where} at: expected inf with [controller] type = 'dynamic_nn' "
+                          "(its platform takes no change)")  # fmt: skip
+    if cfg.platform.kind == "velocity_input" and ch.loop_scale != 1.0:
+        raise ConfigError(f"{where} loop_scale: expected 1.0 on velocity_input (its identified "
+                          "model has no loop gains to scale)")  # fmt: skip
+    limited = (math.isfinite(cfg.robot.torque_limit) if cfg.platform.kind == "pd"
+               else all(math.isfinite(a) for a in cfg.platform.wheel_accel))  # fmt: skip
+    if ch.wheel_torque_scale != default.wheel_torque_scale and not limited:
+        raise ConfigError(f"{where} wheel_torque_scale: expected (1.0, 1.0) without a torque "
+                          "limit ([robot] torque_limit on pd, [platform] wheel_accel on "
+                          "velocity_input): there is none to scale")  # fmt: skip
 
 
 def parse_override(text: str) -> tuple[str, str, Any]:

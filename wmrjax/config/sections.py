@@ -25,6 +25,7 @@ from .control_sections import (
 from .keys import key, nonneg, positive
 from .plant_sections import (
     PLATFORMS,
+    ChangeConfig,
     DisturbanceConfig,
     PlantConfig,
     PlatformConfig,
@@ -34,9 +35,9 @@ from .plant_sections import (
 from .run_sections import MetricsConfig, ReferenceConfig, SimConfig, exact_heading
 
 __all__ = [
-    "KEYS", "LAWS", "PLATFORMS", "SECTIONS", "SOURCES", "AdaptationConfig", "Config",
-    "ControllerConfig", "DisturbanceConfig", "DynamicNNConfig", "MetricsConfig", "NetworkConfig",
-    "PlatformConfig", "ReferenceConfig", "RobotConfig", "SimConfig", "TuneConfig",
+    "KEYS", "LAWS", "PLATFORMS", "SECTIONS", "SOURCES", "AdaptationConfig", "ChangeConfig",
+    "Config", "ControllerConfig", "DisturbanceConfig", "DynamicNNConfig", "MetricsConfig",
+    "NetworkConfig", "PlatformConfig", "ReferenceConfig", "RobotConfig", "SimConfig", "TuneConfig",
     "VelocityLoopConfig", "exact_heading", "tunable",
 ]  # fmt: skip
 
@@ -92,6 +93,7 @@ class Config:
     adaptation: AdaptationConfig = AdaptationConfig()
     network: NetworkConfig = NetworkConfig()
     disturbance: DisturbanceConfig = DisturbanceConfig()
+    change: ChangeConfig = ChangeConfig()
     dynamic_nn: DynamicNNConfig = DynamicNNConfig()
     tune: TuneConfig = TuneConfig()
     metrics: MetricsConfig = MetricsConfig()
@@ -118,6 +120,7 @@ SECTIONS = {
     "adaptation": AdaptationConfig,
     "network": NetworkConfig,
     "disturbance": DisturbanceConfig,
+    "change": ChangeConfig,
     "dynamic_nn": DynamicNNConfig,
     "tune": TuneConfig,
     "metrics": MetricsConfig,
