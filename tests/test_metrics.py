@@ -35,3 +35,17 @@ def test_summary_and_PI_by_hand():
     np.testing.assert_allclose(metrics.PI(0.1335, 0.0545), 59.18, atol=0.01)
     np.testing.assert_allclose(metrics.PI(465.034, 424.847), 8.64, atol=0.01)
     np.testing.assert_allclose(metrics.PI(1872.5, 1990.1), -6.28, atol=0.01)
+
+
+def test_limit_use_counts_the_commands_beyond_the_limits_and_the_torques_at_theirs():
+    log = dict(
+        v_c=np.array([[0.5, 1.0], [-1.5, 0.2], [1.0, -6.0], [0.1, 0.0]]),
+        tau=np.array([[[1.0, -2.0]], [[2.0, 0.5]], [[0.0, 0.0]], [[-1.0, 1.0]]]),
+    )
+    u = metrics.limit_use(log, 1.2, 5.0, 2.0)
+    assert (u["peak_u_c"], u["peak_w_c"], u["u_max"], u["w_max"]) == (1.5, 6.0, 1.2, 5.0)
+    assert (u["share_u_over"], u["share_w_over"]) == (0.25, 0.25)
+    assert (u["peak_torque"], u["torque_limit"], u["share_at_torque_limit"]) == (2.0, 2.0, 0.5)
+    none = metrics.limit_use(dict(log, tau=np.zeros((4, 1, 2))), np.inf, np.inf, np.inf)
+    assert (none["u_max"], none["share_u_over"], none["share_w_over"]) == (None, 0.0, 0.0)
+    assert none["peak_torque"] is None and none["share_at_torque_limit"] is None

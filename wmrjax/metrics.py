@@ -49,6 +49,25 @@ def summary(log: dict, final_K=None, N_tr: int = 0) -> dict:
     )
 
 
+def limit_use(log: dict, u_max: float, w_max: float, tau_max: float) -> dict:
+    """How hard a run drives the platform: the peak |u_c|, |ω_c| the controller commanded and
+    the share of samples beyond the platform's command limits (0 where it has none: inf), and
+    the peak wheel torque with the share of substeps at the torque limit (None where the
+    platform takes no torques)."""
+    v_c, tau = np.abs(np.asarray(log["v_c"])), np.abs(np.asarray(log["tau"]))
+    torques = bool(np.any(tau > 0))
+    return dict(
+        peak_u_c=float(v_c[:, 0].max()), peak_w_c=float(v_c[:, 1].max()),
+        u_max=u_max if np.isfinite(u_max) else None, w_max=w_max if np.isfinite(w_max) else None,
+        share_u_over=float(np.mean(v_c[:, 0] > u_max)),
+        share_w_over=float(np.mean(v_c[:, 1] > w_max)),
+        peak_torque=float(tau.max()) if torques else None,
+        torque_limit=tau_max if np.isfinite(tau_max) else None,
+        share_at_torque_limit=float(np.mean(tau.max(-1) >= tau_max * (1 - 1e-9)))
+        if torques else None,
+    )  # fmt: skip
+
+
 def diverged_at(log: dict, final_s) -> float | None:
     """t [s] of the first sample whose state, command or gains are non-finite (t_N = N T_s for
     the state after the last period), or None if the run stayed finite."""

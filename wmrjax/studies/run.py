@@ -86,6 +86,11 @@ def on_plant(cfg: Config, name: str, progress=None) -> dict:
     )
 
 
+def limits(cfg: Config, log: dict) -> dict:
+    """`metrics.limit_use` of a run's log against the config's platform limits."""
+    return metrics.limit_use(log, cfg.platform.u_max, cfg.platform.w_max, cfg.robot.torque_limit)
+
+
 def run_and_write(
     cfg: Config, out: Path, figure: bool = True, record_jacobians: bool = False, plant=None
 ) -> dict:
@@ -97,11 +102,13 @@ def run_and_write(
     gains = LAWS[cfg.controller.law].gains
     fig = plots.run_figure(log, Path(cfg.source).name, gains) if figure else None
 
+    use = limits(cfg, log)
+
     def write(folder: Path):
         io.write_npz(folder / "log.npz", log)
         io.write_json(
             folder / "metrics.json",
-            dict(result["metrics"], **status, diverged_at=result["diverged_at"]),
+            dict(result["metrics"], **status, diverged_at=result["diverged_at"], limits=use),
         )
         io.write_json(
             folder / "config.json",
