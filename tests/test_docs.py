@@ -85,6 +85,23 @@ def test_the_readme_is_one_screen_of_guide_and_its_example_runs():
     assert per_eta.shape == (3,) and len(set(per_eta.tolist())) == 3  # one MSE per η
 
 
+def test_the_findings_open_with_the_transfer_study_and_show_its_figures():
+    """FINDINGS.md's first section answers whether adaptation beats the tuned fixed gains when
+    things change, on each platform, with its table and its heat map (committed beside it)."""
+    import json
+
+    from wmrjax.studies import report
+
+    data = json.loads((ROOT / "docs" / "findings.json").read_text(encoding="utf-8"))
+    page = report.markdown(data)
+    first = next(line for line in page.splitlines() if line.startswith("## "))
+    assert first == "## Does adaptation beat the best fixed gains when things change?"
+    for plat, res in data["transfer"].items():
+        assert f"**{res['answer']}**" in page
+        assert (ROOT / "docs" / report.FIGURES[plat]).is_file()
+        assert f"]({report.FIGURES[plat]})" in page
+
+
 def test_report_refuses_a_readme_without_its_block_before_running(tmp_path, capsys):
     from wmrjax.cli import main
 

@@ -184,6 +184,11 @@ def test_a_verdict_is_holds_does_not_hold_or_depends():
     # the readings agree: the verdict is over every condition, as without them
     v = claims.verdict({f"x, {inc}": [True, False], f"x, {cmd}": [False, True], "x, n": [True]})
     assert v["verdict"] == "depends" and "by_reading" not in v
+    # it fails under both (mostly under one, always under the other): no reading decides it
+    v = claims.verdict({f"x, {inc}": [True] * 4 + [False], f"x, {cmd}": [False] * 5})
+    assert (v["verdict"], v["k"], v["n"]) == ("depends", 4, 10) and "by_reading" not in v
+    v = claims.verdict({f"x, {inc}": [True, False] + [False] * 20, f"x, {cmd}": [False] * 22})
+    assert (v["verdict"], v["k"], v["n"]) == ("depends", 1, 44)  # Fig. 19's kind of count
 
 
 def test_the_dynamic_level_model_is_30_percent_light_by_default():
@@ -295,18 +300,24 @@ def test_the_eta_study_runs_every_network_seed():
 
 
 def test_two_readings_agree_only_in_sign_and_size():
-    from wmrjax.studies.table1 import readings_agree
+    from wmrjax.studies.verdicts import readings_agree
 
-    assert readings_agree([[1.6, 2.1], [2.5, 3.0]]).startswith("both readings agree")
-    assert readings_agree([[1.6, 2.1], [-7.6, 25.7]]) == "depends on the network's reading"
-    assert readings_agree([[1.6, 2.1], [9.0, 10.0]]) == "depends on the network's reading"
+    assert readings_agree([[1.6, 2.1], [2.5, 3.0]]) == "both readings agree (adaptation helps)"
+    assert readings_agree([[1.6, 2.1], [-7.6, 25.7]]) == (
+        "depends on the network's reading (adaptation helps / no clear change)"
+    )
+    # a ratio of medians would call these apart: both help, by the same rule
+    assert readings_agree([[1.6, 2.1], [9.0, 10.0]]) == "both readings agree (adaptation helps)"
+    # near zero: 0.1 against 0.3 is no clear change under both
+    assert readings_agree([[0.1, 0.1], [0.3, 0.3]]) == "both readings agree (no clear change)"
+    assert readings_agree([[-3.0, -2.0], [2.0, 3.0]]).endswith("(worsens / adaptation helps)")
     assert "a seed diverged" in readings_agree([[1.6, None], [2.0, 2.5]])
 
 
 def test_every_source_is_labelled_one_way_and_a_diverged_seed_is_said():
     from wmrjax.jacobians import label
     from wmrjax.studies.claims import _spread
-    from wmrjax.studies.table1 import source_label
+    from wmrjax.studies.table1_md import source_label
 
     assert source_label(dict(source="nn", reading="command")) == label("nn", "command")
     assert label("nn", "command") == "NN J, command → pose"

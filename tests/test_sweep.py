@@ -422,7 +422,7 @@ def test_variants_of_the_network_reading_are_said_to_depend_on_it(tmp_path):
     sw = sweep.load_sweep(write_sweep(tmp_path, body + 'set = ["network.inputs=command"]\n'))
     assert sweep.variants.differing(sw) == ["network.inputs"]
     agree = sweep.variants.agreement(sw)
-    assert agree([[1.0, 2.0], [-1.0, 3.0]]) == "depends on the network's reading"
+    assert agree([[1.0, 2.0], [-1.0, 3.0]]).startswith("depends on the network's reading (")
     other = sweep.load_sweep(write_sweep(tmp_path, body + 'set = ["reference.speed=0.2"]\n'))
     assert sweep.variants.agreement(other)([[1.0, 2.0], [1.5, 2.5]]).startswith("the variants")
 

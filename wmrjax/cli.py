@@ -228,6 +228,16 @@ COMMANDS = {
         lambda a: dict(study=not a.no_study, quiet=a.quiet, plant=a.plant),
         files=("table1.json", "table1.md"),
     ),
+    "transfer": Command(
+        "does adaptation beat the tuned fixed gains when things change?",
+        "Tune the gains on the config's protocol, move them unchanged to other references, "
+        "robot parameters, mid-run changes and torque limits, and run them there held fixed "
+        "and as the start of adaptation (each Jacobian source, η × 1 … 10⁴, the network's "
+        "seeds); write DIR/transfer.json, transfer.md and transfer.png.",
+        A.transfer, "transfer", _load, lambda a: _stem(a) + "-transfer",
+        lambda a: dict(quick=a.quick, quiet=a.quiet, plant=a.plant),
+        files=("transfer.json", "transfer.md", "transfer.png"),
+    ),
     "jacobians": Command(
         "compare the Jacobian sources (the exact one an oracle) along a run",
         "Run a config while evaluating every Jacobian source at "
@@ -333,7 +343,9 @@ COMMANDS = {
         "its verdict, conditions, effect, n and command) and DIR/findings.json.",
         A.report, "report", _report, None,
         lambda a: dict(quick=a.quick, quiet=a.quiet, readme=a.readme),
-        files=("FINDINGS.md", "findings.json"),
+        files=("FINDINGS.md", "findings.json", "transfer_table1.png",
+               "transfer_table1_pioneer3dx.png", "pi_eta_table1.png",
+               "pi_eta_table1_pioneer3dx.png", "transfer_mujoco.png"),  # fmt: skip
     ),
     "animate": Command(
         "render a run folder as a GIF (or MP4): the robot to scale, its errors and gains",

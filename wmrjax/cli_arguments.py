@@ -77,6 +77,20 @@ def table1(p):
     add_plant(p)
 
 
+def transfer(p):
+    p.add_argument(
+        "config", nargs="?", default=str(shipped.path("table1.toml")),
+        help="the protocol the gains are tuned on (default: the shipped table1.toml)",
+    )  # fmt: skip
+    p.add_argument("--out", type=out, default=None, help="output folder (default: "
+                   "results/<config>-transfer)")  # fmt: skip
+    add_set(p)
+    p.add_argument("--quick", action="store_true", help="a short protocol, four conditions, "
+                   "two η scales and two seeds, for the tests")  # fmt: skip
+    add_platform(p)
+    add_plant(p)
+
+
 def jacobians(p):
     p.add_argument("config", help="TOML config file")
     p.add_argument(

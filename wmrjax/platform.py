@@ -11,9 +11,8 @@ state by `n` substeps of the subclass's `respond`.  A new platform: a final clas
   controller (De La Cruz & Carelli 2006; Martins et al. 2008); no torques.
 - `dynamic_nn.DynamicNN`: the dynamic-level NN torque controller of Fig. 5 on Eq. 25.
 
-A disturbance d(t) enters Eq. 25 over a window; a `Change` alters the robot from a time on;
-`VelocityNoise` adds noise to the velocity the loops measure.  Arrays may carry a trailing
-member axis (`members`).
+A disturbance d(t) enters Eq. 25 over a window, a `Change` alters the robot from a time on,
+`VelocityNoise` adds noise to the measured velocity.  Arrays may carry a member axis last.
 """
 
 from __future__ import annotations

@@ -10,7 +10,7 @@ from . import metrics
 from .jacobians import SOURCES, label
 
 
-def _subplots(*args, **kw):
+def subplots(*args, **kw):
     """`pyplot.subplots` without pyplot: a bare Figure needs no backend and changes none."""
     figsize = kw.pop("figsize", None)
     fig = Figure(figsize=figsize)
@@ -28,7 +28,7 @@ def run_figure(log: dict, title: str = "", gains: tuple | None = None):
     """x–y path against the reference, the tracking errors and the gains over time."""
     log = metrics.unwrap_log(log)
     t, s, q_r, e_p = log["t"], log["s"], log["q_r"], log["e_p"]
-    fig, ax = _subplots(1, 3, figsize=(15, 4.2))
+    fig, ax = subplots(1, 3, figsize=(15, 4.2))
     ax[0].plot(q_r[:, 0], q_r[:, 1], "k--", lw=1, label="reference")
     ax[0].plot(s[:, 0], s[:, 1], "C0", lw=1.5, label="robot (point A)")
     ax[0].plot(s[0, 0], s[0, 1], "C0o")
@@ -88,7 +88,7 @@ def compare_figure(logs: list, labels: list):
 def jacobian_figure(log: dict, title: str = ""):
     """The six entries of J (Eq. 34) over time, one panel each, for every source."""
     t = log["t"]
-    fig, ax = _subplots(3, 2, figsize=(12, 8), sharex=True)
+    fig, ax = subplots(3, 2, figsize=(12, 8), sharex=True)
     rows, cols = ("x", "y", r"\theta"), ("u_c", r"\omega_c")
     styles = {name: cls.style for name, cls in SOURCES.items()}
     for i in range(3):
@@ -148,7 +148,7 @@ def sweep_profile_data(table: dict, a: str):
 
 def sweep_figure(table: dict, heatmap=None, profile=None, title: str = ""):
     panels = int(heatmap is not None) + int(profile is not None)
-    fig, axs = _subplots(1, max(panels, 1), figsize=(6.5 * max(panels, 1), 4.8), squeeze=False)
+    fig, axs = subplots(1, max(panels, 1), figsize=(6.5 * max(panels, 1), 4.8), squeeze=False)
     axs = list(axs[0])
     if heatmap is not None:
         a, b = heatmap
@@ -198,7 +198,7 @@ def _paths(ax, runs: dict, title: str):
 
 def fig07_disturbance(runs: dict, start: float, end: float):
     """e_tr and the path under a disturbance pulse, for each controller in `runs`."""
-    fig, ax = _subplots(1, 2, figsize=(13, 4.3))
+    fig, ax = subplots(1, 2, figsize=(13, 4.3))
     _pair(ax[0], runs, _e_tr)
     ax[0].axvspan(start, end, color="0.85", label="disturbance")
     ax[0].set(xlabel="t [s]", ylabel="$e_{tr}$ [m]", title="trajectory error")
@@ -210,7 +210,7 @@ def fig07_disturbance(runs: dict, start: float, end: float):
 
 def fig08_trajectories(study_runs: dict):
     """x–y paths of each controller on each reference: {path: {controller: log}}."""
-    fig, ax = _subplots(1, len(study_runs), figsize=(5 * len(study_runs), 4.5))
+    fig, ax = subplots(1, len(study_runs), figsize=(5 * len(study_runs), 4.5))
     for a, (path, runs) in zip(np.atleast_1d(ax), study_runs.items()):
         _paths(a, runs, path)
         a.axis("equal")
@@ -220,14 +220,14 @@ def fig08_trajectories(study_runs: dict):
 
 def fig11_linear_tuning(runs: dict):
     """The robot's y(x) on the linear reference for each γ_y: {label: log}."""
-    fig, ax = _subplots(figsize=(7, 4.3))
+    fig, ax = subplots(figsize=(7, 4.3))
     _paths(ax, runs, "gain tuning on a linear reference")
     fig.tight_layout()
     return fig
 
 
 def _velocities(runs: dict, title: str):
-    fig, ax = _subplots(1, 2, figsize=(13, 4.2))
+    fig, ax = subplots(1, 2, figsize=(13, 4.2))
     for name, log in runs.items():
         ax[0].plot(log["t"], log["v_c"][:, 0], lw=1.1, label=name)
         ax[1].plot(log["t"], log["v_c"][:, 1], lw=1.1, label=name)
@@ -244,7 +244,7 @@ def fig12_linear_velocities(runs: dict):
 
 
 def _state_errors(runs: dict, title: str):
-    fig, ax = _subplots(3, 1, figsize=(9, 7), sharex=True)
+    fig, ax = subplots(3, 1, figsize=(9, 7), sharex=True)
     for name, log in runs.items():
         for i in range(3):
             ax[i].plot(log["t"], log["e_p"][:, i], lw=1.1, label=name)
@@ -264,7 +264,7 @@ def fig13_linear_errors(runs: dict):
 
 def fig14_sinusoid_paths(runs: dict):
     """x–y paths of fixed against adaptive gains on the sinusoid."""
-    fig, ax = _subplots(figsize=(9, 4.3))
+    fig, ax = subplots(figsize=(9, 4.3))
     _paths(ax, runs, "sinusoidal reference")
     fig.tight_layout()
     return fig
@@ -280,7 +280,7 @@ def fig16_sinusoid_velocities(runs: dict):
 
 def fig17_gains(runs: dict):
     """K_x, K_y, K_θ over time."""
-    fig, ax = _subplots(3, 1, figsize=(9, 7), sharex=True)
+    fig, ax = subplots(3, 1, figsize=(9, 7), sharex=True)
     for name, log in runs.items():
         for i in range(3):
             ax[i].plot(log["t"], log["K"][:, i], lw=1.2, label=name)
@@ -294,7 +294,7 @@ def fig17_gains(runs: dict):
 
 def fig18_trajectory_error(runs: dict):
     """e_tr (Eq. 63) over time."""
-    fig, ax = _subplots(figsize=(9, 4))
+    fig, ax = subplots(figsize=(9, 4))
     _pair(ax, runs, _e_tr)
     ax.set(xlabel="t [s]", ylabel="$e_{tr}$ [m]", title="trajectory position error")
     ax.legend()
@@ -304,7 +304,7 @@ def fig18_trajectory_error(runs: dict):
 
 def fig19_psd(runs: dict, fs: float):
     """Welch PSD of e_tr."""
-    fig, ax = _subplots(figsize=(8, 4))
+    fig, ax = subplots(figsize=(8, 4))
     for (name, log), c in zip(runs.items(), ("C0", "C3")):
         f, P = metrics.welch(_e_tr(log), fs)
         ax.semilogy(f, P, color=c, lw=1.2, label=name)
@@ -320,7 +320,7 @@ def fig19_psd(runs: dict, fs: float):
 
 def loss_curve(history: list[dict]):
     """The tuning loss (and its MSE part) per Adam step."""
-    fig, ax = _subplots(figsize=(7, 4))
+    fig, ax = subplots(figsize=(7, 4))
     steps = [h["step"] for h in history]
     ax.semilogy(steps, [h["loss"] for h in history], label="loss")
     ax.semilogy(steps, [h["mse"] for h in history], "--", label="MSE part")
@@ -333,7 +333,7 @@ def loss_curve(history: list[dict]):
 def robustness_figure(mse: dict, delay: dict, note: str = ""):
     """Distribution of log10 MSE per controller, without and with the one-period delay (`note`
     ends the title: what the members pool)."""
-    fig, ax = _subplots(figsize=(11, 4.8))
+    fig, ax = subplots(figsize=(11, 4.8))
     names = list(mse)
     pos, data, colors = [], [], []
     for i, n in enumerate(names):
@@ -371,7 +371,7 @@ def calibration_figure(res: dict):
     """PI(MSE) against η for every refined protocol (`calibrate`): the mean over the network
     seeds that stayed finite with their range, fitting protocols solid, the paper's 59.18 %
     dashed."""
-    fig, ax = _subplots(figsize=(8, 4.8))
+    fig, ax = subplots(figsize=(8, 4.8))
     etas = np.asarray(res["etas"], float)
     for i, p in enumerate(res["protocols"]):
         mean = np.asarray(p["PI_mean"], float)[:, 0]
@@ -397,7 +397,7 @@ def calibration_figure(res: dict):
 def identify_figure(t: np.ndarray, measured: np.ndarray, simulated: np.ndarray):
     """`wmrjax identify`: the identified model run free over the held-out part of the log,
     against the measured u and ω."""
-    fig, ax = _subplots(2, 1, figsize=(10, 5.5), sharex=True)
+    fig, ax = subplots(2, 1, figsize=(10, 5.5), sharex=True)
     for i, (name, unit) in enumerate((("u", "m/s"), ("ω", "rad/s"))):
         ax[i].plot(t, measured[:, i], "k", lw=1, label="measured")
         ax[i].plot(t, simulated[:, i], "C3", lw=1, label="identified model")

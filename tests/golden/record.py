@@ -16,7 +16,7 @@ The record is made as the `wmrjax` script runs, with the CPU tuning (`setup(cpu_
 Parts: `runs` (every shipped run config), `table1` and `table1_pioneer3dx` (each with its η
 studies), `jacobians`, `claims`, `sweep` (configs/sweep_eta_gamma.toml), `tune`
 (configs/tune.toml, 5 steps), `robustness` (16 draws), `calibrate` (calibrate.toml beside
-this file: the shipped family, one short cell).
+this file: the shipped family, one short cell), `transfer` (table1.toml, --quick).
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ RUN_CONFIGS = (
 )  # fmt: skip
 PARTS = (
     "runs", "table1", "table1_pioneer3dx", "jacobians", "claims", "sweep", "tune", "robustness",
-    "calibrate",
+    "calibrate", "transfer",
 )  # fmt: skip
 
 
@@ -56,7 +56,15 @@ def _cli(*argv):
 
 
 def _flat(prefix: str, obj, out: dict):
-    """Every number (and bool) of a JSON tree as {dotted.path: value}."""
+    """Every number (and bool) of a JSON tree as {dotted.path: value}; a chaotic seed (one
+    whose 1e-12 nudge moves its PI by more than 5 points, `verdicts.chaos`) by its flag alone,
+    and a row whose first seed is chaotic by its seeds alone, so that a chaotic cell compares
+    by its flag, not its digits."""
+    if isinstance(obj, dict) and obj.get("chaotic") is True:
+        if "per_seed" not in obj:
+            out[f"{prefix}.chaotic"] = True
+            return
+        obj = {k: v for k, v in obj.items() if k == "per_seed" or isinstance(v, str)}
     if isinstance(obj, dict):
         for k, v in obj.items():
             if k in ("provenance", "seconds", "config", "source", "sets") or (
@@ -127,6 +135,10 @@ def collect(parts=PARTS) -> dict:
                 "--quiet",
             )
             _flat("robustness", _json(tmp / "rob" / "robustness.json"), out)
+        if "transfer" in parts:
+            _cli("transfer", cfg / "table1.toml", "--quick", "--out", tmp / "tr", "--quiet")
+            t = _json(tmp / "tr" / "transfer.json")
+            _flat("transfer", {k: t[k] for k in ("tuned_gains", "conditions")}, out)
         if "calibrate" in parts:
             _cli("calibrate", GOLDEN.with_name("calibrate.toml"), "--out", tmp / "cal", "--quiet")
             _flat("calibrate", _json(tmp / "cal" / "calibration.json"), out)

@@ -122,6 +122,10 @@ MUTANTS = [
     ("platform", "return jnp.where(on(change, t)[None], -change.drag * v,", "return jnp.where(on(change, t)[None], change.drag * v,", "change: drag pushes instead of drags"),
     ("platform", "th_t = th.at[:2].multiply(k)", "th_t = th.at[:1].multiply(k)", "change: payload on velocity_input scales θ1 only"),
     ("platform", "_unchanged(_undisturbed(self)),", "_undisturbed(self),", "change: the PD nominal model sees the change untold"),
+    ("studies/verdicts", "if min(pis) > 0 and med >= POINTS:", "if med >= POINTS:", "verdicts: helps without every seed positive"),
+    ("studies/verdicts", "np.abs(K - K0) > MOVED * np.abs(K0)", "np.abs(K - K0) > MOVED", "verdicts: moved judged in absolute, not relative, terms"),
+    ("studies/transfer", "pi = PI(mse_f, p[\"mse\"])", "pi = PI(p[\"mse\"], mse_f)", "transfer: PI with fixed and adaptive swapped"),
+    ("studies/transfer", "2 * tau * r.half_axle / (inertia * r.wheel_radius)", "2 * tau / (inertia * r.wheel_radius)", "transfer: the turn-rate wheel limit without L"),
 ]
 # fmt: on
 
@@ -135,6 +139,8 @@ COVERS = {
     "studies/identify_model": ["test_identify.py", "test_identify_firmware.py"],
     "studies/identify_firmware": ["test_identify.py", "test_identify_firmware.py"],
     "studies/report": ["test_contract.py", "test_docs.py"],
+    "studies/verdicts": ["test_verdicts.py", "test_study.py"],
+    "studies/transfer": ["test_transfer.py"],
     "integrators": ["test_plant.py"],
     "references": ["test_references.py", "test_equations.py"],
     "platform": [

@@ -24,6 +24,7 @@ from .. import rollout
 from ..descent import descend
 from ..jacobians import label
 from . import sweep
+from .verdicts import CHAOS_POINTS, CHAOS_STEP
 
 SOURCES = {  # the adaptive law's Jacobian: the settings that choose it
     "increment": ("adaptation.jacobian=nn", "network.inputs=increment"),
@@ -35,8 +36,6 @@ LABELS = {
     "command": label("nn", "command"),
     "nominal": label("nominal"),
 }  # as every report names them
-CHAOS_STEP = 1e-12  # relative change of one protocol value
-CHAOS_POINTS = 5.0  # PI points it may move a protocol that is not chaotic
 RHO = (10.0, 1e4)  # the penalty weight: its start and its cap (doubled at each multiplier update)
 UPDATES = 5  # multiplier updates over the ascent
 

@@ -9,7 +9,7 @@ import numpy as np
 from ..jacobians import label
 from . import bound as B
 from .paper import PAPER_PI
-from .table1 import readings_agree
+from .verdicts import readings_agree
 
 
 def _pi(p: dict, e: int, j: int) -> str:

@@ -9,8 +9,8 @@ claims, on both platforms (`PLATFORMS`); Figs. 8, 19 and the SMC claim also at �
 where adaptation moves the gains.  The indirect controller runs with the config's Jacobian
 source and with each of `study.SOURCES` (the network under both readings of Sec. 3.2, the
 nominal model).  **holds** (in every seed and variant), **does not hold** (in none) or
-**depends** (holds in k of n, per variant); where the network's two readings give different
-verdicts, **depends on the network's reading**."""
+**depends** (holds in k of n, per variant); where it holds under one of the network's two
+readings and not under the other, **depends on the network's reading** (`verdicts.claim`)."""
 
 from __future__ import annotations
 
@@ -21,6 +21,7 @@ import numpy as np
 from .. import io, metrics
 from ..jacobians import label
 from ..progress import Bar
+from . import verdicts as V
 from .paper import PAPER_GAINS, PAPER_TABLE1
 from .study import (
     ACTS,
@@ -45,22 +46,8 @@ READINGS = tuple(label("nn", r) for r in ("increment", "command"))  # as conditi
 
 
 def verdict(ok: dict) -> dict:
-    """{condition: [bool per seed]} -> holds (in every seed and condition), does not hold (in
-    none) or depends (holds in k of n), with the count per condition.  Where the conditions
-    naming one reading of `READINGS` and those naming the other have different verdicts, it is
-    "depends on the network's reading", with each reading's in `by_reading`."""
-    flat = [bool(x) for v in ok.values() for x in v]
-    k, n = sum(flat), len(flat)
-    word = "holds" if k == n else "does not hold" if k == 0 else "depends"
-    per = {c: f"{sum(bool(x) for x in v)} of {len(v)}" for c, v in ok.items()}
-    out = dict(verdict=word, k=k, n=n, per_condition=per, holds=word == "holds")
-    parts = [{c: v for c, v in ok.items() if r in c} for r in READINGS]
-    if all(parts) and len({verdict(p)["verdict"] for p in parts}) > 1:
-        out.update(
-            verdict="depends on the network's reading",
-            by_reading={r: verdict(p)["verdict"] for r, p in zip(READINGS, parts)},
-        )
-    return out
+    """`verdicts.claim` with the network's readings as the conditions name them."""
+    return V.claim(ok, READINGS)
 
 
 def _spread(x, unit: str = "") -> str:
@@ -225,6 +212,16 @@ def _table1_claims(study: Study, ctx: dict, both: dict) -> list[dict]:
     on = _on(study, ctx["seeds"])
     at1 = [k for k in both if k.endswith(", η × 1")]  # the paper's η: the Table 1 claims' own
     pi1 = {k.removesuffix(", η × 1"): pi[k] for k in at1}
+    tuned = study.table1_tuned
+
+    def against_tuned(k):  # the same seeds against the platform's tuned fixed gains
+        t = tuned[k.split(", ", 1)[0]]
+        m = t["fixed"]["metrics"]["mse"]
+        v = [metrics.PI(m, r["metrics"]["mse"]) for r in both[k]["seeds"]]
+        K = ", ".join(f"{x:.4g}" for x in t["gains"])
+        return f"against the tuned gains (in-sample) K = ({K}), MSE {m:.4g} m²: PI " + (
+            _spread(v, " %")
+        )
 
     out.append(
         dict(
@@ -236,7 +233,7 @@ def _table1_claims(study: Study, ctx: dict, both: dict) -> list[dict]:
                 lambda k: (
                     f"MSE fixed {mf[k]['mse']:.4g} m², adaptive "
                     f"{_spread([r['metrics']['mse'] for r in both[k]['seeds']], ' m²')}, PI "
-                    f"{_spread(pi[k]['mse'], ' %')}"
+                    f"against the paper's gains {_spread(pi[k]['mse'], ' %')}; {against_tuned(k)}"
                 ),
                 at1,
             ),
@@ -329,7 +326,10 @@ def _table(results: list[dict]) -> str:
 
 
 # the stages of `Study` that `check` reads
-STAGES = ("controlled", "dynamic_gains", "table1_platforms", "table1_acting", "paths_acting")
+STAGES = (
+    "controlled", "dynamic_gains", "table1_platforms", "table1_tuned", "table1_acting",
+    "paths_acting",
+)  # fmt: skip
 
 
 def run(study: Study, workdir: Path, quiet: bool = True) -> dict:

@@ -3,7 +3,7 @@
 1. The plant plays `wmrjax excite`'s sequence ([excite] of the settings file); its log is
    identified (`identify`, with the command limits it shows) into a velocity-input platform.
 2. One protocol (the config) runs twice, on that model and on the plant, for fixed gains at
-   the config's and at the best fixed gains for the model (`table1.tuned_gains`, tuned on the
+   the config's and at the best fixed gains for the model (`baseline.tuned_gains`, tuned on the
    model: what a user can tune without the robot), and for the adaptive law started from the
    config's gains at η × `ETAS` under every source an outside plant allows (the network's, the
    nominal model's, Eq. 52's; the exact one needs the true plant).
@@ -25,8 +25,9 @@ from ..jacobians import label
 from ..metrics import PI
 from ..progress import Bar
 from . import excite, identify
+from .baseline import tuned_gains
 from .run import on_plant, simulate
-from .table1 import fixed_variant, source_variant, tuned_gains
+from .table1 import fixed_variant, source_variant
 
 ETAS = (1.0, 10.0, 100.0, 1000.0)
 SOURCES = ("nn", "nominal", "analytic")  # those an outside plant allows

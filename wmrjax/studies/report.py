@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import jax
 import numpy as np
 
 from .. import io
@@ -22,51 +23,65 @@ from ..jacobians import label
 from ..progress import Bar
 from . import claims as C
 from . import table1 as T
+from . import table1_md as T1MD
+from . import transfer as TR
+from . import verdicts as V
 from .paper import PAPER_TABLE1
 from .study import SEEDS, Study
 
 PLATFORMS = {"PD stand-in": "table1.toml", "Pioneer 3-DX": "table1_pioneer3dx.toml"}
-QUICK = dict(sets=("sim.duration=26.0", "network.warmup=1000"), scales=(1.0, 100.0), seeds=(0, 1))
-FULL = dict(sets=(), scales=T.ETA_SCALES, seeds=SEEDS)
+QUICK = dict(sets=("sim.duration=26.0", "network.warmup=1000"), scales=(1.0, 100.0), seeds=(0, 1),
+             conditions=TR.QUICK["conditions"])  # fmt: skip
+FULL = dict(sets=(), scales=T.ETA_SCALES, seeds=SEEDS, conditions=None)
+# the outside plant the transfer study also runs on where its extra is installed (`plant.load`)
+PLANT = ("MuJoCo Pioneer-like robot", "table1_pioneer3dx.toml", "mujoco")
+FIGURES = {plat: f"transfer_{f.removesuffix('.toml')}.png" for plat, f in PLATFORMS.items()}
+FIGURES[PLANT[0]] = f"transfer_{PLANT[2]}.png"
+ETA_FIGURES = {plat: f"pi_eta_{f.removesuffix('.toml')}.png" for plat, f in PLATFORMS.items()}
 PARTS = {"mse": "whole run", "mse_transient": "t < T_tr", "mse_steady": "t ≥ T_tr"}
 
 
-def _pis(row: dict, k: str) -> list:
-    """PI(k) of every seed of an η-study row (None for a seed that diverged)."""
-    return [p["PI"][k] if p["finite"] else None for p in row["per_seed"]]
+def _pis(row: dict, k: str, against: str = "PI") -> list:
+    """PI(k) of every seed of an η-study row that is not chaotic (`verdicts.chaos`; None for a
+    seed that diverged); `against`: "PI_tuned" for PI against the tuned fixed gains."""
+    return [p[against][k] if p["finite"] else None for p in row["per_seed"]
+            if not p.get("chaotic")]  # fmt: skip
 
 
-def _effect(v: list) -> str:
-    ok = [x for x in v if x is not None and np.isfinite(x)]
-    if not ok:
-        return "diverged"
-    d = len(v) - len(ok)
-    tail = f"; {d} of {len(v)} diverged" if d else ""
-    if len(v) == 1:
-        return f"{ok[0]:.1f} %{tail}"
-    return f"{np.median(ok):.1f} % ({min(ok):.1f} … {max(ok):.1f}{tail})"
+def _eff(row: dict, k: str, against: str = "PI") -> str:
+    """`verdicts.effect` of a row's seeds, saying how many chaotic ones were left out."""
+    per = row["per_seed"]
+    pis = [p[against][k] if p["finite"] else None for p in per]
+    return V.effect(pis, [bool(p.get("chaotic")) for p in per])
 
 
-def _median(v: list) -> float:
-    ok = [x for x in v if x is not None and np.isfinite(x)]
-    return float(np.median(ok)) if len(ok) == len(v) and ok else -np.inf
+def _tuned(row: dict) -> str:
+    return f"; against the tuned gains (in-sample): {_eff(row, 'mse', 'PI_tuned')}"
 
 
-def _change(v: list, better: str, worse: str, points: float = 1.0) -> str:
-    """`better` where every seed's PI is positive and the median at least `points`, `worse`
-    where every seed's is negative and the median at most −points; else no clear change."""
-    if any(x is None or not np.isfinite(x) for x in v):
-        return "a seed diverged"
-    if min(v) > 0 and np.median(v) >= points:
-        return better
-    if max(v) < 0 and np.median(v) <= -points:
-        return worse
-    return f"no clear change (the median within {points:g} point or the seeds disagree)"
+_median = V.rank  # the median PI where every seed stayed finite, else −inf
 
 
 def reproduces(x: float, paper: float) -> bool:
     """Whether x reproduces the paper's value: within a factor of two, paper/2 ≤ x ≤ 2 paper."""
     return paper / 2 <= x <= 2 * paper
+
+
+def _held(row: dict) -> str:
+    """'; equivalent to fixed gains K = (…)' where the row's final gains (the first seed's),
+    held fixed from t = 0, do as well as adaptation (`verdicts.equivalent`)."""
+    per = [p for p in row["per_seed"] if p["finite"]]
+    if not per or len(per) < len(row["per_seed"]) or per[0].get("fixed_final_mse") is None:
+        return ""
+    if not V.equivalent([p["mse"] for p in per], [p["fixed_final_mse"] for p in per]):
+        return "; its final gains held fixed do worse: adaptation, not a better gain, helps"
+    K = ", ".join(f"{x:.3g}" for x in per[0]["final_gains"])
+    return f"; equivalent to fixed gains K = ({K}): its final gains held fixed do as well"
+
+
+def _on(t1: dict, plat: str) -> str:
+    """The platform as a verdict's conditions name it, with its wheel torque limit."""
+    return f"{plat} ({t1['torque']})"
 
 
 def _rows(t1: dict, study: str, source: str, reading=None) -> list:
@@ -81,14 +96,14 @@ def findings(tables: dict, cmd: dict, n_seeds: int) -> list[dict]:
     for plat, t1 in tables.items():
         inc = t1["reading"]
         r1 = [r for r in _rows(t1, "eta_study", "nn", inc) if r["eta_scale"] == 1.0][0]
-        eff = "; ".join(f"{w}: {_effect(_pis(r1, k))}" for k, w in PARTS.items())
+        eff = "; ".join(f"{w}: {_eff(r1, k)}" for k, w in PARTS.items()) + _tuned(r1)
         med = _median(_pis(r1, "mse"))
         out.append(dict(
             finding=f"Table 1 at the paper's η on the {plat}: PI(MSE) against the paper's "
             f"{paper} %",
             verdict="reproduces (within a factor of two)" if reproduces(med, paper)
             else "does not reproduce (not within a factor of two)",
-            conditions=f"{plat}, η = 0.9, {label('nn', inc)}, whole run and parts",
+            conditions=f"{_on(t1, plat)}, η = 0.9, {label('nn', inc)}, whole run and parts",
             effect=eff, n=seeds, command=cmd[plat],
         ))  # fmt: skip
     for plat, t1 in tables.items():
@@ -97,20 +112,20 @@ def findings(tables: dict, cmd: dict, n_seeds: int) -> list[dict]:
         out.append(dict(
             finding=f"Where adaptation acts, on the {plat}: the η scale of the largest median "
             "PI(MSE), and the part of the run it comes from",
-            verdict=f"largest at η × {best['eta_scale']:g}",
-            conditions=f"{plat}, {label('nn', t1['reading'])}, η × "
+            verdict=f"largest at η × {best['eta_scale']:g}" + _held(best),
+            conditions=f"{_on(t1, plat)}, {label('nn', t1['reading'])}, η × "
             + ", ".join(f"{r['eta_scale']:g}" for r in rows),
-            effect="; ".join(f"{w}: {_effect(_pis(best, k))}" for k, w in PARTS.items()),
-            n=seeds, command=cmd[plat],
+            effect="; ".join(f"{w}: {_eff(best, k)}" for k, w in PARTS.items())
+            + _tuned(best), n=seeds, command=cmd[plat],
         ))  # fmt: skip
     plat = next(iter(tables))
     t1 = tables[plat]
     at1 = {r["reading"]: r for r in t1["eta_study"] if r.get("reading") and r["eta_scale"] == 1.0}
     out.append(dict(
         finding="The network's reading (Sec. 3.2): PI(MSE) at the paper's η under each",
-        verdict=T.readings_agree([_pis(r, "mse") for r in at1.values()]),
-        conditions=f"{plat}, η = 0.9, whole run",
-        effect="; ".join(f"{T.READINGS[k]}: {_effect(_pis(r, 'mse'))}" for k, r in at1.items()),
+        verdict=V.readings_agree([_pis(r, "mse") for r in at1.values()]),
+        conditions=f"{_on(t1, plat)}, η = 0.9, whole run",
+        effect="; ".join(f"{T.READINGS[k]}: {_eff(r, 'mse')}" for k, r in at1.items()),
         n=seeds, command=cmd[plat],
     ))  # fmt: skip
     return out
@@ -122,34 +137,40 @@ def _strongest(tables: dict, cmd: dict, n_seeds: int) -> list[dict]:
     out = []
     for plat, t1 in tables.items():
         rows = _rows(t1, "from_tuned", "nn", t1["reading"])
-        best = max(rows, key=lambda r: _median(_pis(r, "mse")))
+        K0 = t1["tuned_gains"]["gains"]
+
+        def active(r, K0=K0):
+            return [V.moved(K0, p["final_gains"]) if p["finite"] else True for p in r["per_seed"]]
+
+        best = max(rows, key=lambda r: (any(active(r)), _median(_pis(r, "mse"))))
         out.append(dict(
             finding=f"Against the strongest baseline on the {plat}: adaptation started from "
             "the tuned fixed gains, against them held fixed",
-            verdict=_change(_pis(best, "mse"), "improves on them", "worsens them"),
-            conditions=f"{plat}, {label('nn', t1['reading'])}, the best of η × "
-            + ", ".join(f"{r['eta_scale']:g}" for r in rows) + f" (× {best['eta_scale']:g})",
-            effect="; ".join(f"{w}: {_effect(_pis(best, k))}" for k, w in PARTS.items()),
+            verdict=V.verdict(_pis(best, "mse"), active(best)),
+            conditions=f"{_on(t1, plat)}, {label('nn', t1['reading'])}, the best of η × "
+            + ", ".join(f"{r['eta_scale']:g}" for r in rows) + f" where the gains move (× "
+            f"{best['eta_scale']:g})",
+            effect="; ".join(f"{w}: {_eff(best, k)}" for k, w in PARTS.items()),
             n=f"{n_seeds} network seeds", command=cmd[plat],
         ))  # fmt: skip
     for plat, t1 in tables.items():
         nom = {r["eta_scale"]: r for r in _rows(t1, "eta_study", "nominal")}
         ex = {r["eta_scale"]: r for r in _rows(t1, "eta_study", "exact")}
         cells = [
-            f"η × {s:g}: nominal {_effect(_pis(nom[s], 'mse'))}, "
-            f"exact {_effect(_pis(ex[s], 'mse'))}"
-            for s in nom
+            f"η × {s:g}: nominal {_eff(nom[s], 'mse')}, exact {_eff(ex[s], 'mse')}" for s in nom
         ]
-        gaps = [
-            abs(_pis(nom[s], "mse")[0] - _pis(ex[s], "mse")[0])
-            for s in nom
-            if None not in (_pis(nom[s], "mse")[0], _pis(ex[s], "mse")[0])
-        ]
+        bn, be = (max(d.values(), key=lambda r: _median(_pis(r, "mse"))) for d in (nom, ex))
+        pn, pe = _median(_pis(bn, "mse")), _median(_pis(be, "mse"))
+        at = f"nominal {pn:.1f} % at η × {bn['eta_scale']:g}, exact {pe:.1f} % at η × " + (
+            f"{be['eta_scale']:g}"
+        )
         out.append(dict(
             finding=f"A realistic Jacobian on the {plat}: the nominal model "
-            f"({t1['nominal_error']:+.0%} in mass and inertia) against the exact one (an oracle)",
-            verdict=f"within {max(gaps):.1f} points of the oracle" if gaps else "both diverge",
-            conditions=f"{plat}, whole run, every η scale where both stay finite",
+            f"({t1['nominal_error']:+.0%} in mass and inertia) against the exact one (an "
+            "oracle), each at the η of its best PI (a larger J acts as a larger η)",
+            verdict=f"{at}: {pn - pe:+.1f} points" if np.isfinite(pn) and np.isfinite(pe)
+            else "a source diverges at every η",
+            conditions=f"{_on(t1, plat)}, whole run; under torque limits: the transfer study",
             effect="; ".join(cells), n="one run each (no seed)", command=cmd[plat],
         ))  # fmt: skip
     return out
@@ -203,13 +224,32 @@ def run(
     cfgs = {plat: load(shipped.path(f), list(p["sets"])) for plat, f in PLATFORMS.items()}
     sets = "".join(f" --set {s}" for s in p["sets"])
     cmd = {plat: f"wmrjax table1 configs/{PLATFORMS[plat]}{sets}" for plat in cfgs}
-    total = sum(T.pieces(c) for c in cfgs.values())
+    n_cond = {plat: len(p["conditions"] or TR.conditions(c)) for plat, c in cfgs.items()}
+    total = sum(T.pieces(c) + TR.pieces(c, n_cond[plat]) for plat, c in cfgs.items())
+    plant = _plant_available()
+    if plant:
+        c = cfgs[next(k for k, f in PLATFORMS.items() if f == PLANT[1])]
+        names = [x.name for x in TR.conditions(c, PLANT[2])]
+        n = len([x for x in names if p["conditions"] is None or x in p["conditions"]])
+        total += TR.pieces(c, n, p["scales"], p["seeds"], PLANT[2])
     with Bar("report", quiet, total=total) as bar:
         tables = {}
         for plat, cfg in cfgs.items():
             t1 = T.table1(cfg, bar=bar, scales=p["scales"], seeds=p["seeds"])
             t1.pop("logs")
             tables[plat] = dict(t1, reading=cfg.network.inputs)
+            jax.clear_caches()  # as `transfer.evaluate` does: bounded memory maps
+        transfer = {
+            plat: TR.transfer(cfg, p["scales"], p["seeds"], p["conditions"], bar=bar,
+                              gains=tables[plat]["tuned_gains"]["gains"])
+            for plat, cfg in cfgs.items()
+        }  # fmt: skip
+        if plant:
+            model = tables[next(k for k, f in PLATFORMS.items() if f == PLANT[1])]
+            transfer[PLANT[0]] = TR.transfer(
+                cfgs[next(k for k, f in PLATFORMS.items() if f == PLANT[1])], p["scales"],
+                p["seeds"], p["conditions"], bar=bar, gains=model["tuned_gains"]["gains"],
+                plant=PLANT[2])  # fmt: skip
     study = Study(p["sets"])
     with Bar("claims", quiet, total=study.pieces(*C.STAGES)) as study.bar:
         claimed = C.check(study)
@@ -217,7 +257,14 @@ def run(
     f, g = findings(tables, cmd, n), _strongest(tables, cmd, n)
     # the five main findings on the stand-in (the Table 1 platform), the rest on the Pioneer
     main = [f[0], f[2], f[4], g[0], g[2]]
+    for plat, res in transfer.items():
+        name = PLATFORMS.get(plat, PLANT[1])
+        res["tuned_gains"] = next(t for k, t in tables.items() if PLATFORMS[k] == name)[
+            "tuned_gains"]  # fmt: skip
+        res["command"] = f"wmrjax transfer configs/{name}" + (f" --plant {PLANT[2]}" if
+            plat == PLANT[0] else "") + (" --quick" if quick else "")  # fmt: skip
     data = dict(
+        transfer=transfer,
         main=main,
         more=[r for r in f + g if r not in main],
         claims=_claims(claimed),
@@ -227,6 +274,10 @@ def run(
     text = markdown(data)
     io.write_json(Path(workdir) / "findings.json", data)
     io.write_text(Path(workdir) / "FINDINGS.md", text)
+    for plat, res in transfer.items():
+        io.write_figure(Path(workdir) / FIGURES[plat], TR.heatmap(res))
+    for plat, t1 in tables.items():
+        io.write_figure(Path(workdir) / ETA_FIGURES[plat], T1MD.pi_eta(t1, plat))
     if readme is not None:
         io.write_text(Path(readme), with_findings(Path(readme).read_text(encoding="utf-8"), data))
     return dict(data, markdown=text, workdir=Path(workdir))
@@ -259,6 +310,9 @@ def main_table(data: dict) -> str:
     """The five main findings as the README shows them: finding, verdict, effect; a --quick
     run's block says so first, as FINDINGS.md does."""
     lines = [QUICK_NOTE.strip(), ""] if data["quick"] else []
+    for plat, res in data.get("transfer", {}).items():
+        lines += [f"- **When things change, on the {plat}:** {res['answer']}"]
+    lines += [""] if data.get("transfer") else []
     lines += ["| finding | verdict | effect, median (range) over seeds |", "|---|---|---|"]
     for r in data["main"]:
         cells = [r[k].replace("|", "\\|") for k in ("finding", "verdict", "effect")]
@@ -275,11 +329,13 @@ def markdown(data: dict) -> str:
         "platform, the learning rate η (the paper's 0.9 × scale), the Jacobian source (exact is "
         "an oracle), the network's reading (docs/MODEL.md §The network) and the part of the "
         f"run (whole, the transient t < T_tr = {data['transient']:g} s, or the steady rest). "
-        "Effects are PI (Eq. 67) against the fixed-gain run, as median (min … max) over the "
-        "network seeds. The simulated platforms stand in for the paper's robot, whose "
+        "Effects are PI (Eq. 67) against the fixed-gain run (the paper's gains) and, where "
+        "said, against the fixed gains tuned on the same run (in-sample), as median (min … max) "
+        "over the network seeds. The simulated platforms stand in for the paper's robot, whose "
         "parameters, sample time and trajectory are not given: they can reproduce the "
         "direction and size of its results, not the digits.",
         "",
+        *_transfer(data),
         "## Main findings",
         "",
         main_table(data).rstrip("\n"),
@@ -287,6 +343,8 @@ def markdown(data: dict) -> str:
         "Their conditions, n and commands:",
         "",
         *_table(data["main"]),
+        "",
+        *(f"![PI against η on the {plat}]({f})" for plat, f in ETA_FIGURES.items()),
         "",
         "## More findings",
         "",
@@ -297,6 +355,37 @@ def markdown(data: dict) -> str:
         *(line for i, r in enumerate(data["claims"]) for line in _claim(i, r)),
     ]
     return "\n".join(lines).rstrip("\n") + "\n"
+
+
+def _plant_available() -> bool:
+    """Whether the outside plant of `PLANT` can be had (its optional extra installed)."""
+    from ..plant import load as load_plant
+
+    try:
+        load_plant(PLANT[2])
+    except ConfigError:
+        return False
+    return True
+
+
+def _transfer(data: dict) -> list[str]:
+    """The headline: the transfer study's answer, table and heat map on each platform."""
+    lines = ["## Does adaptation beat the best fixed gains when things change?", ""]
+    for plat, res in data.get("transfer", {}).items():
+        K = ", ".join(f"{k:.4g}" for k in res["tuned_gains"]["gains"])
+        lines += [
+            f"### {plat}", "",
+            f"The fixed gains K = ({K}) are tuned on the Table 1 protocol (on the model, for an "
+            "outside plant), then moved unchanged "
+            f"to each condition ({TR.torque_note(res)}). Each cell: the adaptive law started "
+            "from K against K held fixed, PI(MSE) median (range) over the network's seeds, for "
+            "each source at its best η among those where its gains move. "
+            f"`{res['command']}`; the values per η and seed: findings.json, transfer.", "",
+            f"**{res['answer']}**", "",
+            *TR.summary_table(res), "",
+            f"![PI against the tuned fixed gains on the {plat}]({FIGURES[plat]})", "",
+        ]  # fmt: skip
+    return lines
 
 
 def report(res: dict) -> str:

@@ -29,9 +29,10 @@ from .. import config as C
 from .. import jacobians
 from ..config import shipped
 from ..progress import Bar
-from ..rollout import sweep_over
+from .baseline import grid_mse, tuned_gains
 from .paper import PAPER_GAINS
 from .run import simulate, simulate_seeds
+from .verdicts import CHAOS_STEP
 
 CONFIGS = shipped.folder()
 LINEAR = ("reference.kind=linear", "reference.speed=0.3", "reference.heading=0.0")
@@ -116,10 +117,12 @@ def stage(pieces: int, *reads: str):
     return wrap
 
 
-@eqx.filter_jit
-def grid_mse(pb, K):
-    """The MSE of pb at each row of K (M, 3) as its initial gains, in one sweep."""
-    return sweep_over(pb, lambda p: p.gains.K0, K, log=False).metrics.mse
+def nudged(pb):
+    """pb with its initial y moved by `verdicts.CHAOS_STEP` relative (absolute where it is 0):
+    a run whose PI then moves by more than `verdicts.CHAOS_POINTS` is chaotic."""
+    y = pb.q0[1]
+    dy = jnp.where(y != 0, jnp.abs(y), jnp.ones_like(y)) * CHAOS_STEP
+    return eqx.tree_at(lambda p: p.q0, pb, pb.q0.at[1].add(dy))
 
 
 class Study:
@@ -271,6 +274,17 @@ class Study:
     def acting(self, cfg: C.Config) -> str:
         """The override that scales cfg's η by `ACTS`."""
         return "adaptation.eta=[" + ", ".join(f"{e * ACTS!r}" for e in cfg.adaptation.eta) + "]"
+
+    @stage(len(PLATFORMS), "table1_platforms")
+    def table1_tuned(self) -> dict:
+        """Each platform's fixed gains tuned on its own Table 1 run (`baseline.tuned_gains`,
+        in-sample), run held fixed: {label: dict(gains, fixed=run)}."""
+        out = {}
+        for label, name in PLATFORMS.items():
+            K = tuned_gains(self.table1_platforms[label]["config"])["gains"]
+            out[label] = dict(gains=K, fixed=self._run(self.cfg(name, "adaptation.enabled=false",
+                                                                _gains(K))))  # fmt: skip
+        return out
 
     @stage(len(PLATFORMS) * (1 + len(SOURCES)), "table1_platforms")
     def table1_acting(self) -> dict:

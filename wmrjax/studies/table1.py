@@ -4,7 +4,7 @@
 gains), computes MSE, SMC_u, SMC_ω (Eq. 64–66) and their PI (Eq. 67), and sets the paper's values
 beside them.  It adds a learning-rate study: the same adaptive run with η scaled by decades, for
 the config's Jacobian source and for the exact one, because the paper's η = 0.9 is tied to its
-units and its Jacobian, neither of which the paper gives.
+units and its Jacobian, neither of which the paper gives.  Its page is `table1_md.markdown`.
 
 The paper's numbers come from an experiment on the ERA-MOBI robot whose parameters, sample time
 and trajectory formula are unknown, so a simulation can reproduce the direction and size of the
@@ -14,7 +14,6 @@ results, not the digits.
 from __future__ import annotations
 
 import dataclasses
-import itertools
 from pathlib import Path
 
 import equinox as eqx
@@ -22,36 +21,18 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import io, rollout
-from ..config import LAWS, SOURCES, Config, to_problem, variants
-from ..direct_model import READINGS as J_READINGS
-from ..jacobians import label
+from ..config import SOURCES, Config, to_problem, variants
 from ..metrics import PI
 from ..progress import Bar
+from .baseline import TUNING, held_fixed, tuned_gains
 from .paper import PAPER_TABLE1
 from .run import on_plant, simulate
-from .study import SEEDS, grid_mse
+from .study import SEEDS, nudged
+from .table1_md import CAVEAT, INDEX_NAMES, READINGS, markdown
 from .tune import pieces as tune_pieces
-from .tune import tune
+from .verdicts import chaos
 
-INDEX_NAMES = {
-    "mse": "MSE [m²]",
-    "mse_transient": "MSE, t < T_tr",
-    "mse_steady": "MSE, t ≥ T_tr",
-    "smc_u": "SMC_u",
-    "smc_w": "SMC_ω",
-}  # the paper reports the whole run's; its transient and steady parts split it at T_tr
-CAVEAT = (
-    "The paper's values come from the ERA-MOBI robot, whose parameters, sample time and "
-    "trajectory formula are not given: this simulation can reproduce the direction and size "
-    "of the results, not the digits."
-)
 ETA_SCALES = (1.0, 10.0, 100.0, 1000.0, 10000.0)
-TUNE_STEPS = 30
-TUNING = dict(  # the [tune] section of that tuning: the gains on this run's MSE alone
-    params=("controller.gains",), steps=TUNE_STEPS, learning_rate=0.05, weight_smc_u=0.0,
-    weight_smc_w=0.0, weight_smoothness=0.0, train_references=(), held_out_references=(),
-    initial_poses=(),
-)  # fmt: skip
 
 
 def fixed_variant(cfg: Config) -> Config:
@@ -99,12 +80,11 @@ def plant_runs(runs: list) -> list:
 def eta_study(
     cfg: Config, scales=ETA_SCALES, seeds=SEEDS, bar: Bar | None = None, runs=None, plant=None
 ) -> list[dict]:
-    """The adaptive run with η × scale, for the config's source; for the network, under both
-    readings of Sec. 3.2 (`READINGS`); the nominal model's (what a model-based user attains);
-    and the exact one (an oracle).  A source that learns (the network) runs every seed of
-    `seeds`; its row holds seed 0's numbers and `per_seed`; the model-based sources have no
-    seed (no network, and no noise here).  `runs`: (source, reading, config) triples instead.
-    On an outside `plant` the members run one after another, the oracle left out."""
+    """The adaptive run with η × scale for each of `runs`, (source, reading, config) triples
+    (default `study_sources`: the network under both readings of Sec. 3.2, nominal, and exact,
+    an oracle).  The network runs every seed of `seeds` (its row: seed 0's numbers and
+    `per_seed`); a model-based source has none.  Each member also runs nudged (`study.nudged`:
+    `mse_nudged`); on an outside `plant` one after another, not nudged, the oracle left out."""
     rows, bar = [], bar or Bar()
     runs = study_sources(cfg) if runs is None else runs
     if plant:
@@ -117,10 +97,10 @@ def eta_study(
         if plant:
             met, K = _on_plant(variant, S, E, plant, bar)
         else:
-            out = _eta_sweep(
-                pb, jnp.asarray(S.ravel(), pb.Ts.dtype), jnp.asarray(E.ravel(), pb.seed.dtype)
-            )
+            args = (jnp.asarray(S.ravel(), pb.Ts.dtype), jnp.asarray(E.ravel(), pb.seed.dtype))
+            out, again = _eta_sweep(pb, *args), _eta_sweep(nudged(pb), *args)  # chaos test
             met = {k: np.asarray(v).reshape(S.shape) for k, v in out.metrics._asdict().items()}
+            met["mse_nudged"] = np.asarray(again.metrics.mse).reshape(S.shape)
             K = np.asarray(out.final.K).reshape(*S.shape, -1)
             bar.step()
         for i, s in enumerate(scales):
@@ -130,6 +110,7 @@ def eta_study(
                     **{name: float(met[name][i, j]) for name in INDEX_NAMES},
                     finite=bool(met["finite"][i, j]) and bool(np.isfinite(met["mse"][i, j])),
                     final_gains=K[i, j].tolist(),
+                    mse_nudged=float(met["mse_nudged"][i, j]) if "mse_nudged" in met else None,
                 )
                 for j, seed in enumerate(ks)
             ]
@@ -140,14 +121,8 @@ def eta_study(
     return rows
 
 
-def _members(runs: list, scales, seeds) -> int:
+def _members(runs: list, scales, seeds) -> int:  # the members of `eta_study` over `runs`
     return sum(len(scales) * (len(seeds) if r[0] == "nn" else 1) for r in runs)
-
-
-READINGS = {
-    **J_READINGS,
-    "command": f"{J_READINGS['command']}, the paper's literal Sec. 3.2",
-}  # [network] inputs: what the network maps the command to (docs/MODEL.md §The network)
 
 
 def study_sources(cfg: Config) -> list[tuple]:
@@ -189,41 +164,6 @@ def pieces(cfg: Config, study: bool = True, plant=None) -> int:
         return n + _members(plant_runs(study_sources(cfg)), ETA_SCALES, SEEDS) + _members(
             own, ETA_SCALES, SEEDS)  # fmt: skip
     return n + len(study_sources(cfg)) + len(own_sources(cfg))
-
-
-def source_label(row: dict) -> str:
-    """A study row's source as tables print it (`jacobians.label`)."""
-    return label(row["source"], row.get("reading"))
-
-
-def tuned_gains(cfg: Config, bar: Bar | None = None) -> dict:
-    """The best fixed gains for this very run (the Table 1 sinusoid on this platform): the best
-    MSE of the law's grid (`laws.AbstractLaw.tune_grid`), then `TUNE_STEPS` Adam steps of
-    `wmrjax tune` (log space) from there.
-    Tuned on the run it is judged on: the strongest fixed baseline, an oracle for this protocol."""
-    fixed = fixed_variant(cfg)
-    pb = to_problem(fixed)
-    axes = LAWS[cfg.controller.law].tune_grid(cfg.controller.gains)
-    grid = np.array(list(itertools.product(*axes.values())))
-    bar = bar or Bar()
-    bar.expect(1)
-    mse = np.asarray(grid_mse(pb, jnp.asarray(grid, pb.gains.K0.dtype)))
-    bar.step()
-    mse = np.where(np.isfinite(mse), mse, np.inf)
-    best = grid[int(np.argmin(mse))]
-    start = dataclasses.replace(
-        fixed, controller=dataclasses.replace(fixed.controller, gains=tuple(map(float, best)))
-    )
-    start = dataclasses.replace(start, tune=dataclasses.replace(start.tune, **TUNING))
-    t = tune(start, bar=bar)
-    K = tuple(float(k) for k in t["tuned"]["controller.gains"])
-    if t["status"] != "ok" or t["history"][-1]["mse"] > float(mse.min()):
-        K = tuple(float(k) for k in best)  # the gradient steps did not improve on the grid
-    edge = [n for n, v, b in zip(axes, axes.values(), best) if b in (v[0], v[-1])]
-    return dict(
-        grid=list(axes), grid_size=len(grid), grid_best=best.tolist(),
-        grid_mse=float(mse.min()), on_edge=edge, steps=TUNE_STEPS, gains=list(K),
-    )  # fmt: skip
 
 
 def table1(
@@ -278,6 +218,7 @@ def table1(
         nominal_error=cfg.adaptation.nominal_error,
         seeds=list(seeds),
         plant=plant or "simulated",
+        torque=torque(cfg),
         logs=dict(fixed=fixed["log"], adaptive=adaptive["log"], tuned=tuned["log"]),
     )
     if study:
@@ -290,15 +231,28 @@ def table1(
         result["from_tuned"] = eta_study(
             start, scales, seeds, bar=bar, runs=own_sources(start), plant=plant
         )
+        if plant is None:  # each adaptive run's final gains, held fixed from t = 0
+            held_fixed(fixed_variant(cfg), result["eta_study"])
         for study_rows, base in (("eta_study", "fixed"), ("from_tuned", "tuned_fixed")):
             for r in result[study_rows]:
                 for p in (r, *r["per_seed"]):
                     p["PI"] = {k: _pi(rows[k][base], p[k]) if p["finite"] else None for k in rows}
+                    p.update(chaos(rows["mse"][base], p))
+                    p["PI_tuned"] = {k: _pi(rows[k]["tuned_fixed"], p[k]) if p["finite"]
+                                     else None for k in rows}  # fmt: skip
     return result
 
 
-def _runner(plant: str | None):
-    """`simulate`, or `on_plant` on the outside plant `plant`."""
+def torque(cfg: Config) -> str:
+    """The platform's wheel torque limit as a verdict's conditions name it."""
+    if cfg.platform.kind == "velocity_input":
+        a = cfg.platform.wheel_accel
+        return "unlimited wheel torque" if all(np.isinf(a)) else f"wheel accelerations ≤ {a}"
+    t = cfg.robot.torque_limit
+    return f"wheel torque ≤ {t:g} N m" if np.isfinite(t) else "unlimited wheel torque"
+
+
+def _runner(plant: str | None):  # `simulate`, or `on_plant` on the outside plant `plant`
     return simulate if plant is None else (lambda c: on_plant(c, plant))
 
 
@@ -307,214 +261,6 @@ def _pi(fixed, adaptive):
     if fixed is None or adaptive is None or not np.isfinite(adaptive):
         return None
     return PI(fixed, adaptive)
-
-
-def _num(x, fmt: str) -> str:
-    return "—" if x is None else format(x, fmt)
-
-
-def markdown(res: dict) -> str:
-    """table1.md: the paper's table beside the simulation's, the tuned-gains table, any
-    divergence, the caveat, and the η studies."""
-    lines = [*_paper_table(res), *_tuned_table(res), *_diverged(res), "", f"_{CAVEAT}_"]
-    return "\n".join(lines + _studies(res)) + "\n"
-
-
-def _on(res: dict) -> str:
-    plant = res.get("plant", "simulated")
-    return "" if plant == "simulated" else f", every run on the plant {plant}"
-
-
-def _model_based(res: dict) -> str:
-    off = f"off by [adaptation] nominal_error ({res['nominal_error']:+.0%})"
-    if res.get("plant", "simulated") == "simulated":
-        return f"nominal differentiates a model whose mass and inertia (θ1, θ2) are {off}, " + (
-            "exact the true robot (an oracle)"
-        )
-    return f"nominal differentiates the config's platform with its mass and inertia {off}; " + (
-        "exact, an oracle that needs the true model, is left out on an outside plant"
-    )
-
-
-def _word(res: dict) -> str:
-    return "sim" if res.get("plant", "simulated") == "simulated" else "plant"
-
-
-def _cell(at: dict, run: str, x) -> str:
-    return "diverged" if at.get(run) is not None else _num(x, ".6g")
-
-
-def _paper_table(res: dict) -> list[str]:
-    src, at = res["jacobian"], res["diverged_at"]
-    lines = [
-        f"Table 1 reproduction ({res['config']}{_on(res)}; the adaptive law's Jacobian: "
-        f"{label(src, res['reading'])}, "
-        f"η = {res['eta']}; transient part t < T_tr = {res['transient']:g} s, steady part "
-        "the rest)",
-        "",
-        "| index | paper fixed | paper NN-adaptive | paper PI | {0} fixed | {0} adaptive "
-        "| {0} PI |".format(_word(res)),
-        "|---|---|---|---|---|---|---|",
-    ]
-    for k, r in res["rows"].items():
-        undefined = any(v is not None for v in at.values()) or r["PI"] is None
-        pi = "—" if undefined else f"{r['PI']:.2f} %"
-        paper_pi = "—" if r["paper_PI"] is None else f"{r['paper_PI']:.2f} %"
-        lines.append(
-            f"| {INDEX_NAMES[k]} | {_num(r['paper_fixed'], 'g')} | "
-            f"{_num(r['paper_adaptive'], 'g')} | {paper_pi} | {_cell(at, 'fixed', r['fixed'])} | "
-            f"{_cell(at, 'adaptive', r['adaptive'])} | {pi} |"
-        )
-    g = ", ".join(f"{x:.4g}" for x in res["adaptive_final_gains"])
-    return lines + [
-        "",
-        f"Fixed gains {tuple(res['fixed_gains'])}; adaptive gains at the end: ({g}).",
-    ]
-
-
-def _tuned_table(res: dict) -> list[str]:
-    tg, at = res["tuned_gains"], res["diverged_at"]
-    K = ", ".join(f"{x:.4g}" for x in tg["gains"])
-    lines = [
-        "",
-        f"Against the best fixed gains for this run, K = ({K}): the best MSE of a "
-        f"{tg['grid_size']}-point grid, ("
-        + ", ".join(f"{x:g}" for x in tg["grid_best"])
-        + ")"
-        + (f", on the grid's edge in {', '.join(tg['on_edge'])}" if tg["on_edge"] else "")
-        + f", then {tg['steps']} steps of `wmrjax tune` "
-        + (
-            "(tuned on the run it is judged on: the strongest fixed baseline)"
-            if res.get("plant", "simulated") == "simulated"
-            else f"(tuned on the config's platform, the model, then run on the plant "
-            f"{res['plant']}: the best a user attains offline, no oracle)"
-        ),
-        "",
-        "| index | {0} fixed, paper K | {0} fixed, tuned K | {0} adaptive | PI vs paper K "
-        "| PI vs tuned K |".format(_word(res)),
-        "|---|---|---|---|---|---|",
-    ]
-
-    def pi(r, key, runs):
-        undefined = any(at.get(x) is not None for x in runs) or r[key] is None
-        return "—" if undefined else f"{r[key]:.2f} %"
-
-    for k, r in res["rows"].items():
-        lines.append(
-            f"| {INDEX_NAMES[k]} | {_cell(at, 'fixed', r['fixed'])} | "
-            f"{_cell(at, 'tuned', r['tuned_fixed'])} | {_cell(at, 'adaptive', r['adaptive'])} | "
-            f"{pi(r, 'PI', ('fixed', 'adaptive'))} | {pi(r, 'PI_tuned', ('tuned', 'adaptive'))} |"
-        )
-    return lines
-
-
-def _diverged(res: dict) -> list[str]:
-    at = res["diverged_at"]
-    lines = [""] if any(t is not None for t in at.values()) else []
-    for run, t in at.items():
-        if t is not None:
-            lines.append(
-                f"**The {dict(fixed='fixed-gain', adaptive='adaptive', tuned='tuned')[run]} run "
-                "diverged at "
-                f"t = {t:g} s** (its state went non-finite): "
-                "its indices and every PI against it are undefined."
-            )
-    return lines
-
-
-def _studies(res: dict) -> list[str]:
-    lines = []
-    if "eta_study" in res:
-        lines += [
-            "",
-            "Learning-rate study: the adaptive run with η × scale (PI against the fixed-gain "
-            "run above). The network learns either pose increments or, as the paper's Sec. 3.2 "
-            "reads literally, the absolute pose from the command ([network] inputs); it runs "
-            f"network seeds {res['seeds'][0]}–{res['seeds'][-1]}: each cell is the median "
-            "(min … max) over the seeds that stayed finite, with how many diverged, and the "
-            "final gains are the first seed's; "
-            f"the model-based sources have no seed here: {_model_based(res)}.",
-            "",
-            *_eta_table(res["eta_study"]),
-        ]
-        lines += ["", _readings_verdict(res["eta_study"])]
-    if "from_tuned" in res:
-        lines += [
-            "",
-            "Adaptation started from the tuned gains above, with η × scale, against those gains "
-            "held fixed (the one change: adaptation on):",
-            "",
-            *_eta_table(res["from_tuned"]),
-        ]
-    return lines
-
-
-def _eta_table(rows: list) -> list[str]:
-    lines = [
-        "| source | η scale | MSE | PI MSE | PI MSE t < T_tr | PI MSE t ≥ T_tr | PI SMC_u "
-        "| PI SMC_ω | final gains |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
-    for r in rows:
-        per = r.get("per_seed", [r])
-        ok = [q for q in per if q["finite"]]
-        if not ok:
-            every = " (every seed)" if len(per) > 1 else ""
-            lines.append(f"| {source_label(r)} | {r['eta_scale']:g} | diverged{every} |||||||")
-            continue
-        g = ", ".join(f"{x:.3g}" for x in r["final_gains"]) if r["finite"] else "diverged"
-        mse = np.median([q["mse"] for q in ok])
-        cells = " | ".join(
-            _over_seeds(per, k) for k in ("mse", "mse_transient", "mse_steady", "smc_u", "smc_w")
-        )
-        lines.append(f"| {source_label(r)} | {r['eta_scale']:g} | {mse:.4g} | {cells} | ({g}) |")
-    return lines
-
-
-def readings_agree(
-    per_reading: list, what: str = "the network's reading", both: str = "both readings"
-) -> str:
-    """Whether PIs under two network readings agree: every seed of both of one sign, and the
-    medians within a factor of two; else the result depends on the reading.  `per_reading`:
-    one list of per-seed PIs (None where a seed diverged) per reading; `what` and `both` name
-    them otherwise (a sweep's variants)."""
-    flat = [x for v in per_reading for x in v]
-    if any(x is None or not np.isfinite(x) for x in flat):
-        return f"depends on {what} (a seed diverged)"
-    meds = [float(np.median(v)) for v in per_reading]
-    same = all(x > 0 for x in flat) or all(x < 0 for x in flat)
-    if same and max(abs(m) for m in meds) <= 2 * min(abs(m) for m in meds):
-        return f"{both} agree (one sign, medians within a factor of two)"
-    return f"depends on {what}"
-
-
-def _readings_verdict(rows: list) -> str:
-    """At the paper's η (scale 1): the network's PI(MSE) under each reading (median over the
-    seeds) and `readings_agree`'s verdict."""
-    at = {r["reading"]: r for r in rows if r.get("reading") and r["eta_scale"] == 1.0}
-    if len(at) < 2:
-        return ""
-    pis = {k: [p["PI"]["mse"] if p["finite"] else None for p in r["per_seed"]]
-           for k, r in at.items()}  # fmt: skip
-    said = "; ".join(
-        f"{READINGS[k]}: " + ("a seed diverged" if None in v else f"{float(np.median(v)):.1f} %")
-        for k, v in pis.items()
-    )
-    verdict = readings_agree(list(pis.values()))
-    return f"At the paper's η, PI(MSE) with the network (median over seeds) is {said}: {verdict}."
-
-
-def _over_seeds(per: list, k: str) -> str:
-    """PI(k) as 'median % (lo … hi; d of n diverged)' over the seeds that stayed finite, or the
-    one seed's 'x %'."""
-    v = np.asarray([p["PI"][k] for p in per if p["finite"]], float)
-    if np.isnan(v).any():  # a part without samples
-        return "—"
-    if len(per) == 1:
-        return f"{v[0]:.1f} %"
-    d = len(per) - len(v)
-    tail = f"; {d} of {len(per)} diverged" if d else ""
-    return f"{np.median(v):.1f} % ({v.min():.1f} … {v.max():.1f}{tail})"
 
 
 def run(cfg: Config, workdir: Path, study: bool = True, quiet: bool = True, plant=None) -> dict:

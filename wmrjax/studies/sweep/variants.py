@@ -3,7 +3,7 @@
 Each variant is a sweep of its own (its base changed by its `set`, a static key such as
 `network.inputs` too) in DIR/<variant>/, claimed, chunked and resumed as any sweep; every
 folder is checked before the first one runs.  DIR/comparison.md holds one PI table with each
-setting's variants in adjacent rows, and whether they agree (`table1.readings_agree`: one sign
+setting's variants in adjacent rows, and whether they agree (`verdicts.readings_agree`: one sign
 in every seed, medians within a factor of two); variants that differ only in the network's
 reading are said to agree or to depend on the network's reading.
 """
@@ -63,8 +63,8 @@ def differing(sw: Sweep) -> list[str]:
 
 
 def agreement(sw: Sweep):
-    """`table1.readings_agree`, naming what the variants differ in."""
-    from ..table1 import readings_agree
+    """`verdicts.readings_agree`, naming what the variants differ in."""
+    from ..verdicts import readings_agree
 
     if differing(sw) == ["network.inputs"]:
         return readings_agree

@@ -1,0 +1,130 @@
+"""The words a study puts on a set of per-seed PIs (Eq. 67): one rule each, in one place.
+
+- `inactive at this η`: every seed's gains end within `MOVED` (1 %) of where they started;
+- `worsens (a seed diverged)`: a seed went non-finite where the fixed gains did not;
+- `adaptation helps`: every seed's PI > 0 and the median ≥ `POINTS` (1 point);
+- `worsens`: every seed's PI < 0 and the median ≤ −`POINTS`;
+- `no clear change`: anything else (the median within a point, or the seeds disagree).
+
+Where adaptation helps but its final gains, held fixed from t = 0, do as well (their MSE at
+most the worst seed's adaptive MSE × (1 + `EQUIVALENT`)), it only found a better fixed gain:
+`equivalent` says so.  Two network readings agree or not by `readings_agree`; a claim of the
+paper holds, does not hold or depends by `claim`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+POINTS = 1.0  # [PI points]: the smallest median effect a verdict calls a change
+CHAOS_STEP = 1e-12  # relative nudge of the initial pose (or of one protocol value)
+CHAOS_POINTS = 5.0  # PI points a nudge may move a run that is not chaotic
+MOVED = 0.01  # relative change of a gain below which adaptation did not act
+EQUIVALENT = 0.01  # relative MSE margin within which fixed final gains "do as well"
+HELPS, WORSENS, NO_CHANGE = "adaptation helps", "worsens", "no clear change"
+INACTIVE, DIVERGED = "inactive at this η", "worsens (a seed diverged)"
+CHAOTIC = "chaotic (a 1e-12 nudge moves most seeds' PI by more than 5 points)"
+
+
+def moved(K0, K_final) -> bool:
+    """Whether any gain ended more than `MOVED` (relative) from where it started."""
+    K0, K = np.asarray(K0, float), np.asarray(K_final, float)
+    return bool(np.any(np.abs(K - K0) > MOVED * np.abs(K0)))
+
+
+def chaos(fixed_mse: float, p: dict) -> dict:
+    """A seed's chaos test: `chaos`, how many PI points its nudged twin (`p["mse_nudged"]`,
+    `study.nudged`) moves PI (against `fixed_mse`), and `chaotic`, more than `CHAOS_POINTS`
+    (a finite run whose twin diverges is chaotic); None and False where it was not run."""
+    a, b = p.get("mse"), p.get("mse_nudged")
+    if b is None or not p.get("finite", True) or not fixed_mse:
+        return dict(chaos=None, chaotic=False)
+    if not np.isfinite(b):
+        return dict(chaos=None, chaotic=True)
+    shift = abs(100.0 * (b - a) / fixed_mse)  # |PI(f, b) − PI(f, a)|, PI of Eq. 67
+    return dict(chaos=float(shift), chaotic=bool(shift > CHAOS_POINTS))
+
+
+def verdict(pis: list, active: list | None = None, chaotic: list | None = None) -> str:
+    """The word for per-seed PIs (None: that seed diverged); `active`: per seed, whether its
+    gains moved (`moved`), None where not known; `chaotic`: per seed, whether it is (`chaos`):
+    those are left out, and where they are more than half the seeds, the word is `CHAOTIC`."""
+    if chaotic is not None and any(chaotic):
+        keep = [i for i, c in enumerate(chaotic) if not c]
+        if 2 * len(keep) < len(chaotic):
+            return CHAOTIC
+        pis = [pis[i] for i in keep]
+        active = None if active is None else [active[i] for i in keep]
+    if active is not None and not any(active):
+        return INACTIVE
+    if any(x is None or not np.isfinite(x) for x in pis):
+        return DIVERGED
+    med = float(np.median(pis))
+    if min(pis) > 0 and med >= POINTS:
+        return HELPS
+    if max(pis) < 0 and med <= -POINTS:
+        return WORSENS
+    return NO_CHANGE
+
+
+def equivalent(adaptive_mse: list, fixed_final_mse: list) -> bool:
+    """Whether the final gains held fixed do as well as adaptation: the median of their MSEs
+    at most the worst adaptive seed's × (1 + `EQUIVALENT`)."""
+    return bool(np.median(fixed_final_mse) <= max(adaptive_mse) * (1 + EQUIVALENT))
+
+
+def effect(pis: list, chaotic: list | None = None) -> str:
+    """'median % (min … max; d of n diverged; c chaotic, left out)' over the seeds, or one
+    run's 'x %'."""
+    c = sum(chaotic) if chaotic else 0
+    note = f"; {c} of {len(pis)} chaotic, left out" if c else ""
+    if c:
+        pis = [x for x, ch in zip(pis, chaotic) if not ch]
+    ok = [x for x in pis if x is not None and np.isfinite(x)]
+    if not ok:
+        return "diverged" + note if pis else "chaotic (every seed)"
+    d = len(pis) - len(ok)
+    tail = (f"; {d} of {len(pis)} diverged" if d else "") + note
+    if len(pis) == 1:
+        return f"{ok[0]:.1f} %{tail}"
+    return f"{np.median(ok):.1f} % ({min(ok):.1f} … {max(ok):.1f}{tail})"
+
+
+def rank(pis: list) -> float:
+    """The median PI where every seed stayed finite, else −inf (to pick the best η)."""
+    ok = [x for x in pis if x is not None and np.isfinite(x)]
+    return float(np.median(ok)) if ok and len(ok) == len(pis) else -np.inf
+
+
+def readings_agree(
+    per_reading: list, what: str = "the network's reading", both: str = "both readings"
+) -> str:
+    """Whether PIs under two network readings agree, by the sign and size of their effects:
+    each reading's `verdict` (helps, worsens, no clear change) is the same; else the result
+    depends on the reading.  `per_reading`: one list of per-seed PIs (None where a seed
+    diverged) per reading; `what` and `both` name them otherwise (a sweep's variants)."""
+    if any(x is None or not np.isfinite(x) for v in per_reading for x in v):
+        return f"depends on {what} (a seed diverged)"
+    words = [verdict(list(v)) for v in per_reading]
+    if len(set(words)) == 1:
+        return f"{both} agree ({words[0]})"
+    return f"depends on {what} ({' / '.join(words)})"
+
+
+def claim(ok: dict, readings: tuple) -> dict:
+    """{condition: [bool per seed]} -> holds (in every seed and condition), does not hold (in
+    none) or depends (holds in k of n), with the count per condition.  Where the claim holds
+    under one of the network's `readings` (the conditions naming it) and not under the other,
+    it is "depends on the network's reading", with each reading's verdict in `by_reading`."""
+    flat = [bool(x) for v in ok.values() for x in v]
+    k, n = sum(flat), len(flat)
+    word = "holds" if k == n else "does not hold" if k == 0 else "depends"
+    per = {c: f"{sum(bool(x) for x in v)} of {len(v)}" for c, v in ok.items()}
+    out = dict(verdict=word, k=k, n=n, per_condition=per, holds=word == "holds")
+    parts = [{c: v for c, v in ok.items() if r in c} for r in readings]
+    if all(parts):
+        words = [claim(p, ())["verdict"] for p in parts]
+        if words.count("holds") == 1:
+            out.update(verdict="depends on the network's reading",
+                       by_reading=dict(zip(readings, words)))  # fmt: skip
+    return out
