@@ -100,6 +100,9 @@ def test_the_findings_open_with_the_transfer_study_and_show_its_figures():
         assert f"**{res['answer']}**" in page
         assert (ROOT / "docs" / report.FIGURES[plat]).is_file()
         assert f"]({report.FIGURES[plat]})" in page
+    for figures in (report.ETA_FIGURES, report.GAIN_FIGURES):  # PI against η, K(t)
+        for name in figures.values():
+            assert (ROOT / "docs" / name).is_file() and f"]({name})" in page
 
 
 def test_report_refuses_a_readme_without_its_block_before_running(tmp_path, capsys):

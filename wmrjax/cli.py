@@ -345,7 +345,8 @@ COMMANDS = {
         lambda a: dict(quick=a.quick, quiet=a.quiet, readme=a.readme),
         files=("FINDINGS.md", "findings.json", "transfer_table1.png",
                "transfer_table1_pioneer3dx.png", "pi_eta_table1.png",
-               "pi_eta_table1_pioneer3dx.png", "transfer_mujoco.png"),  # fmt: skip
+               "pi_eta_table1_pioneer3dx.png", "transfer_mujoco.png", "gains_table1.png",
+               "gains_table1_pioneer3dx.png"),  # fmt: skip
     ),
     "animate": Command(
         "render a run folder as a GIF (or MP4): the robot to scale, its errors and gains",

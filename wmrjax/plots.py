@@ -408,3 +408,20 @@ def identify_figure(t: np.ndarray, measured: np.ndarray, simulated: np.ndarray):
     ax[1].set_xlabel("t [s]")
     fig.tight_layout()
     return fig
+
+
+def gains_over_time(runs: dict, title: str = ""):
+    """K(t) of each run of `runs` ({label: log}), one panel per gain."""
+    first = next(iter(runs.values()))
+    n = np.asarray(first["K"]).shape[1]
+    fig, ax = subplots(1, n, figsize=(5 * n, 3.6))
+    for i, (lab, log) in enumerate(runs.items()):
+        K = np.asarray(log["K"])
+        for j, name in enumerate(gain_names(n)):
+            ax[j].plot(log["t"], K[:, j], color=f"C{i}", lw=1.2, label=lab)
+            ax[j].set(xlabel="t [s]", ylabel=name, yscale="log")
+            ax[j].grid(alpha=0.3)
+    ax[0].legend(fontsize=7)
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    return fig

@@ -12,12 +12,13 @@ JSON (`markdown`), so the committed page can be checked against its data.
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import jax
 import numpy as np
 
-from .. import io
+from .. import io, plots
 from ..config import ConfigError, load, shipped
 from ..jacobians import label
 from ..progress import Bar
@@ -27,6 +28,7 @@ from . import table1_md as T1MD
 from . import transfer as TR
 from . import verdicts as V
 from .paper import PAPER_TABLE1
+from .run import simulate
 from .study import SEEDS, Study
 
 PLATFORMS = {"PD stand-in": "table1.toml", "Pioneer 3-DX": "table1_pioneer3dx.toml"}
@@ -38,6 +40,7 @@ PLANT = ("MuJoCo Pioneer-like robot", "table1_pioneer3dx.toml", "mujoco")
 FIGURES = {plat: f"transfer_{f.removesuffix('.toml')}.png" for plat, f in PLATFORMS.items()}
 FIGURES[PLANT[0]] = f"transfer_{PLANT[2]}.png"
 ETA_FIGURES = {plat: f"pi_eta_{f.removesuffix('.toml')}.png" for plat, f in PLATFORMS.items()}
+GAIN_FIGURES = {plat: f"gains_{f.removesuffix('.toml')}.png" for plat, f in PLATFORMS.items()}
 PARTS = {"mse": "whole run", "mse_transient": "t < T_tr", "mse_steady": "t ≥ T_tr"}
 
 
@@ -107,8 +110,7 @@ def findings(tables: dict, cmd: dict, n_seeds: int) -> list[dict]:
             effect=eff, n=seeds, command=cmd[plat],
         ))  # fmt: skip
     for plat, t1 in tables.items():
-        rows = _rows(t1, "eta_study", "nn", t1["reading"])
-        best = max(rows, key=lambda r: _median(_pis(r, "mse")))
+        rows, best = _rows(t1, "eta_study", "nn", t1["reading"]), _best_eta(t1)
         out.append(dict(
             finding=f"Where adaptation acts, on the {plat}: the η scale of the largest median "
             "PI(MSE), and the part of the run it comes from",
@@ -131,18 +133,52 @@ def findings(tables: dict, cmd: dict, n_seeds: int) -> list[dict]:
     return out
 
 
+def _from_tuned(t1: dict) -> tuple:
+    """The network's rows started from the tuned gains, the one of the largest median PI among
+    those where the gains move, and `active(row)`: per seed, whether its gains moved."""
+    rows, K0 = _rows(t1, "from_tuned", "nn", t1["reading"]), t1["tuned_gains"]["gains"]
+
+    def active(r):
+        return [V.moved(K0, p["final_gains"]) if p["finite"] else True for p in r["per_seed"]]
+
+    return rows, max(rows, key=lambda r: (any(active(r)), _median(_pis(r, "mse")))), active
+
+
+def _best_eta(t1: dict) -> dict:
+    """The network's η-study row of the largest median PI(MSE) (the finding "where adaptation
+    acts")."""
+    return max(_rows(t1, "eta_study", "nn", t1["reading"]), key=lambda r: _median(_pis(r, "mse")))
+
+
+def gain_runs(cfg, t1: dict) -> dict:
+    """{label: log} of the network's seed-0 run at each η a main finding names: the paper's,
+    the best, and from the tuned gains at the best there (`_from_tuned`), for K(t)."""
+
+    def at(c, s, K=None):
+        c = dataclasses.replace(
+            c,
+            adaptation=dataclasses.replace(
+                c.adaptation, eta=tuple(e * s for e in c.adaptation.eta)
+            ),
+        )
+        if K is not None:
+            c = dataclasses.replace(c, controller=dataclasses.replace(c.controller, gains=K))
+        return simulate(c)["log"]
+
+    b, (_, bt, _) = _best_eta(t1)["eta_scale"], _from_tuned(t1)
+    K = tuple(t1["tuned_gains"]["gains"])
+    s = bt["eta_scale"]
+    return {"from the paper's gains, η × 1": at(cfg, 1.0),
+            f"from the paper's gains, η × {b:g}": at(cfg, b),
+            f"from the tuned gains, η × {s:g}": at(cfg, s, K)}  # fmt: skip
+
+
 def _strongest(tables: dict, cmd: dict, n_seeds: int) -> list[dict]:
     """Adaptation from the tuned fixed gains against those gains, and the nominal source
     against the oracle, on each platform."""
     out = []
     for plat, t1 in tables.items():
-        rows = _rows(t1, "from_tuned", "nn", t1["reading"])
-        K0 = t1["tuned_gains"]["gains"]
-
-        def active(r, K0=K0):
-            return [V.moved(K0, p["final_gains"]) if p["finite"] else True for p in r["per_seed"]]
-
-        best = max(rows, key=lambda r: (any(active(r)), _median(_pis(r, "mse"))))
+        rows, best, active = _from_tuned(t1)
         out.append(dict(
             finding=f"Against the strongest baseline on the {plat}: adaptation started from "
             "the tuned fixed gains, against them held fixed",
@@ -278,6 +314,9 @@ def run(
         io.write_figure(Path(workdir) / FIGURES[plat], TR.heatmap(res))
     for plat, t1 in tables.items():
         io.write_figure(Path(workdir) / ETA_FIGURES[plat], T1MD.pi_eta(t1, plat))
+        title = f"{plat}, {label('nn', t1['reading'])}, seed 0"
+        fig = plots.gains_over_time(gain_runs(cfgs[plat], t1), title)
+        io.write_figure(Path(workdir) / GAIN_FIGURES[plat], fig)
     if readme is not None:
         io.write_text(Path(readme), with_findings(Path(readme).read_text(encoding="utf-8"), data))
     return dict(data, markdown=text, workdir=Path(workdir))
@@ -345,6 +384,10 @@ def markdown(data: dict) -> str:
         *_table(data["main"]),
         "",
         *(f"![PI against η on the {plat}]({f})" for plat, f in ETA_FIGURES.items()),
+        "",
+        "K(t) at the η the findings name (the network, seed 0):",
+        "",
+        *(f"![K(t) on the {plat}]({f})" for plat, f in GAIN_FIGURES.items()),
         "",
         "## More findings",
         "",
