@@ -96,7 +96,10 @@ def test_the_findings_open_with_the_transfer_study_and_show_its_figures():
     page = report.markdown(data)
     first = next(line for line in page.splitlines() if line.startswith("## "))
     assert first == "## Does adaptation beat the best fixed gains when things change?"
+    from wmrjax.studies import transfer
+
     for plat, res in data["transfer"].items():
+        assert res["answer"] == transfer.answer(res)  # the line is its data's, as written now
         assert f"**{res['answer']}**" in page
         assert (ROOT / "docs" / report.FIGURES[plat]).is_file()
         assert f"]({report.FIGURES[plat]})" in page

@@ -36,7 +36,7 @@ QUICK = dict(sets=("sim.duration=26.0", "network.warmup=1000"), scales=(1.0, 100
              conditions=TR.QUICK["conditions"])  # fmt: skip
 FULL = dict(sets=(), scales=T.ETA_SCALES, seeds=SEEDS, conditions=None)
 # the outside plant the transfer study also runs on where its extra is installed (`plant.load`)
-PLANT = ("MuJoCo Pioneer-like robot", "table1_pioneer3dx.toml", "mujoco")
+PLANT = ("MuJoCo Pioneer-like robot", "Pioneer 3-DX", "mujoco")  # (label, its model's, name)
 FIGURES = {plat: f"transfer_{f.removesuffix('.toml')}.png" for plat, f in PLATFORMS.items()}
 FIGURES[PLANT[0]] = f"transfer_{PLANT[2]}.png"
 ETA_FIGURES = {plat: f"pi_eta_{f.removesuffix('.toml')}.png" for plat, f in PLATFORMS.items()}
@@ -182,7 +182,8 @@ def _strongest(tables: dict, cmd: dict, n_seeds: int) -> list[dict]:
         out.append(dict(
             finding=f"Against the strongest baseline on the {plat}: adaptation started from "
             "the tuned fixed gains, against them held fixed",
-            verdict=V.verdict(_pis(best, "mse"), active(best)),
+            verdict=V.verdict([p["PI"]["mse"] if p["finite"] else None for p in best["per_seed"]],
+                              active(best), [bool(p.get("chaotic")) for p in best["per_seed"]]),
             conditions=f"{_on(t1, plat)}, {label('nn', t1['reading'])}, the best of η × "
             + ", ".join(f"{r['eta_scale']:g}" for r in rows) + f" where the gains move (× "
             f"{best['eta_scale']:g})",
@@ -264,7 +265,7 @@ def run(
     total = sum(T.pieces(c) + TR.pieces(c, n_cond[plat]) for plat, c in cfgs.items())
     plant = _plant_available()
     if plant:
-        c = cfgs[next(k for k, f in PLATFORMS.items() if f == PLANT[1])]
+        c = cfgs[PLANT[1]]
         names = [x.name for x in TR.conditions(c, PLANT[2])]
         n = len([x for x in names if p["conditions"] is None or x in p["conditions"]])
         total += TR.pieces(c, n, p["scales"], p["seeds"], PLANT[2])
@@ -281,11 +282,9 @@ def run(
             for plat, cfg in cfgs.items()
         }  # fmt: skip
         if plant:
-            model = tables[next(k for k, f in PLATFORMS.items() if f == PLANT[1])]
             transfer[PLANT[0]] = TR.transfer(
-                cfgs[next(k for k, f in PLATFORMS.items() if f == PLANT[1])], p["scales"],
-                p["seeds"], p["conditions"], bar=bar, gains=model["tuned_gains"]["gains"],
-                plant=PLANT[2])  # fmt: skip
+                cfgs[PLANT[1]], p["scales"], p["seeds"], p["conditions"], bar=bar,
+                gains=tables[PLANT[1]]["tuned_gains"]["gains"], plant=PLANT[2])  # fmt: skip
     study = Study(p["sets"])
     with Bar("claims", quiet, total=study.pieces(*C.STAGES)) as study.bar:
         claimed = C.check(study)
@@ -294,10 +293,9 @@ def run(
     # the five main findings on the stand-in (the Table 1 platform), the rest on the Pioneer
     main = [f[0], f[2], f[4], g[0], g[2]]
     for plat, res in transfer.items():
-        name = PLATFORMS.get(plat, PLANT[1])
-        res["tuned_gains"] = next(t for k, t in tables.items() if PLATFORMS[k] == name)[
-            "tuned_gains"]  # fmt: skip
-        res["command"] = f"wmrjax transfer configs/{name}" + (f" --plant {PLANT[2]}" if
+        model = plat if plat in PLATFORMS else PLANT[1]  # the plant's: its model's tuning
+        res["tuned_gains"] = tables[model]["tuned_gains"]
+        res["command"] = f"wmrjax transfer configs/{PLATFORMS[model]}" + (f" --plant {PLANT[2]}" if
             plat == PLANT[0] else "") + (" --quick" if quick else "")  # fmt: skip
     data = dict(
         transfer=transfer,

@@ -89,7 +89,7 @@ def eta_study(
     runs = study_sources(cfg) if runs is None else runs
     if plant:
         runs = plant_runs(runs)
-    bar.expect(_members(runs, scales, seeds) if plant else len(runs))
+    bar.expect(members(runs, scales, seeds) if plant else len(runs))
     for source, reading, variant in runs:
         pb = to_problem(variant)
         ks = seeds if source == "nn" else (int(pb.seed),)
@@ -121,7 +121,7 @@ def eta_study(
     return rows
 
 
-def _members(runs: list, scales, seeds) -> int:  # the members of `eta_study` over `runs`
+def members(runs: list, scales, seeds) -> int:  # the members of `eta_study` over `runs`
     return sum(len(scales) * (len(seeds) if r[0] == "nn" else 1) for r in runs)
 
 
@@ -161,7 +161,7 @@ def pieces(cfg: Config, study: bool = True, plant=None) -> int:
         return n
     if plant:
         own = plant_runs(own_sources(cfg))
-        return n + _members(plant_runs(study_sources(cfg)), ETA_SCALES, SEEDS) + _members(
+        return n + members(plant_runs(study_sources(cfg)), ETA_SCALES, SEEDS) + members(
             own, ETA_SCALES, SEEDS)  # fmt: skip
     return n + len(study_sources(cfg)) + len(own_sources(cfg))
 
@@ -180,7 +180,7 @@ def table1(
     (the model a user has), then run on the plant."""
     bar = bar or Bar()
     bar.expect(3)  # the fixed, adaptive and tuned runs (the grid, tuning and η study add theirs)
-    sim = _runner(plant)
+    sim = runner(plant)
     fixed = sim(fixed_variant(cfg))
     bar.step()
     adaptive = sim(cfg)
@@ -252,7 +252,7 @@ def torque(cfg: Config) -> str:
     return f"wheel torque ≤ {t:g} N m" if np.isfinite(t) else "unlimited wheel torque"
 
 
-def _runner(plant: str | None):  # `simulate`, or `on_plant` on the outside plant `plant`
+def runner(plant: str | None):  # `simulate`, or `on_plant` on the outside plant `plant`
     return simulate if plant is None else (lambda c: on_plant(c, plant))
 
 

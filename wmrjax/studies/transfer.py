@@ -123,7 +123,7 @@ def evaluate(cfg: Config, K: tuple, scales, seeds, bar: Bar, plant=None) -> dict
     """One condition: the gains K held fixed, and adaptive from K for every source and η (on
     an outside `plant`: the oracle left out, and the final gains not rerun held fixed)."""
     fixed_cfg = _sub(T.fixed_variant(cfg), "controller", gains=tuple(K))
-    fixed = T._runner(plant)(fixed_cfg)
+    fixed = T.runner(plant)(fixed_cfg)
     bar.step()
     mse_f = fixed["metrics"]["mse"]
     start = _sub(cfg, "controller", gains=tuple(K))
@@ -166,7 +166,7 @@ def _held_on_plant(rows: list, fixed_cfg: Config, plant: str) -> None:
         calm = [p for p in r["per_seed"] if not p["chaotic"]]
         for p in calm:
             c = _sub(fixed_cfg, "controller", gains=tuple(p["final_gains"]))
-            p["fixed_final_mse"] = T._runner(plant)(c)["metrics"]["mse"]
+            p["fixed_final_mse"] = T.runner(plant)(c)["metrics"]["mse"]
         r["equivalent"] = V.equivalent([p["mse"] for p in calm],
                                        [p["fixed_final_mse"] for p in calm])  # fmt: skip
 
@@ -198,7 +198,8 @@ def answer(res: dict) -> str:
             if r["source"] == "exact" or r["verdict"] != V.HELPS:
                 continue
             to = fixed_like if r["equivalent"] else wins
-            to.setdefault(c["name"], []).append(f"{lab} at η × {r['eta_scale']:g}")
+            one = ", one run" if len(r["per_seed"]) == 1 else ""  # a model-based source
+            to.setdefault(c["name"], []).append(f"{lab} at η × {r['eta_scale']:g}{one}")
 
     def said(d):
         return "; ".join(f"{name} ({' and '.join(v)})" for name, v in d.items())
@@ -243,7 +244,7 @@ def pieces(cfg: Config, n_conditions: int, scales=SCALES, seeds=SEEDS, plant=Non
     source (each member, on an outside plant)."""
     tune = T.pieces(cfg, study=False) - 3
     runs = T.plant_runs(_runs(cfg)) if plant else _runs(cfg)
-    per = T._members(runs, scales, seeds) if plant else len(runs)
+    per = T.members(runs, scales, seeds) if plant else len(runs)
     return tune + n_conditions * (1 + per)
 
 

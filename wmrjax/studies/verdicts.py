@@ -5,6 +5,8 @@
 - `adaptation helps`: every seed's PI > 0 and the median ≥ `POINTS` (1 point);
 - `worsens`: every seed's PI < 0 and the median ≤ −`POINTS`;
 - `no clear change`: anything else (the median within a point, or the seeds disagree).
+- `chaotic`: most seeds' PI moves by more than 5 points under a 1e-12 nudge (`chaos`); fewer
+  chaotic seeds are left out of the word.
 
 Where adaptation helps but its final gains, held fixed from t = 0, do as well (their MSE at
 most the worst seed's adaptive MSE × (1 + `EQUIVALENT`)), it only found a better fixed gain:
