@@ -13,7 +13,7 @@ import scipy.signal
 from helpers import period_jit, problem, run_log
 from scipy.integrate import solve_ivp
 
-from wmrjax import direct_model, metrics, robot
+from wmrjax import direct_model, jacobians, metrics, robot
 from wmrjax.controllers import T_e, pd_torque
 from wmrjax.dynamic_nn import tune as tune_weights
 from wmrjax.laws import Kanayama
@@ -240,6 +240,35 @@ def test_pd_torque_by_hand():
     np.testing.assert_allclose(got, np.clip(tau, -2.0, 2.0), rtol=1e-14)
 
 
+def test_the_per_wheel_loop_is_the_body_loop_where_its_gains_are_equal():
+    """Eq. 29's diag(K_Pr, K_Pl) on the wheel rates, K_Pr = K_Pl = k, is the (u, ω) loop with
+    K_P = (2k/R², 2kL²/R²) (and K_D alike): the same run, the same analytic Jacobian."""
+    R, L, k, kd = 0.0746, 0.165, 0.4, 0.0006
+    body = [f"velocity_loop.kp=[{2 * k / R**2!r}, {2 * k * L**2 / R**2!r}]",
+            f"velocity_loop.kd=[{2 * kd / R**2!r}, {2 * kd * L**2 / R**2!r}]"]  # fmt: skip
+    wheel = ["velocity_loop.coordinates=wheel", f"velocity_loop.kp=[{k}, {k}]",
+             f"velocity_loop.kd=[{kd}, {kd}]"]  # fmt: skip
+    sets = ("sim.duration=10", "robot.torque_limit=3.0")
+    a, b = (run_log(problem("sinusoid", *sets, *x)).log for x in (body, wheel))
+    np.testing.assert_allclose(b["s"], a["s"], rtol=1e-9, atol=1e-12)
+    pa, pb = (problem("sinusoid", *x).platform for x in (body, wheel))
+    A = jnp.arange(6.0).reshape(3, 2)
+    np.testing.assert_allclose(pb.first_order(A, 0.05), pa.first_order(A, 0.05), rtol=1e-12)
+    # unequal wheel gains: a straight command turns the robot toward the weaker wheel's side
+    e = jnp.asarray([0.1, 0.0])
+    loop = eqx.tree_at(lambda lp: lp.kp, pb.loop, jnp.asarray([2 * k, k]))
+    tau = pd_torque(e, e, jnp.asarray(0.01), loop, pb.robot)
+    assert float(tau[0]) == pytest.approx(2 * float(tau[1]))
+    # and its (u, ω) gain, which Eq. 52's first-order J uses, is ∂τ̄/∂e_c of the loop (K_D = 0)
+    loop = eqx.tree_at(lambda lp: lp.kd, loop, jnp.zeros(2))
+    tau_bar = lambda ec: robot.B_bar(pb.robot) @ pd_torque(ec, e, jnp.asarray(0.01), loop, pb.robot)  # noqa: E731
+    K = jax.jacfwd(tau_bar)(e)
+    uneven = eqx.tree_at(lambda p: p.loop, pb, loop)
+    M = np.asarray(robot.M_bar_diag(pb.robot))
+    np.testing.assert_allclose(uneven.first_order(A, 0.05), A @ ((0.05 / M)[:, None] * K),
+                               rtol=1e-12)  # fmt: skip
+
+
 def test_the_first_period_has_no_derivative_kick():
     """e_c(−1) = v_c(0) − v(0), so the first substep's torque is the P term alone."""
     pb = problem("linear", "sim.duration=1", "sim.initial_velocity=[0.1, 0.2]")
@@ -295,6 +324,49 @@ def test_network_features_and_adam_by_hand():
         for k in p:
             assert uo[k].shape == p[k].shape
             np.testing.assert_allclose(uo[k], ur[k], rtol=2e-14)
+
+
+def test_the_centre_of_mass_is_tracked_where_asked():
+    """`tracked_point = "centre_of_mass"`: e_p and e_tr are of C = A + a (cos θ, sin θ) (Eq. 13),
+    the exact J is of C's pose, and with a = 0 the run is the axle's, bit for bit."""
+    sets = ("sim.duration=5", "network.warmup=200", "adaptation.jacobian=exact")
+    pb = problem("table1", *sets, "controller.tracked_point=centre_of_mass")
+    log = run_log(pb, (jacobians.Analytic(),)).log
+    s, q_r, a = np.asarray(log["s"]), np.asarray(log["q_r"]), float(pb.platform.robot.a)
+    assert a == 0.05
+    p = s[:, :2] + a * np.stack([np.cos(s[:, 2]), np.sin(s[:, 2])], 1)
+    np.testing.assert_allclose(log["p"], p, rtol=1e-14)
+    np.testing.assert_allclose(log["e_tr"], np.hypot(*(p - q_r[:, :2]).T), rtol=1e-12)
+    np.testing.assert_allclose(metrics.e_tr(log), log["e_tr"], rtol=1e-12)
+    # the analytic J at C: Eq. 13's S_C in place of S_A, one period's first-order response
+    th = s[3, 2]
+    Sc = np.array([[np.cos(th), -a * np.sin(th)], [np.sin(th), a * np.cos(th)], [0, 1]])
+    kp, M = np.asarray(pb.platform.loop.kp), np.asarray(robot.M_bar_diag(pb.platform.robot))
+    np.testing.assert_allclose(log["J_analytic"][3], 0.05 * Sc * (0.05 / M * kp), rtol=1e-12)
+    # the network learns C's pose change in the robot frame, per second
+    s0, s1, Ts = jnp.asarray(s[3]), jnp.asarray(s[4]), jnp.asarray(0.05)
+    dC = np.asarray(pb.tracked(s1[:3]) - pb.tracked(s0[:3]))
+    c, sn = np.cos(s[3, 2]), np.sin(s[3, 2])
+    np.testing.assert_allclose(direct_model.target("increment", s0, s1, Ts, pb.tracked),
+                               np.array([[c, sn, 0], [-sn, c, 0], [0, 0, 1]]) @ dC / 0.05,
+                               rtol=1e-12)  # fmt: skip
+    axle, zero = (run_log(problem("table1", *sets, *x)).log["s"] for x in (
+        ["robot.com_offset=0.0"],
+        ["robot.com_offset=0.0", "controller.tracked_point=centre_of_mass"]))  # fmt: skip
+    np.testing.assert_array_equal(zero, axle)
+
+
+def test_a_tanh_output_is_eq53s_bounded_output():
+    """`[network] output = "tanh"`: q̂ = tanh(W₂ tanh(W₁ x + b₁) + b₂), the linear one's tanh."""
+    key, x = jax.random.key(3), jnp.asarray([40.0, -30.0, 20.0, 10.0])
+    lin = direct_model.init(key, "increment", 16, jnp.float64)
+    bounded = direct_model.init(key, "increment", 16, jnp.float64, "tanh")
+    np.testing.assert_allclose(
+        direct_model.forward(bounded, x), np.tanh(direct_model.forward(lin, x)), rtol=1e-14
+    )
+    log = run_log(problem("table1", "sim.duration=5", "network.warmup=200",
+                          "network.output=tanh")).log  # fmt: skip
+    assert np.all(np.isfinite(np.asarray(log["s"])))
 
 
 def test_the_square_runs_counter_clockwise():

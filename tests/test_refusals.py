@@ -296,6 +296,11 @@ def test_a_disturbance_window_is_accepted_exactly_when_start_le_end(start, end):
         # a number float32 cannot hold would run as inf
         (["run", LINEAR, "--set", "sim.dtype=float32", "--set", "robot.mass=1e300"], "float32"),
         (["run", LINEAR, "--set", "sim.initial_pose=[" + "1," * 10**6 + "1]"], "characters)"),
+        # a tanh output is bounded: the literal reading's absolute pose is not
+        (
+            ["run", LINEAR, "--set", "network.output=tanh", "--set", "network.inputs=command"],
+            "[network] output: expected 'linear'",
+        ),
     ],
 )
 def test_mislabelled_or_garbled_input_is_refused(argv, expect, tmp_path, monkeypatch, capsys):

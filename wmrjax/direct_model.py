@@ -2,10 +2,11 @@
 §The network).
 
 One hidden layer of N tanh units and a linear output (the targets are scaled rather than the
-output bounded).  Two readings: `increment` (default), inputs (u_c, ω_c, u, ω) and output the
-pose change over one period in the robot frame divided by T_s, its input Jacobian scaled by T_s
-and rotated into the world frame by the measured heading; `command` (the paper's literal one),
-inputs (u_c, ω_c) and output the absolute pose at k+1, its input Jacobian used as J (Eq. 56).
+output bounded; `output = "tanh"` bounds it as Eq. 53 does, under the increment reading).
+Two readings: `increment` (default), inputs (u_c, ω_c, u, ω) and output the pose change over
+one period in the robot frame divided by T_s, its input Jacobian scaled by T_s and rotated
+into the world frame by the measured heading; `command` (the paper's literal one), inputs
+(u_c, ω_c) and output the absolute pose at k+1, its input Jacobian used as J (Eq. 56).
 
 The Jacobian is by forward-mode autodiff (Eq. 59–62 for this network).  Training is one optax
 step per control period on the latest sample.  `forward` computes `eqx.nn.MLP`'s structure so
@@ -33,18 +34,23 @@ from .members import matmul, matvec, per_member, stack, transpose
 INPUTS = {"increment": 4, "command": 2}
 
 
-def init(key: Array, inputs: str, hidden: int, dtype) -> eqx.nn.MLP:
-    return eqx.nn.MLP(INPUTS[inputs], 3, hidden, depth=1, activation=jnp.tanh, key=key, dtype=dtype)
+def init(key: Array, inputs: str, hidden: int, dtype, output: str = "linear") -> eqx.nn.MLP:
+    """The network: `output` "linear" (the project's reading) or "tanh" (Eq. 53's)."""
+    out = dict(final_activation=jnp.tanh) if output == "tanh" else {}
+    return eqx.nn.MLP(INPUTS[inputs], 3, hidden, depth=1, activation=jnp.tanh, key=key,
+                      dtype=dtype, **out)  # fmt: skip
 
 
-def init_params(key: Array, inputs: str, hidden: int, dtype) -> eqx.nn.MLP:
+def init_params(key: Array, inputs: str, hidden: int, dtype, output: str = "linear"):
     """The network's array leaves drawn from `key`, or from each member's key, members last."""
-    return per_member(lambda k: eqx.filter(init(k, inputs, hidden, dtype), eqx.is_array), key)
+    return per_member(
+        lambda k: eqx.filter(init(k, inputs, hidden, dtype, output), eqx.is_array), key
+    )
 
 
 def forward(model: eqx.nn.MLP, x: Array) -> Array:
-    """q̂ = W₂ tanh(W₁ x + b₁) + b₂ (Eq. 53–55 with a linear output), `model(x)` written for
-    one member's arrays or members-last ones (`members`)."""
+    """q̂ = W₂ tanh(W₁ x + b₁) + b₂ (Eq. 53–55 with a linear output; tanh of it with
+    `output = "tanh"`), `model(x)` written for one member's arrays or members-last ones."""
     hidden, out = model.layers
     h = model.activation(matvec(hidden.weight, x) + hidden.bias)
     return model.final_activation(matvec(out.weight, h) + out.bias)
@@ -54,10 +60,13 @@ def features(inputs: str, v_c: Array, s: Array) -> Array:
     return members.concatenate([v_c, s[3:]]) if inputs == "increment" else v_c
 
 
-def target(inputs: str, s: Array, s_next: Array, Ts: Array) -> Array:
+def target(inputs: str, s: Array, s_next: Array, Ts: Array, pose=None) -> Array:
+    """What the network learns of the period s → s_next: the tracked pose's (`pose` of the axle
+    pose, where given) change in the robot frame / T_s, or its pose at k+1."""
+    q, q1 = (s[:3], s_next[:3]) if pose is None else (pose(s[:3]), pose(s_next[:3]))
     if inputs == "increment":
-        return matvec(T_e(s[2]), s_next[:3] - s[:3]) / Ts
-    return s_next[:3]
+        return matvec(T_e(s[2]), q1 - q) / Ts
+    return q1
 
 
 def jacobian(model: eqx.nn.MLP, inputs: str, v_c: Array, s: Array, Ts: Array) -> Array:
@@ -158,6 +167,7 @@ class Network(AbstractJacobian):
     inputs: str = eqx.field(static=True, default="increment")
     optimizer: str = eqx.field(static=True, default="adam")  # or "sgd"
     hidden: int = eqx.field(static=True, default=16)
+    output: str = eqx.field(static=True, default="linear")  # or "tanh" (Eq. 53)
     warmup: int = eqx.field(static=True, default=0)  # excitation periods before tracking
     hold: int = eqx.field(static=True, default=1)  # periods each excitation command is held
 
@@ -170,11 +180,13 @@ class Network(AbstractJacobian):
 
     def static(self, dtype):
         """The network's non-array part (activation, sizes), built without computing."""
-        shape = eqx.filter_eval_shape(init, jax.random.key(0), self.inputs, self.hidden, dtype)
+        shape = eqx.filter_eval_shape(
+            init, jax.random.key(0), self.inputs, self.hidden, dtype, self.output
+        )
         return eqx.partition(shape, lambda x: isinstance(x, jax.ShapeDtypeStruct))[1]
 
     def init(self, pb, key):
-        params = init_params(key, self.inputs, self.hidden, pb.s0.dtype)
+        params = init_params(key, self.inputs, self.hidden, pb.s0.dtype, self.output)
         # drawn once where the members share the seed (a member axis of 1), but each member
         # trains its own copy: a gradient of a shared leaf would sum over the members
         params = jax.tree.map(lambda x: members.spread(x, pb.members), params)
@@ -183,21 +195,22 @@ class Network(AbstractJacobian):
             data = excitation_samples(pb, self, members.fold_in(key, 1), self.warmup)
 
             def body(st, d):
-                return self.learn(st, d["v_c"], d["s"], d["s_next"], pb.Ts)[0], None
+                return self.learn(st, d["v_c"], d["s"], d["s_next"], pb.Ts, pb.tracked)[0], None
 
             state, _ = lax.scan(body, state, data)
         return state
 
-    def learn(self, state: NetState, v_c, s, s1, Ts):
-        """(next state, trained model): one online step on the observed period (s, v_c) → s1."""
+    def learn(self, state: NetState, v_c, s, s1, Ts, pose=None):
+        """(next state, trained model): one online step on the observed period (s, v_c) → s1,
+        of the tracked pose `pose` gives (the axle's without it)."""
         model = eqx.combine(state.params, self.static(s.dtype))
         x = features(self.inputs, v_c, s)
-        y = target(self.inputs, s, s1, Ts)
+        y = target(self.inputs, s, s1, Ts, pose)
         model, opt_state = train_step(model, state.opt_state, x, y, self.opt())
         return NetState(eqx.filter(model, eqx.is_array), opt_state), model
 
     def observe(self, pb, state, obs, J_forward):
-        state, model = self.learn(state, obs.v_c, obs.s_meas, obs.s1, obs.Ts)
+        state, model = self.learn(state, obs.v_c, obs.s_meas, obs.s1, obs.Ts, pb.tracked)
         return jacobian(model, self.inputs, obs.v_c, obs.s_meas, obs.Ts), state
 
 

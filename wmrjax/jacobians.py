@@ -27,7 +27,7 @@ from jaxtyping import Float
 
 from . import members
 from .platform import AbstractPlatform
-from .robot import S_A
+from .robot import S_A, S_C
 from .variants import Registry
 
 
@@ -104,7 +104,7 @@ class AbstractModelBased(AbstractJacobian):
         def pose_next(vc):
             # the model has no disturbance: its clock is unused unless it knows of a change
             t0 = obs.t if known else jnp.zeros_like(obs.Ts)
-            return model.period(memory, s, vc, t0, obs.Ts, pb.n, pb.integrator)[0][:3]
+            return pb.tracked(model.period(memory, s, vc, t0, obs.Ts, pb.n, pb.integrator)[0][:3])
 
         acted = model.ramp(memory[0], obs.v_c, obs.Ts)  # the setpoint it models the robot at
         return members.jacfwd(pose_next, obs.v_c), acted
@@ -136,7 +136,8 @@ class Analytic(AbstractJacobian):
         return platform_type.defines("first_order")
 
     def observe(self, pb, state, obs, J_forward):
-        return analytic(pb.platform, obs.s[2], obs.Ts), state
+        robot = pb.platform.robot if pb.point == "centre_of_mass" else None
+        return analytic(pb.platform, obs.s[2], obs.Ts, robot), state
 
 
 SOURCES = Registry(AbstractJacobian)  # [adaptation] jacobian -> its final class
@@ -149,15 +150,16 @@ def label(name: str, reading: str | None = None) -> str:
     return SOURCES[name].describe(reading)
 
 
-def linearise(sources, period_fn, v_c):
+def linearise(sources, period_fn, v_c, pose=None):
     """((s_next, platform state, τ), J_forward): the period under v_c, in forward mode with the
-    Jacobian of the next pose when a source asks for it (J_forward is None otherwise)."""
+    Jacobian of the next pose (its tracked pose, `pose`, where given) when a source asks for it
+    (J_forward is None otherwise)."""
     if not any(src.forward for src in sources):
         return period_fn(v_c), None
 
     def pose_next(vc):
         out = period_fn(vc)
-        return out[0][:3], out
+        return (out[0][:3] if pose is None else pose(out[0][:3])), out
 
     J, out = members.jacfwd(pose_next, v_c, has_aux=True)
     return out, J
@@ -172,6 +174,8 @@ def exact(platform, s, state, v_c, t0, Ts, n: int, integrator: str, noise=None):
     return J, out
 
 
-def analytic(platform, theta: Array, Ts: Array) -> Array:
-    """Eq. 52 over one period, J ≈ (T_s S_A(θ)) diag(T_s ∂v̇/∂v_c) (`first_order`)."""
-    return platform.first_order(Ts * S_A(theta), Ts)
+def analytic(platform, theta: Array, Ts: Array, robot=None) -> Array:
+    """Eq. 52 over one period, J ≈ (T_s S_A(θ)) diag(T_s ∂v̇/∂v_c) (`first_order`); with a
+    `robot`, at its centre of mass C: S_C(θ) (`robot.S_C`)."""
+    A = S_A(theta) if robot is None else S_C(theta, robot)
+    return platform.first_order(Ts * A, Ts)

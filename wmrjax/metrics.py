@@ -17,7 +17,9 @@ import numpy as np
 
 
 def e_tr(log: dict) -> np.ndarray:
-    s, q_r = np.asarray(log["s"]), np.asarray(log["q_r"])
+    """|p − p_r| per sample, p the tracked point: the log's `p` where the centre of mass is
+    tracked, else the axle midpoint (x, y) of `s`."""
+    s, q_r = np.asarray(log["p"] if "p" in log else log["s"]), np.asarray(log["q_r"])
     return np.hypot(s[:, 0] - q_r[:, 0], s[:, 1] - q_r[:, 1])
 
 

@@ -26,9 +26,9 @@ import jax.numpy as jnp
 from jax import Array, lax
 from jaxtyping import Float
 
-from .controllers import VelocityLoop, pd_torque
+from .controllers import VelocityLoop, body_gain, pd_torque
 from .integrators import INTEGRATORS
-from .members import per_member, stack
+from .members import matmul, per_member, stack
 from .robot import M_bar_diag, Robot, dynamics_cs
 from .trig import cos_sin
 
@@ -212,8 +212,11 @@ class PDLoop(AbstractPlatform):
         )
 
     def first_order(self, A, Ts):
-        """diag(T_s/m, T_s/(I_c + m a²)) K_P (Eq. 44, 48, 50 with ∫ dt = T_s)."""
-        return A * (Ts / M_bar_diag(self.robot))[None] * self.loop.kp[None]
+        """A diag(T_s/m, T_s/(I_c + m a²)) K_P (Eq. 44, 48, 50 with ∫ dt = T_s), K_P in (u, ω)
+        coordinates (`controllers.body_gain`)."""
+        if self.loop.coordinates == "body":
+            return A * (Ts / M_bar_diag(self.robot))[None] * self.loop.kp[None]
+        return matmul(A, (Ts / M_bar_diag(self.robot))[:, None] * body_gain(self.loop, self.robot))
 
 
 def period(
@@ -245,7 +248,7 @@ def period(
         rob_t, loop = changed_robot(change, rob, t), platform.loop
         if change is not None:
             k = jnp.where(on(change, t), change.loop_scale, jnp.ones_like(change.loop_scale))
-            loop = VelocityLoop(loop.kp * k[None], loop.kd * k[None])
+            loop = VelocityLoop(loop.kp * k[None], loop.kd * k[None], loop.coordinates)
         tau = pd_torque(e_c, e_prev, dt, loop, rob_t)
         d = disturbance_at(t, platform.disturbance) + drag_at(change, t, stack([z[3], z[4]]))
         step = INTEGRATORS[integrator](lambda zz, tt: dynamics_cs(zz, tau, d, rob_t))

@@ -22,7 +22,7 @@ import jax.numpy as jnp
 from jax import Array
 from jaxtyping import Float
 
-from .members import matvec, stack
+from .members import concatenate, matvec, stack
 from .trig import cos_sin
 
 
@@ -48,19 +48,19 @@ def S_A(theta: Array) -> Array:
     return stack([stack([c, z]), stack([s, z]), stack([z, o])])
 
 
+def S_C(theta: Array, p: Robot) -> Array:
+    """Kinematic matrix of the centre of mass C (Eq. 13's first three rows): (ẋ_c, ẏ_c, θ̇) =
+    S_C(θ) (u, ω)."""
+    c, s = cos_sin(theta)
+    z, o = jnp.zeros_like(c), jnp.ones_like(c)
+    return stack([stack([c, -p.a * s]), stack([s, p.a * c]), stack([z, o])])
+
+
 def S(q: Array, p: Robot) -> Array:
     """Forward kinematic matrix of Eq. 13 (5×2): q̇ = S(q) (u, ω) for q of Eq. 1."""
-    c, s = cos_sin(q[2])
-    z, o = jnp.zeros_like(c), jnp.ones_like(c)
-    return stack(
-        [
-            stack([c, -p.a * s]),
-            stack([s, p.a * c]),
-            stack([z, o]),
-            stack([o / p.R, p.L / p.R]),
-            stack([o / p.R, -p.L / p.R]),
-        ]
-    )
+    o = jnp.ones_like(q[2])
+    wheels = stack([stack([o / p.R, p.L / p.R]), stack([o / p.R, -p.L / p.R])])
+    return concatenate([S_C(q[2], p), wheels])
 
 
 def A(q: Array, p: Robot) -> Array:

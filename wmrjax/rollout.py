@@ -27,7 +27,7 @@ from jaxtyping import Float, Shaped
 
 from . import members
 from .adaptation import AbstractGains, GainState
-from .controllers import tracking_error
+from .controllers import tracked_pose, tracking_error
 from .jacobians import Observation, linearise
 from .laws import AbstractLaw, Kanayama
 from .platform import AbstractPlatform, Quiet, VelocityNoise
@@ -53,10 +53,15 @@ class Problem(eqx.Module):
     integrator: str = eqx.field(static=True, default="rk4")
     members: tuple = eqx.field(static=True, default=())  # (M,): M members last (`sweep`)
     law: AbstractLaw = eqx.field(default_factory=Kanayama)  # the kinematic law (`laws`)
+    point: str = eqx.field(static=True, default="axle")  # tracked: "axle" or "centre_of_mass"
 
     @property
     def s0(self) -> Array:
         return members.concatenate([self.q0, self.v0])
+
+    def tracked(self, q: Array) -> Array:
+        """The tracked pose of an axle pose q (`controllers.tracked_pose`)."""
+        return tracked_pose(q, self.platform.robot, self.point)
 
 
 class Acc(NamedTuple):
@@ -155,7 +160,7 @@ def init(pb: Problem, record: tuple = ()) -> Carry:
     z = jnp.zeros(pb.members, dtype)
     q_r, v_r, w_r = evaluate(z, pb.ref)
     gains = pb.gains.init()
-    v_c0 = pb.law.command(tracking_error(pb.q0, q_r), v_r, w_r, gains.K)
+    v_c0 = pb.law.command(tracking_error(pb.tracked(pb.q0), q_r), v_r, w_r, gains.K)
     acc = Acc(z, z, z, z, z, z, z, z, z, z, v_c0, jnp.ones(z.shape, bool))
     return Carry(
         s=pb.s0,
@@ -184,7 +189,7 @@ def command(pb: Problem, carry: Carry, k: Array) -> Command:
     s, t = carry.s, k * pb.Ts
     q_r, v_r, w_r = carry.ref  # 1
     ref1 = evaluate(t + pb.Ts, pb.ref)  # the next sample's, for step 5 and the next period
-    e_p = tracking_error(s[:3], q_r)
+    e_p = tracking_error(pb.tracked(s[:3]), q_r)
     v_made = pb.law.command(e_p, v_r, w_r, carry.gains.K)  # 2
     v_c = v_made + pb.delay * (carry.acc.v_prev - v_made)  # sent: one period late if delay = 1
     return Command(s, t, ref1, e_p, v_made, v_c)
@@ -199,13 +204,15 @@ def learn(pb: Problem, carry: Carry, c: Command, obs, J_fwd, plat1, tau, k, reco
     seen = [src.observe(pb, st, obs, J_fwd) for src, st in zip(srcs, carry.sources)]  # 4
     Js = tuple(J for J, _ in seen)
     s1, e_p = obs.s1, c.e_p
-    e_p1 = tracking_error(s1[:3], c.ref1[0])
+    e_p1 = tracking_error(pb.tracked(s1[:3]), c.ref1[0])
     dvc_dK = pb.law.dvc_dK(e_p, v_r, w_r, carry.gains.K)  # unused (compiled out) if fixed
     gains1, glog = pb.gains.adapt(carry.gains, Js, e_p1, s1[2], dvc_dK)  # 5
     e_tr = jnp.hypot(e_p[0], e_p[1])  # |T_e (p_r − p)| = |p − p_r|  (Eq. 63)
     log = dict(t=c.t, s=c.s, q_r=q_r, v_r=v_r, w_r=w_r, e_p=e_p, v_c=c.v_c, tau=tau,
                K=carry.gains.K)  # fmt: skip
     log.update(glog, e_tr=e_tr, **pb.platform.log(plat1))
+    if pb.point != "axle":  # the tracked point's (x, y), which e_tr measures from (Eq. 63)
+        log["p"] = pb.tracked(c.s[:3])[:2]
     log.update({f"J_{src.name}": J for src, J in zip(srcs, Js) if record})
     acc = _accumulate(carry.acc, e_tr, c.v_c, c.s, c.v_made, k < pb.N_tr)
     return Carry(s1, plat1, gains1, tuple(st for _, st in seen), c.ref1, acc), log
@@ -221,6 +228,7 @@ def step(pb: Problem, carry: Carry, k: Array, record: tuple = ()):
         sources(pb, record),
         lambda v: pb.platform.period(carry.platform, s, v, c.t, pb.Ts, pb.n, pb.integrator, noise),
         c.v_c,
+        pb.tracked,
     )
     obs = Observation(s, s if noise is None else s.at[3:].add(noise[0]), c.v_c, s1, pb.Ts, c.t)
     return learn(pb, carry, c, obs, J_fwd, plat1, tau, k, record)

@@ -66,6 +66,15 @@ class ControllerConfig:
         PER_GAIN,
         to="gains.K0",
     )
+    tracked_point: str = key(
+        "str",
+        "axle",
+        "the point whose pose the law tracks and e_tr measures: axle, the axle midpoint A (the "
+        "project's reading); centre_of_mass, C at [robot] com_offset ahead of A, the paper's "
+        "(x_c, y_c) of Eq. 1 and 13 (the same point where com_offset = 0)",
+        choices=("axle", "centre_of_mass"),
+        to="point",
+    )
 
 
 @dataclass(frozen=True)
@@ -210,6 +219,14 @@ class NetworkConfig:
     )
     hidden: int = key(
         "int", 16, "N tanh units in the hidden layer", positive, to="gains.source.hidden"
+    )
+    output: str = key(
+        "str",
+        "linear",
+        "the output layer: linear (the project's reading; the targets are scaled instead), or "
+        "tanh (Eq. 53), each output bounded to ±1: increments only (m/s, rad/s in the robot frame)",
+        choices=("linear", "tanh"),
+        to="gains.source.output",
     )
     optimizer: str = key(
         "str",

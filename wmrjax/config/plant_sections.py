@@ -45,18 +45,33 @@ class RobotConfig:
 
 @dataclass(frozen=True)
 class VelocityLoopConfig:
-    """The platform's built-in PD velocity loop (Eq. 28–29) in (u, ω) coordinates."""
+    """The platform's built-in PD velocity loop (Eq. 28–29), in (u, ω) coordinates or per
+    wheel."""
 
     kp: tuple = key(
-        "vec", (140.0, 4.4), "K_P = (k_pu [N s/m], k_pω [N m s])", nonneg, 2, to="platform.loop.kp"
+        "vec",
+        (140.0, 4.4),
+        "K_P = (k_pu [N s/m], k_pω [N m s]); per wheel (K_Pr, K_Pl) [N m s/rad]",
+        nonneg,
+        2,
+        to="platform.loop.kp",
     )
     kd: tuple = key(
         "vec",
         (0.2, 0.006),
-        "K_D = (k_du [N s²/m], k_dω [N m s²])",
+        "K_D = (k_du [N s²/m], k_dω [N m s²]); per wheel (K_Dr, K_Dl) [N m s²/rad]",
         nonneg,
         2,
         to="platform.loop.kd",
+    )
+    coordinates: str = key(
+        "str",
+        "body",
+        "body: K_P, K_D act on (u, ω) errors (the project's reading); wheel: on each wheel's "
+        "rate error, diag(K_Pr, K_Pl) as Eq. 29 writes it (equal gains k: the body loop with "
+        "K_P = (2k/R², 2kL²/R²))",
+        choices=("body", "wheel"),
+        to="platform.loop.coordinates",
     )
 
 

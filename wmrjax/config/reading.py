@@ -110,6 +110,11 @@ def from_dict(raw: dict, source: str = "<dict>") -> Config:
             f"{source}: [disturbance] end: expected a window end ≥ start = {d.start} s, got {d.end}"
         )
     _check_change(source, cfg)
+    if cfg.network.output == "tanh" and cfg.network.inputs == "command":
+        raise ConfigError(
+            f"{source}: [network] output: expected 'linear' with inputs = 'command' (a tanh "
+            "output is bounded to ±1, an absolute pose is not)"
+        )
     ad = cfg.adaptation
     if cfg.controller.type == "dynamic_nn" and cfg.platform.kind != "pd":
         raise ConfigError(
