@@ -107,88 +107,57 @@ def test_claims_report_what_the_runs_measure(study):
     dyn = simulate(cfg("disturbance", *SHORT, *DYN[:2], gains))
     t = ind["log"]["t"]
     w = (t >= 20.0) & (t < 24.0)
-    rms = res["fig07"]["values"]["rms"]["gains (4, 120, 6), model -30%"]
-    assert len(rms["indirect"]) == len(rms["dynamic"]) == 5  # every seed, not one
+    own = "NN J, increments"
+    runs = res["fig07"]["values"][f"gains (4, 120, 6), {own}, η × 1"]
+    assert len(runs) == 2 * 5  # each model error × every seed, not one
     for name, r in (("indirect", ind), ("dynamic", dyn)):
         e = np.hypot(*(r["log"]["s"][:, :2] - r["log"]["q_r"][:, :2]).T)[w]
-        assert rms[name][0] == pytest.approx(np.sqrt(np.mean(e**2)), rel=1e-9)
+        assert runs[0][name] == pytest.approx(np.sqrt(np.mean(e**2)), rel=1e-9)
     paper = cfg("disturbance", *SHORT)
     assert window_error(simulate(paper), paper)["max"] > 0.05  # the pulse does disturb the robot
-    # every gain set with the nominal model light and heavy (4 variants), each against the
-    # indirect controller with its three sources: × 5 seeds of the dynamic-level NN
-    assert len(res["fig07"]["per_condition"]) == 4 * 3 and res["fig07"]["n"] == 4 * 3 * 5
-    # paths × variants × seeds, for the three sources at η × 1 and the own one at η × 100
-    assert res["fig08"]["n"] == 3 * 4 * 5 * (3 + 1)
-    own = "indirect, NN J, increments"
-    for src in (own, "indirect, NN J, command → pose", "indirect, nominal J"):
-        assert sum(src in c for c in res["fig07"]["per_condition"]) == 4, src
-    for claim in ("fig08", "table1-smc", "fig19"):  # also where adaptation moves the gains
-        assert any("η × 100" in c for c in res[claim]["per_condition"]), claim
-    assert not any("η × 100" in c for c in res["table1-mse-size"]["per_condition"])
-    for g, r in res["fig07"]["values"]["rms"].items():
-        k = sum(d < i for d, i in zip(r["dynamic"], r["indirect"]))
-        assert res["fig07"]["per_condition"][f"{g}, {own}"] == f"{k} of 5"
-        assert len(r["indirect, nominal J"]) == 1  # a model-based source has no seed
-        k = sum(d < r["indirect, nominal J"][0] for d in r["dynamic"])
-        assert res["fig07"]["per_condition"][f"{g}, indirect, nominal J"] == f"{k} of 5"
-    light, heavy = (res["fig07"]["values"]["rms"][f"gains (1, 120, 3), model {e}"] for e in
-                    ("-30%", "+30%"))  # fmt: skip
-    assert light["indirect"] == heavy["indirect"]  # the indirect controller has no model
-    assert light["computed torque"] != heavy["computed torque"]
+    # 2 gain sets × 3 sources × 2 η scales; the runs pair each dynamic-level seed and model error
+    fams = {f["condition"]: f for f in res["fig07"]["families"]}
+    assert len(fams) == 2 * 3 * 2
+    for c, f in fams.items():
+        v = [r for r in res["fig07"]["values"][c] if not r["chaotic"]]
+        assert f["n"] == len(v) and f["k"] == sum(r["dynamic"] <= r["indirect"] / 2 for r in v)
+    light, heavy = (r for r in runs[:5]), (r for r in runs[5:])
+    for a, b in zip(light, heavy):  # the indirect controller has no model: one run, twice paired
+        assert a["indirect"] == b["indirect"] and a["dynamic"] != b["dynamic"]
+    # Fig. 8: the paper's setup and two equal-gain controls × (3 sources at η × 1, own at × 100)
+    assert len(res["fig08"]["families"]) == 3 * 4
+    assert all(f["n"] + f["chaotic"] == 3 * 2 * 5 for f in res["fig08"]["families"])
     t1 = study.table1
     pi = metrics.PI(t1["fixed"]["metrics"]["mse"], t1["adaptive"]["metrics"]["mse"])
     per = res["table1-mse"]["values"]
-    # every Table 1 claim on both platforms, with the three sources
+    # every Table 1 claim on both platforms, with the three sources, at both η scales
     srcs = ("NN J, increments", "NN J, command → pose", "nominal J")
-    assert list(per) == [f"{p}, {s}" for p in ("PD stand-in", "Pioneer 3-DX") for s in srcs]
-    assert per["PD stand-in, NN J, increments"]["mse"][0] == pytest.approx(pi, rel=1e-9)  # seed 0
-    assert len(per["PD stand-in, nominal J"]["mse"]) == 1
+    assert list(per) == [f"{p}, {s}, η × {e}" for e in ("1", "100")
+                         for p in ("PD stand-in", "Pioneer 3-DX") for s in srcs]  # fmt: skip
+    assert per["PD stand-in, NN J, increments, η × 1"][0]["mse"] == pytest.approx(pi, rel=1e-9)
+    assert len(per["PD stand-in, nominal J, η × 1"]) == 1  # a model-based source has no seed
     nominal = simulate(cfg("table1", *SHORT, "adaptation.jacobian=nominal"))
-    assert per["PD stand-in, nominal J"]["mse"][0] == pytest.approx(
+    assert per["PD stand-in, nominal J, η × 1"][0]["mse"] == pytest.approx(
         metrics.PI(t1["fixed"]["metrics"]["mse"], nominal["metrics"]["mse"]), rel=1e-9
     )
-    assert res["table1-mse"]["holds"] == all(p > 0 for v in per.values() for p in v["mse"])
+    # Fig. 19 on the steady part (t ≥ T_tr = 5 s): seed 0's flatness from the Table 1 runs
+    fs, steady = 1 / 0.05, np.asarray(t1["fixed"]["log"]["t"]) >= 5.0
+    f19 = res["fig19"]["values"]["PD stand-in, NN J, increments, η × 1"][0]
+    for name, run in (("fixed", t1["fixed"]), ("adaptive", t1["adaptive"])):
+        assert f19[name] == pytest.approx(claims._flatness(metrics.e_tr(run["log"])[steady], fs))
     for r in res.values():
-        assert r["n"] == sum(int(v.split(" of ")[1]) for v in r["per_condition"].values())
+        assert r["verdict"] in ("holds", "does not hold", "mixed", "chaotic") or r[
+            "verdict"
+        ].startswith("depends on "), r["verdict"]
+        assert r["n"] == sum(f["word"] != "chaotic" for f in r["families"])
+        assert all(len(f["condition"]) + len(f["effect"]) < 300 for f in r["families"])
+        assert r["paper"] and r["tested"]
     report = claims.report(dict(claims=list(res.values()), workdir="x")).splitlines()
     assert report.pop() == "wrote x/claims.json"
-    assert len(report) == 3 * len(res) + 1
-    for r, line in zip(res.values(), report[::3]):
-        assert line.startswith(
-            {
-                "holds": "[HOLDS]",
-                "does not hold": "[DOES NOT HOLD]",
-                "depends": "[DEPENDS: ",
-                "depends on the network's reading": "[DEPENDS ON THE NETWORK'S READING (",
-            }[r["verdict"]]
-        )
     n_holds = sum(r["verdict"] == "holds" for r in res.values())
-    assert report[-1].startswith(f"{n_holds} of {len(res)} claims hold in every seed")
-
-
-def test_a_verdict_is_holds_does_not_hold_or_depends():
-    assert claims.verdict({"a": [True, True], "b": [True]})["verdict"] == "holds"
-    assert claims.verdict({"a": [False, False]})["verdict"] == "does not hold"
-    v = claims.verdict({"a": [True, False, True], "b": [False]})
-    assert (v["verdict"], v["k"], v["n"], v["holds"]) == ("depends", 2, 4, False)
-    assert v["per_condition"] == {"a": "2 of 3", "b": "0 of 1"}
-    inc, cmd = claims.READINGS
-    v = claims.verdict({f"x, {inc}": [True, True], f"x, {cmd}": [False], "x, nominal J": [True]})
-    assert (v["verdict"], v["k"], v["n"], v["holds"]) == (
-        "depends on the network's reading",
-        3,
-        4,
-        False,
-    )
-    assert v["by_reading"] == {inc: "holds", cmd: "does not hold"}
-    # the readings agree: the verdict is over every condition, as without them
-    v = claims.verdict({f"x, {inc}": [True, False], f"x, {cmd}": [False, True], "x, n": [True]})
-    assert v["verdict"] == "depends" and "by_reading" not in v
-    # it fails under both (mostly under one, always under the other): no reading decides it
-    v = claims.verdict({f"x, {inc}": [True] * 4 + [False], f"x, {cmd}": [False] * 5})
-    assert (v["verdict"], v["k"], v["n"]) == ("depends", 4, 10) and "by_reading" not in v
-    v = claims.verdict({f"x, {inc}": [True, False] + [False] * 20, f"x, {cmd}": [False] * 22})
-    assert (v["verdict"], v["k"], v["n"]) == ("depends", 1, 44)  # Fig. 19's kind of count
+    assert report[-1].startswith(f"{n_holds} of {len(res)} claims hold in every condition family")
+    for r in res.values():
+        assert f"[{r['verdict']}] {r['id']}: {r['claim']}" in report
 
 
 def test_the_dynamic_level_model_is_30_percent_light_by_default():
@@ -323,7 +292,8 @@ def test_every_source_is_labelled_one_way_and_a_diverged_seed_is_said():
     assert label("nn", "command") == "NN J, command → pose"
     assert source_label(dict(source="exact", reading=None)) == "exact J (an oracle)"
     assert _spread([1.0, float("nan"), 3.0], " %") == "2 (1 … 3; 1 of 3 diverged) %"
-    assert _spread([float("nan")] * 2) == "diverged (every seed)"
+    assert _spread([float("nan")] * 2) == "diverged (every run)"
+    assert _spread([0.25]) == "0.25"  # one run (a model-based source)
 
 
 def test_a_study_plans_its_pieces_before_it_runs():

@@ -11,6 +11,7 @@ import numpy as np
 
 from .. import io, metrics, plant, plots, rollout
 from ..config import LAWS, SOURCES, Config, source, to_problem, variants
+from .verdicts import CHAOS_STEP
 
 
 @eqx.filter_jit
@@ -46,11 +47,30 @@ def _run_seeds(pb, seeds, record: tuple = ()):
     return rollout.sweep_over(pb, lambda p: p.seed, seeds, record=record)
 
 
-def simulate_seeds(cfg: Config, seeds, record_jacobians: bool = False) -> list[dict]:
+def nudged(pb):
+    """pb with its initial y moved by `verdicts.CHAOS_STEP` relative (absolute where it is 0):
+    a run whose PI then moves by more than `verdicts.CHAOS_POINTS` is chaotic."""
+    y = pb.q0[1]
+    dy = jnp.where(y != 0, jnp.abs(y), jnp.ones_like(y)) * CHAOS_STEP
+    return eqx.tree_at(lambda p: p.q0, pb, pb.q0.at[1].add(dy))
+
+
+def simulate_seeds(
+    cfg: Config, seeds, record_jacobians: bool = False, twin: bool = False
+) -> list[dict]:
     """`simulate` for every network seed (its weights, its excitation, the noise) as one
-    vmapped call: [{seed, log, metrics, status, diverged_at}] in the order of `seeds`."""
+    vmapped call: [{seed, log, metrics, status, diverged_at}] in the order of `seeds`; with
+    `twin`, each also with `twin`, the same run `nudged` ({log, metrics}: the chaos test)."""
     pb = to_problem(cfg)
     record = recorded(cfg) if record_jacobians else ()
+    results = _seed_results(pb, seeds, record)
+    if twin:
+        for r, t in zip(results, _seed_results(nudged(pb), seeds, ())):
+            r["twin"] = dict(log=t["log"], metrics=t["metrics"])
+    return results
+
+
+def _seed_results(pb, seeds, record: tuple) -> list[dict]:
     out = jax.device_get(_run_seeds(pb, jnp.asarray(seeds, pb.seed.dtype), record))
     results = []
     for i, seed in enumerate(seeds):

@@ -21,7 +21,6 @@ import itertools
 from functools import cached_property, wraps
 from pathlib import Path
 
-import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
@@ -32,7 +31,6 @@ from ..progress import Bar
 from .baseline import grid_mse, tuned_gains
 from .paper import PAPER_GAINS
 from .run import simulate, simulate_seeds
-from .verdicts import CHAOS_STEP
 
 CONFIGS = shipped.folder()
 LINEAR = ("reference.kind=linear", "reference.speed=0.3", "reference.heading=0.0")
@@ -117,14 +115,6 @@ def stage(pieces: int, *reads: str):
     return wrap
 
 
-def nudged(pb):
-    """pb with its initial y moved by `verdicts.CHAOS_STEP` relative (absolute where it is 0):
-    a run whose PI then moves by more than `verdicts.CHAOS_POINTS` is chaotic."""
-    y = pb.q0[1]
-    dy = jnp.where(y != 0, jnp.abs(y), jnp.ones_like(y)) * CHAOS_STEP
-    return eqx.tree_at(lambda p: p.q0, pb, pb.q0.at[1].add(dy))
-
-
 class Study:
     def __init__(self, sets=(), configs: Path = CONFIGS, bar: Bar | None = None):
         self.sets = tuple(sets)
@@ -136,8 +126,8 @@ class Study:
         self.bar.step()
         return out
 
-    def _runs(self, cfg: C.Config, seeds) -> list:
-        out = simulate_seeds(cfg, seeds)
+    def _runs(self, cfg: C.Config, seeds, twin: bool = False) -> list:
+        out = simulate_seeds(cfg, seeds, twin=twin)
         self.bar.step()
         return out
 
@@ -214,15 +204,20 @@ class Study:
             config=self.cfg("disturbance"),
         )
 
-    def _cases(self, gains, sets) -> dict:
-        """{"disturbance": [window error per seed], path: [MSE per seed]} of one controller."""
+    def _cases(self, gains, sets, paths=PATHS) -> dict:
+        """{"disturbance": [window error per seed], path: [MSE per seed]} of one controller,
+        each seed also nudged (`run.nudged`): "twin" holds the same cases of those twins, and
+        "final_gains" the disturbance runs' K(T) per seed."""
         dcfg = self.cfg("disturbance", *sets, _gains(gains))
-        out = {"disturbance": [window_error(r, dcfg) for r in self._runs(dcfg, seeds_of(dcfg))]}
-        for path, psets in PATHS.items():
-            pcfg = self.cfg("table1", *psets, *sets, _gains(gains))
-            runs = self._runs(pcfg, seeds_of(pcfg))
-            out[path] = [r["metrics"]["mse"] for r in runs]
-        return out
+        runs = self._runs(dcfg, seeds_of(dcfg), twin=True)
+        out = {"disturbance": [window_error(r, dcfg) for r in runs]}
+        twin = {"disturbance": [window_error(r["twin"], dcfg) for r in runs]}
+        for path in paths:
+            pcfg = self.cfg("table1", *PATHS[path], *sets, _gains(gains))
+            prun = self._runs(pcfg, seeds_of(pcfg), twin=True)
+            out[path] = [r["metrics"]["mse"] for r in prun]
+            twin[path] = [r["twin"]["metrics"]["mse"] for r in prun]
+        return out | dict(twin=twin, final_gains=[r["metrics"]["final_gains"] for r in runs])
 
     @stage(
         2
@@ -249,13 +244,14 @@ class Study:
         return out
 
     def _sources(self, name: str, *extra) -> dict:
-        """{source label: dict(seeds=[adaptive run per seed], config)} of config `name` with the
-        config's own Jacobian source and each of `SOURCES`, at the seeds of `seeds_of`."""
+        """{source label: dict(seeds=[adaptive run per seed, with its `twin`], config)} of config
+        `name` with the config's own Jacobian source and each of `SOURCES`, at the seeds of
+        `seeds_of`."""
         own = self.cfg(name, *extra)
         out = {}
         for label, sets in {source_of(own): (), **SOURCES}.items():
             cfg = self.cfg(name, *extra, *sets)
-            out[label] = dict(seeds=self._runs(cfg, seeds_of(cfg)), config=cfg)
+            out[label] = dict(seeds=self._runs(cfg, seeds_of(cfg), twin=True), config=cfg)
         return out
 
     @stage((len(PLATFORMS) - 1) + len(PLATFORMS) * (1 + len(SOURCES)), "table1")
@@ -300,15 +296,27 @@ class Study:
     @stage(2 * len(PATHS), "dynamic_gains")
     def paths_acting(self) -> dict:
         """Fig. 8's paths for the indirect controller at η × ACTS, at the gain sets of
-        `controlled`: {gains: {path: [MSE per seed]}}."""
+        `controlled`: {gains: {path: [MSE per seed]}}, "twin" the nudged seeds' (`_cases`)."""
         out, gain_sets = {}, (PAPER_GAINS, self.dynamic_gains)
         for gains in gain_sets:
-            out[gains] = {}
+            out[gains] = {"twin": {}}
             for path, psets in PATHS.items():
                 sets = (*psets, _gains(gains))
-                runs = self._runs(self.cfg("table1", *sets, self.acting(self.cfg("table1"))), SEEDS)
+                runs = self._runs(self.cfg("table1", *sets, self.acting(self.cfg("table1"))),
+                                  SEEDS, twin=True)  # fmt: skip
                 out[gains][path] = [r["metrics"]["mse"] for r in runs]
+                out[gains]["twin"][path] = [r["twin"]["metrics"]["mse"] for r in runs]
         return out
+
+    @stage(2 * len(INDIRECT), "dynamic_gains")
+    def disturbance_acting(self) -> dict:
+        """Fig. 7's disturbance for each indirect controller of `CONTROLLERS` at η × ACTS, where
+        its gains move, at the gain sets of `controlled`: {gains: {controller: `_cases`}}."""
+        act = self.acting(self.cfg("disturbance"))
+        return {
+            gains: {n: self._cases(gains, (*CONTROLLERS[n], act), paths=()) for n in INDIRECT}
+            for gains in (PAPER_GAINS, self.dynamic_gains)
+        }
 
     @stage(1)
     def table1_seeds(self) -> list:

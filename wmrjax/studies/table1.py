@@ -26,8 +26,8 @@ from ..metrics import PI
 from ..progress import Bar
 from .baseline import TUNING, held_fixed, tuned_gains
 from .paper import PAPER_TABLE1
-from .run import on_plant, simulate
-from .study import SEEDS, nudged
+from .run import nudged, on_plant, simulate
+from .study import SEEDS
 from .table1_md import CAVEAT, INDEX_NAMES, READINGS, markdown
 from .tune import pieces as tune_pieces
 from .verdicts import chaos
@@ -83,7 +83,7 @@ def eta_study(
     """The adaptive run with η × scale for each of `runs`, (source, reading, config) triples
     (default `study_sources`: the network under both readings of Sec. 3.2, nominal, and exact,
     an oracle).  The network runs every seed of `seeds` (its row: seed 0's numbers and
-    `per_seed`); a model-based source has none.  Each member also runs nudged (`study.nudged`:
+    `per_seed`); a model-based source has none.  Each member also runs nudged (`run.nudged`:
     `mse_nudged`); on an outside `plant` one after another, not nudged, the oracle left out."""
     rows, bar = [], bar or Bar()
     runs = study_sources(cfg) if runs is None else runs

@@ -10,8 +10,9 @@
 
 Where adaptation helps but its final gains, held fixed from t = 0, do as well (their MSE at
 most the worst seed's adaptive MSE × (1 + `EQUIVALENT`)), it only found a better fixed gain:
-`equivalent` says so.  Two network readings agree or not by `readings_agree`; a claim of the
-paper holds, does not hold or depends by `claim`.
+`equivalent` says so.  Two network readings agree or not by `readings_agree`.  A claim of the
+paper is judged per condition family (`family`, `family_of_pis`: holds, does not hold, mixed),
+then over its families by `claim` (holds, does not hold, depends on X, mixed).
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ def moved(K0, K_final) -> bool:
 
 def chaos(fixed_mse: float, p: dict) -> dict:
     """A seed's chaos test: `chaos`, how many PI points its nudged twin (`p["mse_nudged"]`,
-    `study.nudged`) moves PI (against `fixed_mse`), and `chaotic`, more than `CHAOS_POINTS`
+    `run.nudged`) moves PI (against `fixed_mse`), and `chaotic`, more than `CHAOS_POINTS`
     (a finite run whose twin diverges is chaotic); None and False where it was not run."""
     a, b = p.get("mse"), p.get("mse_nudged")
     if b is None or not p.get("finite", True) or not fixed_mse:
@@ -113,20 +114,64 @@ def readings_agree(
     return f"depends on {what} ({' / '.join(words)})"
 
 
-def claim(ok: dict, readings: tuple) -> dict:
-    """{condition: [bool per seed]} -> holds (in every seed and condition), does not hold (in
-    none) or depends (holds in k of n), with the count per condition.  Where the claim holds
-    under one of the network's `readings` (the conditions naming it) and not under the other,
-    it is "depends on the network's reading", with each reading's verdict in `by_reading`."""
-    flat = [bool(x) for v in ok.values() for x in v]
-    k, n = sum(flat), len(flat)
-    word = "holds" if k == n else "does not hold" if k == 0 else "depends"
-    per = {c: f"{sum(bool(x) for x in v)} of {len(v)}" for c, v in ok.items()}
-    out = dict(verdict=word, k=k, n=n, per_condition=per, holds=word == "holds")
-    parts = [{c: v for c, v in ok.items() if r in c} for r in readings]
-    if all(parts):
-        words = [claim(p, ())["verdict"] for p in parts]
-        if words.count("holds") == 1:
-            out.update(verdict="depends on the network's reading",
-                       by_reading=dict(zip(readings, words)))  # fmt: skip
+def shifted(a: float, b: float) -> bool:
+    """Whether a compared value a (an RMS, an MSE, a flatness) is chaotic: its nudged twin b
+    moves it by more than `CHAOS_POINTS` % of itself (a finite a whose twin is not finite is)."""
+    if b is None or not np.isfinite(a):
+        return False
+    return bool(not np.isfinite(b) or abs(b - a) > CHAOS_POINTS / 100 * abs(a))
+
+
+HOLDS, FAILS, MIXED = "holds", "does not hold", "mixed"
+
+
+def family(ok: list, chaotic: list | None = None) -> dict:
+    """One condition family of a claim (a platform × a source × an η, each run counted once):
+    `HOLDS` in every run, `FAILS` in none, `MIXED` in some; chaotic runs are left out, and where
+    they are more than half, the family is `CHAOTIC`.  k of n: the runs it holds in."""
+    chaotic = chaotic or [False] * len(ok)
+    keep = [bool(x) for x, c in zip(ok, chaotic) if not c]
+    k, n, c = sum(keep), len(keep), len(ok) - len(keep)
+    word = CHAOTIC if 2 * n < len(ok) else HOLDS if k == n else FAILS if k == 0 else MIXED
+    return dict(word=word, k=k, n=n, chaotic=c)
+
+
+def family_of_pis(pis: list, active: list | None = None, chaotic: list | None = None) -> dict:
+    """A family whose claim is "adaptation cuts this index": `HOLDS` where the `verdict` is
+    `HELPS` (the one threshold), `MIXED` where the seeds disagree in sign, else `FAILS`; k of n
+    counts the seeds with PI > 0, the chaotic ones left out."""
+    out = family([x is not None and np.isfinite(x) and x > 0 for x in pis], chaotic)
+    word = verdict(pis, active, chaotic)
+    out["effect_word"] = word
+    if out["word"] != CHAOTIC:
+        out["word"] = HOLDS if word == HELPS else MIXED if out["word"] == MIXED else FAILS
     return out
+
+
+def claim(families: dict, axes: tuple) -> dict:
+    """A claim's verdict from its condition families ({key: `family`}, each key a tuple with
+    one value per name of `axes`): `HOLDS` where every family holds, `FAILS` where every one
+    does not, "depends on X" where two families differing only in axis X are one `HOLDS` and
+    the other `FAILS` (the pairs in `depends`), else `MIXED`.  Chaotic families decide nothing
+    (every family chaotic: `CHAOTIC`).  k of n: the families that hold."""
+    words = {key: f["word"] for key, f in families.items()}
+    decided = {key: w for key, w in words.items() if w != CHAOTIC}
+    k, n = sum(w == HOLDS for w in decided.values()), len(decided)
+    pairs = {}
+    for a, b in ((a, b) for a in decided for b in decided if decided[a] == HOLDS):
+        diff = [i for i, (x, y) in enumerate(zip(a, b)) if x != y]
+        if decided[b] == FAILS and len(diff) == 1:
+            pairs.setdefault(axes[diff[0]], (a[diff[0]], b[diff[0]]))
+    if not decided:
+        word = CHAOTIC
+    elif k == n:
+        word = HOLDS
+    elif k == 0 and all(w == FAILS for w in decided.values()):
+        word = FAILS
+    elif pairs:
+        word = "depends on " + " and ".join(pairs)
+    else:
+        word = MIXED
+    depends = {x: dict(holds=h, fails=f) for x, (h, f) in pairs.items()}
+    rows = [dict(condition=", ".join(key), **f) for key, f in families.items()]
+    return dict(verdict=word, k=k, n=n, holds=word == HOLDS, depends=depends, families=rows)
