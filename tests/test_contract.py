@@ -336,9 +336,12 @@ def test_every_command_takes_the_common_flags():
 
 
 def test_the_reproduces_band_is_a_factor_of_two_at_its_edges():
-    from wmrjax.studies.report import reproduces
+    from wmrjax.studies.verdicts import reaches, reproduces
 
     paper = 59.18
     assert reproduces(paper / 2, paper) and reproduces(2 * paper, paper)
     assert not reproduces(paper / 2 - 1e-9, paper) and not reproduces(2 * paper + 1e-9, paper)
     assert not reproduces(0.0, paper) and not reproduces(-paper, paper)
+    # a search's largest value reaches the paper's from half of it on, however far above
+    assert reaches(paper / 2, paper) and reaches(10 * paper, paper)
+    assert not reaches(paper / 2 - 1e-9, paper)

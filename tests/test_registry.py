@@ -62,6 +62,8 @@ NOT_AXES = {
     "network.excitation_hold", "dynamic_nn.network", "dynamic_nn.hidden",
     "dynamic_nn.model_error",  # sets nominal_mass/inertia's defaults; their leaves are axes
     "change.model_knows",  # a static choice: whether the nominal model sees the change
+    # the project's readings against the paper's forms (docs/MODEL.md): static choices
+    "controller.tracked_point", "network.output", "velocity_loop.coordinates",
     "metrics.transient",  # splits the metrics, not the run (a static count of samples)
     *(k for k in C.KEYS if k.startswith(("tune.", "plant."))),  # no part of a simulated run
 }  # fmt: skip

@@ -109,11 +109,13 @@ def _cell_sets(ts, T):
     return [f"sim.control_period={ts!r}", f"sim.duration={T!r}"]
 
 
-def load(path) -> Calibration:
+def load(path, sizes: dict | None = None) -> Calibration:
     """Read and validate a calibration file: every cell's configs and every axis, before
-    anything runs."""
+    anything runs; `sizes`: [calibrate] keys that replace the file's (a shorter run)."""
     path = Path(path)
     raw = C.read_toml(path)
+    if sizes and isinstance(raw.get("calibrate"), dict):
+        raw["calibrate"] = {**raw["calibrate"], **sizes}
     src = str(path)
     for sec in raw:
         if sec not in ("calibrate", "axis"):

@@ -230,7 +230,7 @@ def _table1_claims(study: Study, both: dict) -> list[dict]:
     }  # fmt: skip
     paper_pi = PAPER_TABLE1["mse"][2]
     size = {
-        k: (V.family([paper_pi / 2 <= x <= 2 * paper_pi for x in col(k, "mse")], col(k, "chaotic")),
+        k: (V.family([V.reproduces(x, paper_pi) for x in col(k, "mse")], col(k, "chaotic")),
             f"PI(MSE) {V.effect(col(k, 'mse'), col(k, 'chaotic'))}", per[k])
         for k in both
     }  # fmt: skip

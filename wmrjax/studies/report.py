@@ -1,18 +1,20 @@
 """`wmrjax report`: the findings, generated: DIR/FINDINGS.md and DIR/findings.json.
 
-It runs Table 1 with its η studies on both shipped platforms (`table1.table1`) and the paper's
-claims (`claims.check`), and writes the five main findings, then one short section per
-claim: the paper's words, the verdict, what n counts, the command that reproduces it and a
-table of how often it holds under each condition (platform, η, Jacobian source, network
-reading, whole run or transient or steady part); the values behind each count, median
-(range) over network seeds, stay in findings.json.  `--quick` runs a short
-protocol with two η scales and two seeds, for the tests.  The markdown is a function of the
-JSON (`markdown`), so the committed page can be checked against its data.
+It runs Table 1 with its η studies on both shipped platforms (`table1.table1`), the transfer
+study (`transfer`), the η study again with the centre of mass tracked where it is not the axle
+(`tracked_point`), and the paper's claims (`claims.check`).  It writes the answer to "does
+adaptation beat the tuned fixed gains when things change?", the five main findings, the others,
+then one short section per claim: the paper's words, what was tested, the verdict and its
+command, and a table of its condition families (verdict, runs it holds in, effect); the values
+per run stay in findings.json.  `--quick` runs a short protocol with two η scales and two
+seeds, for the tests.  The markdown is a function of the JSON (`markdown`), so the committed
+page can be checked against its data.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import tempfile
 from pathlib import Path
 
 import jax
@@ -21,20 +23,30 @@ import numpy as np
 from .. import io, plots
 from ..config import ConfigError, load, shipped
 from ..jacobians import label
+from ..metrics import PI
 from ..progress import Bar
+from . import calibrate as CAL
 from . import claims as C
 from . import table1 as T
 from . import table1_md as T1MD
 from . import transfer as TR
 from . import verdicts as V
+from .bound import LABELS as BOUND_LABELS
 from .paper import PAPER_TABLE1
 from .run import simulate
 from .study import SEEDS, Study
 
 PLATFORMS = {"PD stand-in": "table1.toml", "Pioneer 3-DX": "table1_pioneer3dx.toml"}
+# the shipped calibration whose bound FINDINGS gives; --quick runs it at the sizes of QUICK
+CALIBRATION = "calibrate.toml"
+QUICK_CALIBRATION = dict(
+    control_periods=[0.05], durations=[20.0], samples=64, chunk=64, refine_cells=1, keep=2,
+    refine_steps=10, etas=[0.9], seeds=[0, 1], bound_steps=5, bound_starts=1,
+    sets=["sim.velocity_noise=[0.01, 0.01]", "network.warmup=500"],
+)  # fmt: skip
 QUICK = dict(sets=("sim.duration=26.0", "network.warmup=1000"), scales=(1.0, 100.0), seeds=(0, 1),
-             conditions=TR.QUICK["conditions"])  # fmt: skip
-FULL = dict(sets=(), scales=T.ETA_SCALES, seeds=SEEDS, conditions=None)
+             conditions=TR.QUICK["conditions"], calibration=QUICK_CALIBRATION)  # fmt: skip
+FULL = dict(sets=(), scales=T.ETA_SCALES, seeds=SEEDS, conditions=None, calibration=None)
 # the outside plant the transfer study also runs on where its extra is installed (`plant.load`)
 PLANT = ("MuJoCo Pioneer-like robot", "Pioneer 3-DX", "mujoco")  # (label, its model's, name)
 FIGURES = {plat: f"transfer_{f.removesuffix('.toml')}.png" for plat, f in PLATFORMS.items()}
@@ -63,11 +75,6 @@ def _tuned(row: dict) -> str:
 
 
 _median = V.rank  # the median PI where every seed stayed finite, else −inf
-
-
-def reproduces(x: float, paper: float) -> bool:
-    """Whether x reproduces the paper's value: within a factor of two, paper/2 ≤ x ≤ 2 paper."""
-    return paper / 2 <= x <= 2 * paper
 
 
 def _held(row: dict) -> str:
@@ -104,8 +111,7 @@ def findings(tables: dict, cmd: dict, n_seeds: int) -> list[dict]:
         out.append(dict(
             finding=f"Table 1 at the paper's η on the {plat}: PI(MSE) against the paper's "
             f"{paper} %",
-            verdict="reproduces (within a factor of two)" if reproduces(med, paper)
-            else "does not reproduce (not within a factor of two)",
+            verdict=V.REPRODUCES if V.reproduces(med, paper) else V.NOT_REPRODUCED,
             conditions=f"{_on(t1, plat)}, η = 0.9, {label('nn', inc)}, whole run and parts",
             effect=eff, n=seeds, command=cmd[plat],
         ))  # fmt: skip
@@ -213,18 +219,83 @@ def _strongest(tables: dict, cmd: dict, n_seeds: int) -> list[dict]:
     return out
 
 
+def _words(rows: list[dict]) -> dict:
+    """{(source label, η scale): verdict word} of η-study rows with their PIs (`table1`)."""
+    return {
+        (T1MD.source_label(r), r["eta_scale"]): V.verdict(
+            [p["PI"]["mse"] if p["finite"] else None for p in r["per_seed"]], None,
+            [bool(p.get("chaotic")) for p in r["per_seed"]])
+        for r in rows
+    }  # fmt: skip
+
+
+def tracked_point(cfg, t1: dict, plat: str, scales, seeds, bar, cmd: str) -> dict:
+    """Whether tracking the centre of mass C (the paper's Eq. 13) in place of the axle
+    midpoint A moves a verdict word of the η study (`[controller] tracked_point`): the same
+    study with C tracked, each cell's word against the axle's."""
+    c = dataclasses.replace(
+        cfg, controller=dataclasses.replace(cfg.controller, tracked_point="centre_of_mass")
+    )
+    bar.expect(1)
+    fixed = simulate(T.fixed_variant(c))["metrics"]["mse"]
+    bar.step()
+    rows = T.eta_study(c, scales, seeds, bar=bar)
+    for r in rows:
+        for q in (r, *r["per_seed"]):
+            q["PI"] = dict(mse=PI(fixed, q["mse"]) if q["finite"] else None)
+            q.update(V.chaos(fixed, q))
+    axle, com = _words(t1["eta_study"]), _words(rows)
+    moved = [f"{src}, η × {s:g}: {axle[src, s]} → {com[src, s]}"
+             for src, s in axle if com.get((src, s)) != axle[src, s]]  # fmt: skip
+    shown = "; ".join(moved[:3]) + (f"; and {len(moved) - 3} more (findings.json)"
+                                    if len(moved) > 3 else "")  # fmt: skip
+    a = cfg.robot.com_offset
+    return dict(
+        finding=f"The tracked point on the {plat}: the centre of mass C, {a:g} m ahead of the "
+        "axle (Eq. 1, 13), in place of the axle midpoint A",
+        verdict=f"moves {len(moved)} of {len(axle)} verdict words" if moved
+        else f"moves no verdict word ({len(axle)} of {len(axle)} the same)",
+        conditions=f"{_on(t1, plat)}, every source, η × " + ", ".join(f"{x:g}" for x in scales)
+        + ", PI(MSE) against the fixed gains tracking the same point, whole run",
+        effect=shown or "every cell the same word", n=f"{len(seeds)} network seeds",
+        command=f"{cmd} --set controller.tracked_point=centre_of_mass",
+        cells={f"{src}, η × {s:g}": [axle[src, s], com.get((src, s))] for src, s in axle},
+    )  # fmt: skip
+
+
+def calibration_bound(cal, bar) -> dict:
+    """The largest PI(MSE) at the paper's η found among the protocols of the shipped calibration
+    family that reproduce the paper's fixed-gain row (`calibrate`), per Jacobian source."""
+    with tempfile.TemporaryDirectory() as tmp:  # its resumable sweeps are not findings
+        res = CAL.calibrate(cal, Path(tmp), bar)
+    b, paper = res["bound"], PAPER_TABLE1["mse"][2]
+    best = {src: v["best"] for src, v in (b.get("sources") or {}).items() if v.get("best")}
+    name = BOUND_LABELS
+    reach = [name[s] for s, v in best.items() if V.reaches(v["PI"], paper)]
+    cs = cal.section
+    return dict(
+        finding=f"The bound: the largest PI(MSE) at the paper's η found among the protocols "
+        f"that reproduce the paper's fixed-gain row (within {cs.tolerance * 100:g} %), against its "
+        f"{paper} %",
+        verdict=(f"{V.REACHES} under " + ", ".join(reach)) if reach else
+        (f"{V.SHORT} under every source" if best else "no protocol fits"),
+        conditions=f"PD stand-in family (T_s {list(cs.control_periods)} s, T "
+        f"{list(cs.durations)} s, {len(cal.axes)} unknowns), {b.get('steps')} ascent steps "
+        f"from the refined protocols and from random starts ({b.get('starts')} per cell), "
+        f"control delay {' and '.join(map(str, b.get('delays', [])))}; chaotic protocols apart",
+        effect="; ".join(f"{name[s]}: {v['PI']:.1f} % (seeds {v['PI_min']:.1f} … "
+                         f"{v['PI_max']:.1f}), T_s = {v['control_period']:g} s, T = "
+                         f"{v['duration']:g} s" for s, v in best.items()) or "none",
+        n=f"{len(cs.seeds)} network seeds at each best protocol",
+        command=f"wmrjax calibrate configs/{CALIBRATION}",
+        sources=b.get("sources"),
+    )  # fmt: skip
+
+
 def _claims(results: list[dict]) -> list[dict]:
-    return [
-        dict(
-            finding=r["claim"],
-            verdict=f"{r['verdict']} (in {r['k']} of {r['n']})",
-            conditions="; ".join(f"{c}: {v}" for c, v in r["per_condition"].items()),
-            effect=r["evidence"],
-            n=f"{r['n']} (seeds × conditions)",
-            command=r["command"],
-        )
-        for r in results
-    ]
+    """Each claim as FINDINGS shows it (`claims.line`), with its families and per-run values."""
+    keys = ("paper", "tested", "families", "values", "command")
+    return [dict(finding=r["claim"], verdict=C.line(r), **{k: r[k] for k in keys}) for r in results]
 
 
 QUICK_NOTE = "_A --quick run (a short protocol, two η scales, two seeds): for the tests only._\n\n"
@@ -263,12 +334,15 @@ def run(
     cmd = {plat: f"wmrjax table1 configs/{PLATFORMS[plat]}{sets}" for plat in cfgs}
     n_cond = {plat: len(p["conditions"] or TR.conditions(c)) for plat, c in cfgs.items()}
     total = sum(T.pieces(c) + TR.pieces(c, n_cond[plat]) for plat, c in cfgs.items())
+    cal = CAL.load(shipped.path(CALIBRATION), p["calibration"])
     plant = _plant_available()
     if plant:
         c = cfgs[PLANT[1]]
         names = [x.name for x in TR.conditions(c, PLANT[2])]
         n = len([x for x in names if p["conditions"] is None or x in p["conditions"]])
         total += TR.pieces(c, n, p["scales"], p["seeds"], PLANT[2])
+    total += sum(1 + len(T.study_sources(c)) for c in cfgs.values() if c.robot.com_offset != 0)
+    total += CAL.pieces(cal)
     with Bar("report", quiet, total=total) as bar:
         tables = {}
         for plat, cfg in cfgs.items():
@@ -285,6 +359,9 @@ def run(
             transfer[PLANT[0]] = TR.transfer(
                 cfgs[PLANT[1]], p["scales"], p["seeds"], p["conditions"], bar=bar,
                 gains=tables[PLANT[1]]["tuned_gains"]["gains"], plant=PLANT[2])  # fmt: skip
+        bound = calibration_bound(cal, bar)
+        tracked = [tracked_point(cfg, tables[plat], plat, p["scales"], p["seeds"], bar, cmd[plat])
+                   for plat, cfg in cfgs.items() if cfg.robot.com_offset != 0]  # fmt: skip
     study = Study(p["sets"])
     with Bar("claims", quiet, total=study.pieces(*C.STAGES)) as study.bar:
         claimed = C.check(study)
@@ -300,7 +377,7 @@ def run(
     data = dict(
         transfer=transfer,
         main=main,
-        more=[r for r in f + g if r not in main],
+        more=[r for r in f + g if r not in main] + tracked + [bound],
         claims=_claims(claimed),
         quick=quick,
         transient=next(iter(cfgs.values())).metrics.transient,
@@ -330,17 +407,19 @@ def _table(rows: list[dict]) -> list[str]:
 
 
 def _claim(i: int, r: dict) -> list[str]:
-    """One claim: its verdict, n and command, and a short table of how often it holds under
-    each condition (`_claims` joins them as "condition: k of n; …"); the values behind each
-    count stay in findings.json (claims[i].effect)."""
-    lines = [f"### {r['finding']}", "",
-             f"{r['verdict']}; n = {r['n']}; `{r['command']}`.", "",
-             "| conditions | holds in |", "|---|---|"]  # fmt: skip
-    for part in r["conditions"].split("; "):
-        cond, _, count = part.rpartition(": ")
-        lines.append(f"| {cond.replace('|', chr(92) + '|')} | {count} |")
-    where = f"findings.json, claims[{i}].effect"
-    return [*lines, "", f"The values, per condition and seed: {where}.", ""]
+    """One claim: the paper's words and what was tested, the verdict and its command, and one
+    row per condition family (verdict, runs it holds in, effect); the values behind each count
+    stay in findings.json (claims[i].values)."""
+    lines = [f"### {r['finding']}", "", f"**{r['verdict']}**; `{r['command']}`.", "",
+             f"The paper: {r['paper']} Tested: {r['tested']}.", "",
+             "| condition family | verdict | holds in (runs) | effect |",
+             "|---|---|---|---|"]  # fmt: skip
+    for f in r["families"]:
+        runs = f"{f['k']} of {f['n']}" + (f" ({f['chaotic']} chaotic, left out)" if f["chaotic"]
+                                          else "")  # fmt: skip
+        cells = [f["condition"], f["word"], runs, f["effect"]]
+        lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
+    return [*lines, "", f"The values, per run: findings.json, claims[{i}].values.", ""]
 
 
 def main_table(data: dict) -> str:

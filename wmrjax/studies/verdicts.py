@@ -10,7 +10,9 @@
 
 Where adaptation helps but its final gains, held fixed from t = 0, do as well (their MSE at
 most the worst seed's adaptive MSE × (1 + `EQUIVALENT`)), it only found a better fixed gain:
-`equivalent` says so.  Two network readings agree or not by `readings_agree`.  A claim of the
+`equivalent` says so.  A value reproduces the paper's within a factor of two (`reproduces`);
+a search's largest value reaches it (`reaches`).  Two network readings agree or not by
+`readings_agree`.  A claim of the
 paper is judged per condition family (`family`, `family_of_pis`: holds, does not hold, mixed),
 then over its families by `claim` (holds, does not hold, depends on X, mixed).
 """
@@ -112,6 +114,24 @@ def readings_agree(
     if len(set(words)) == 1:
         return f"{both} agree ({words[0]})"
     return f"depends on {what} ({' / '.join(words)})"
+
+
+REPRODUCES = "reproduces (within a factor of two)"
+NOT_REPRODUCED = "does not reproduce (not within a factor of two)"
+REACHES = "reaches the paper's value within a factor of two"
+SHORT = "short of the paper's value by more than a factor of two"
+
+
+def reproduces(x: float, paper: float) -> bool:
+    """Whether x reproduces the paper's value: within a factor of two, paper/2 ≤ x ≤ 2 paper
+    (`REPRODUCES`, else `NOT_REPRODUCED`)."""
+    return bool(paper / 2 <= x <= 2 * paper)
+
+
+def reaches(largest: float, paper: float) -> bool:
+    """Whether the largest value a search found (a lower bound on what it allows) reaches the
+    paper's within a factor of two, largest ≥ paper/2 (`REACHES`, else `SHORT`)."""
+    return bool(largest >= paper / 2)
 
 
 def shifted(a: float, b: float) -> bool:
