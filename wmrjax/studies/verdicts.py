@@ -8,13 +8,10 @@
 - `chaotic`: most seeds' PI moves by more than 5 points under a 1e-12 nudge (`chaos`); fewer
   chaotic seeds are left out of the word.
 
-Where adaptation helps but its final gains, held fixed from t = 0, do as well (their MSE at
-most the worst seed's adaptive MSE × (1 + `EQUIVALENT`)), it only found a better fixed gain:
-`equivalent` says so.  A value reproduces the paper's within a factor of two (`reproduces`);
-a search's largest value reaches it (`reaches`).  Two network readings agree or not by
-`readings_agree`.  A claim of the
-paper is judged per condition family (`family`, `family_of_pis`: holds, does not hold, mixed),
-then over its families by `claim` (holds, does not hold, depends on X, mixed).
+`equivalent`: the final gains held fixed from t = 0 do as well (adaptation found a fixed gain).
+`reproduces` (within a factor of two) and `reaches` (a search's largest value) compare with the
+paper; `readings_agree` two network readings.  A claim is judged per condition family
+(`family`, `family_of_pis`: holds, does not hold, mixed), then by `claim` over its families.
 """
 
 from __future__ import annotations
