@@ -2,6 +2,8 @@
 a Python loop against the simulated platform gives `wmrjax.run`'s run, the exact source is
 refused, and the MuJoCo robot does what its firmware says."""
 
+import math
+
 import numpy as np
 import pytest
 from helpers import CONFIGS, cfg, run_log
@@ -126,6 +128,33 @@ def test_predict_identifies_the_plant_and_says_where_the_prediction_holds(tmp_pa
     fixed = res["rows"][0]
     assert fixed["run"] == "fixed" and fixed["verdict"] == "the prediction holds"
     assert (out / "identified.toml").exists() and "predict.md" in capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_predict_with_a_given_model_that_is_the_plant_predicts_it(tmp_path, capsys):
+    """`predict --platform FILE` predicts with that model instead of identifying one: given the
+    simulated plant's own platform, every row is predicted to the step loop's 1e-9."""
+    import json
+    import tomllib
+
+    from wmrjax.cli import main
+
+    own = tomllib.loads((CONFIGS / "table1_pioneer3dx.toml").read_text())["platform"]
+    lines = [f"{k} = {json.dumps(v)}" for k, v in own.items() if not isinstance(v, float)
+             or math.isfinite(v)]  # fmt: skip
+    (tmp_path / "platform.toml").write_text("[platform]\n" + "\n".join(lines) + "\n")
+    out = tmp_path / "p"
+    argv = ["predict", "--plant", "simulated", "--out", str(out), "--quiet",
+            "--platform", str(tmp_path / "platform.toml"), "--set", "sim.duration=3",
+            "--set", "network.warmup=50"]  # fmt: skip
+    assert main(argv) == 0
+    res = json.loads((out / "predict.json").read_text())
+    assert res["identified"]["source"] == str(tmp_path / "platform.toml")
+    assert res["held_out"] is None and not (out / "identified.toml").exists()
+    for r in res["rows"]:
+        assert r["predicted"]["mse"] == pytest.approx(r["plant"]["mse"], rel=LOOP_RTOL), r["run"]
+        assert r["verdict"] == "the prediction holds", r["run"]
+    assert "the model of " in (out / "predict.md").read_text()
 
 
 def test_predict_refuses_gains_that_are_not_three_positive_numbers(tmp_path, monkeypatch, capsys):

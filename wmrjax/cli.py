@@ -160,7 +160,10 @@ def _predict(args):
             raise ConfigError(f"--gains {text}: expected {len(cfg.controller.gains)} positive "
                               "numbers separated by commas, e.g. 1,30,3")  # fmt: skip
         gains.append(K)
-    return dict(cfg=cfg, plant=args.plant, excite=ex, identify=idf, gains=tuple(gains))
+    model = None if args.platform is None else load(args.config, args.set, args.platform)
+    source = None if model is None else str(args.platform)
+    return dict(cfg=cfg, plant=args.plant, excite=ex, identify=idf, gains=tuple(gains),
+                model=model, model_source=source)  # fmt: skip
 
 
 def _report(args):

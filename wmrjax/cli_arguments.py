@@ -219,6 +219,12 @@ def predict(p):
     p.add_argument("--out", type=out, default=None, help="output folder (results/predict)")
     p.add_argument("--settings", type=Path, default=None, help="[excite] and [identify] file "
                    "(default: the shipped identify.toml's values)")  # fmt: skip
+    p.add_argument(
+        "--platform", type=Path, default=None, metavar="FILE",
+        help="the model to predict with, in place of identifying one from the plant: a "
+        "platform file (a platform.toml identified earlier, or your own) whose [platform] keys "
+        "replace the config's, before --set",
+    )  # fmt: skip
     add_set(p)
 
 

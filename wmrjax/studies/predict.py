@@ -10,6 +10,7 @@
 3. Each row: MSE and PI (Eq. 67, against the same gains held fixed) predicted and on the
    plant, and the verdict: the prediction holds where the MSE is within a factor of `FACTOR`
    and PI has the plant's sign (PI within ±1 point on both counts as the same sign, zero).
+With `--platform FILE` the model is that file's (`given`), and step 1 is not run.
 """
 
 from __future__ import annotations
@@ -101,14 +102,40 @@ def verdict(pred: dict, real: dict) -> str:
     return "the prediction holds" if mse_ok and same else "does not hold"
 
 
-def predict(cfg: Config, name: str, ex, settings, workdir: Path, bar: Bar, gains=()) -> dict:
+def _identify(cfg: Config, name: str, ex, settings, workdir: Path, bar: Bar) -> tuple:
+    """Step 1: (the config on the model identified from the plant's excitation, what was
+    identified, its free runs over the held-out fifth and the validation sequence)."""
     log = identify.check_log("the plant's excitation", excitation_log(cfg, name, ex))
     other = excitation_log(cfg, name, ex, excite.validation_commands(ex))
     bar.step()
     other = dict(other, Ts=log["Ts"])
     fit = identify.identify(log, settings, "the plant's excitation", validate=other)
     bar.step()
-    model_cfg = identified(cfg, fit, Path(workdir) / "identified.toml")
+    found = dict(theta=fit["step2"]["theta"], limits=fit["limits"], delay=fit["delay"],
+                 wheel_accel=fit["wheel_accel"], envelope=fit["envelope"],
+                 dead_zone=fit["dead_zone"])  # fmt: skip
+    return identified(cfg, fit, Path(workdir) / "identified.toml"), found, fit
+
+
+def given(model: Config, source: str) -> dict:
+    """What `predict` says of a model it was given (`--platform`) rather than identified."""
+    p = model.platform
+    vi = p.kind == "velocity_input"
+    limits = dict(u_max=p.u_max, w_max=p.w_max, du_max=p.du_max, dw_max=p.dw_max)
+    limits = {k: v if np.isfinite(v) else None for k, v in limits.items()}
+    none = dict(wheel_accel=None, envelope=None, dead_zone=None)
+    return dict(source=source, kind=p.kind, theta=list(p.theta) if vi else None, limits=limits,
+                delay=model.sim.control_delay, **none)  # fmt: skip
+
+
+def predict(cfg: Config, name: str, ex, settings, workdir: Path, bar: Bar, gains=(), model=None,
+            model_source: str | None = None) -> dict:  # fmt: skip
+    """Steps 1-3 (module docstring); with `model`, that model in place of step 1's."""
+    if model is None:
+        model_cfg, found, fit = _identify(cfg, name, ex, settings, workdir, bar)
+    else:
+        bar.step(2)
+        model_cfg, found, fit = model, given(model, model_source), {}
     tuned = tuple(tuned_gains(model_cfg)["gains"])
     bar.step()
     rows = []
@@ -130,12 +157,9 @@ def predict(cfg: Config, name: str, ex, settings, workdir: Path, bar: Bar, gains
             rows.append(dict(gains=gains_name, K=list(K), run=row, predicted=pred, plant=real,
                              verdict=verdict(pred, real)))  # fmt: skip
     return dict(
-        plant=name, config=cfg.source,
-        identified=dict(theta=fit["step2"]["theta"], limits=fit["limits"], delay=fit["delay"],
-                        wheel_accel=fit["wheel_accel"], envelope=fit["envelope"],
-                        dead_zone=fit["dead_zone"]),
-        held_out=fit["step2"]["held_out"], validation=fit["validation"], rows=rows,
-        holds=sum(r["verdict"] == "the prediction holds" for r in rows), n=len(rows),
+        plant=name, config=cfg.source, identified=found,
+        held_out=fit["step2"]["held_out"] if fit else None, validation=fit.get("validation"),
+        rows=rows, holds=sum(r["verdict"] == "the prediction holds" for r in rows), n=len(rows),
     )  # fmt: skip
 
 
@@ -155,10 +179,13 @@ def markdown(res: dict) -> str:
     if res["identified"].get("wheel_accel"):
         a_u, a_w = res["identified"]["wheel_accel"]
         lim += f"{', ' if lim else ''}torque-limited wheels (a_u, a_ω) = ({a_u:.3g}, {a_w:.3g})"
-    theta = ", ".join(f"{x:.4g}" for x in res["identified"]["theta"])
+    theta = ", ".join(f"{x:.4g}" for x in res["identified"]["theta"] or ())
+    model = ("the model identified from the plant's excitation" if "source" not in
+             res["identified"] else f"the model of {res['identified']['source']} (given, not "
+             f"identified: {res['identified']['kind']})")  # fmt: skip
     lines = [
-        f"Prediction against the plant `{res['plant']}` ({res['config']}): the model identified "
-        f"from the plant's excitation, θ = ({theta})"
+        f"Prediction against the plant `{res['plant']}` ({res['config']}): {model}"
+        + (f", θ = ({theta})" if theta else "")
         + (f", {lim}" if lim else "")
         + (
             f", a delay of {res['identified']['delay']} period(s)"
@@ -198,13 +225,14 @@ def pieces(gains=()) -> int:
 
 
 def run(spec: dict, workdir: Path, quiet: bool = True) -> dict:
-    """Write DIR/predict.json, DIR/predict.md and DIR/identified.toml (the identified model)."""
+    """Write DIR/predict.json, DIR/predict.md and DIR/identified.toml (the identified model;
+    none where the model is given)."""
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     gains = spec.get("gains", ())
     with Bar("predict", quiet, total=pieces(gains)) as bar:
         res = predict(spec["cfg"], spec["plant"], spec["excite"], spec["identify"], workdir, bar,
-                      gains)  # fmt: skip
+                      gains, spec.get("model"), spec.get("model_source"))  # fmt: skip
     md = markdown(res)
     io.write_json(workdir / "predict.json", dict(res, provenance=io.provenance()))
     io.write_text(workdir / "predict.md", md)
