@@ -70,6 +70,28 @@ def test_a_planted_delay_is_found_and_written(tmp_path, capsys):
     assert np.all(np.abs(got[[0, 1, 3, 5]] - THETA[[0, 1, 3, 5]]) <= 0.05 * THETA[[0, 1, 3, 5]])
 
 
+def test_a_run_beyond_the_identified_envelope_is_warned_once(tmp_path, capsys):
+    """identify writes the range its log explored into platform.toml's [platform] envelope; a
+    run that takes the model beyond it says so in one line, and metrics.json says where."""
+    text = identify.platform_toml(PIONEER["laser"], "a log", envelope=dict(u=0.2, w=0.5, du=9,
+                                                                           dw=9))  # fmt: skip
+    assert "envelope = [0.2, 0.5, 9, 9]" in text
+    (tmp_path / "platform.toml").write_text(text)
+    argv = ["run", str(CONFIGS / "table1_pioneer3dx.toml"), "--platform",
+            str(tmp_path / "platform.toml"), "--set", "sim.duration=5", "--set",
+            "network.warmup=20", "--no-figure", "--out"]  # fmt: skip
+    assert main([*argv, str(tmp_path / "r")]) == 0
+    out = capsys.readouterr().out
+    assert out.count("warning:") == 1 and "|u| [m/s] up to" in out and "envelope" in out
+    m = json.loads((tmp_path / "r" / "metrics.json").read_text())
+    assert m["envelope"]["outside"] and m["envelope"]["envelope"] == [0.2, 0.5, 9, 9]
+    assert m["envelope"]["peak"][0] > 0.2 and 0 < m["envelope"]["share"] <= 1
+    # without an envelope, nothing is said and nothing is written
+    assert main([*argv[:2], *argv[4:], str(tmp_path / "q")]) == 0
+    assert "warning" not in capsys.readouterr().out
+    assert "envelope" not in json.loads((tmp_path / "q" / "metrics.json").read_text())
+
+
 def test_velocities_a_row_early_are_a_timing_slip_not_a_delay(tmp_path, capsys):
     log = identify.synthetic_log(THETA, excite.commands(SHORT), noise=NOISE, seed=1)
     for ch in ("u", "w"):  # row k holds the velocity of t_k+1

@@ -64,6 +64,7 @@ NOT_AXES = {
     "change.model_knows",  # a static choice: whether the nominal model sees the change
     # the project's readings against the paper's forms (docs/MODEL.md): static choices
     "controller.tracked_point", "network.output", "velocity_loop.coordinates",
+    "platform.envelope",  # where a run is warned, no part of the run
     "metrics.transient",  # splits the metrics, not the run (a static count of samples)
     *(k for k in C.KEYS if k.startswith(("tune.", "plant."))),  # no part of a simulated run
 }  # fmt: skip

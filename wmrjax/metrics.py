@@ -70,6 +70,37 @@ def limit_use(log: dict, u_max: float, w_max: float, tau_max: float) -> dict:
     )  # fmt: skip
 
 
+def envelope_use(log: dict, envelope, Ts: float) -> dict | None:
+    """Where a run takes the platform beyond the envelope its model was identified over
+    (`[platform] envelope`: |u|, |ω|, |u̇|, |ω̇|): the run's peaks of each, the share of samples
+    beyond any of them, and `outside`; None where the platform states no envelope."""
+    env = np.asarray(envelope, float)
+    if not np.isfinite(env).any():
+        return None
+    v = np.asarray(log["s"])[:, 3:5]
+    a = np.abs(np.diff(v, axis=0, prepend=v[:1])) / Ts  # one period's change, as identify's
+    x = np.concatenate([np.abs(v), a], axis=1)
+    beyond = x > env[None]
+    return dict(envelope=[float(e) if np.isfinite(e) else None for e in env],
+                peak=x.max(0).tolist(), share=float(np.mean(beyond.any(1))),
+                outside=bool(beyond.any()))  # fmt: skip
+
+
+def envelope_warning(where: str, use: dict | None) -> str | None:
+    """One line saying where a run leaves the envelope (`envelope_use`), or None."""
+    if not use or not use["outside"]:
+        return None
+    names = ("|u| [m/s]", "|ω| [rad/s]", "|u̇| [m/s²]", "|ω̇| [rad/s²]")
+    over = [f"{n} up to {p:.3g} > {e:.3g}" for n, p, e in zip(names, use["peak"], use["envelope"])
+            if e is not None and p > e]  # fmt: skip
+    return (
+        f"warning: {where} takes the model beyond the range its identification log "
+        f"explored ([platform] envelope) in {use['share']:.0%} of the samples: "
+        + "; ".join(over)
+        + "; the model is untested there"
+    )
+
+
 def diverged_at(log: dict, final_s) -> float | None:
     """t [s] of the first sample whose state, command or gains are non-finite (t_N = N T_s for
     the state after the last period), or None if the run stayed finite."""

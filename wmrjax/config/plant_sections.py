@@ -146,6 +146,16 @@ class PlatformConfig:
         inf_ok=True,
         convert=lambda v, cfg: None if all(math.isinf(x) for x in v) else v,
     )
+    envelope: tuple = key(
+        "vec",
+        (math.inf,) * 4,
+        "the range the identification log explored, (|u| [m/s], |ω| [rad/s], |u̇| [m/s²], |ω̇| "
+        "[rad/s²]), which `wmrjax identify` writes (inf: none): a run that takes the model "
+        "beyond it is warned, once; no part of the run",
+        nonneg,
+        4,
+        inf_ok=True,
+    )
 
 
 @dataclass(frozen=True)

@@ -284,11 +284,13 @@ def platform_toml(
 ) -> str:
     """The identified platform, its command and acceleration limits included, as a file every
     command that reads a config takes with `--platform` (`path`: where it is written, for the
-    comment); the delay and the envelope the log explored are stated in its comments."""
+    comment); the delay is stated in its comments, the envelope the log explored in both."""
     vals = ", ".join(f"{x:.6g}" for x in theta)
     found = "".join(f"{k} = {v:.4g}\n" for k, v in (limits or {}).items() if v is not None)
     if wheel_accel is not None:
         found += f"wheel_accel = [{wheel_accel[0]:.4g}, {wheel_accel[1]:.4g}]\n"
+    if envelope:
+        found += "envelope = [{u:.4g}, {w:.4g}, {du:.4g}, {dw:.4g}]\n".format(**envelope)
     notes = ""
     if delay:
         more = " (at most 1 is modelled)" if delay > 1 else ""

@@ -123,13 +123,17 @@ def run_and_write(
     fig = plots.run_figure(log, Path(cfg.source).name, gains) if figure else None
 
     use = limits(cfg, log)
+    env = metrics.envelope_use(log, cfg.platform.envelope, cfg.sim.control_period)
+    if env is not None:
+        result["envelope"] = env
 
     def write(folder: Path):
         io.write_npz(folder / "log.npz", log)
         io.write_json(
             folder / "metrics.json",
-            dict(result["metrics"], **status, diverged_at=result["diverged_at"], limits=use),
-        )
+            dict(result["metrics"], **status, diverged_at=result["diverged_at"], limits=use,
+                 **({} if env is None else dict(envelope=env))),
+        )  # fmt: skip
         io.write_json(
             folder / "config.json",
             dict(config=cfg.to_dict(), source=cfg.source, provenance=io.provenance()),
@@ -181,4 +185,5 @@ def report(res: dict) -> str:
             f"  diverged at t = {res['diverged_at']:g} s (the first non-finite sample): the "
             "metrics are not defined; metrics.json says status = diverged"
         )
-    return "\n".join(lines + [f"wrote {res['workdir']}/"])
+    warn = metrics.envelope_warning("this run", res.get("envelope"))
+    return "\n".join(lines + ([warn] if warn else []) + [f"wrote {res['workdir']}/"])

@@ -22,7 +22,7 @@ import numpy as np
 
 from .. import io, rollout
 from ..config import SOURCES, Config, to_problem, variants
-from ..metrics import PI
+from ..metrics import PI, envelope_use, envelope_warning
 from ..progress import Bar
 from .baseline import TUNING, held_fixed, tuned_gains
 from .paper import PAPER_TABLE1
@@ -221,6 +221,10 @@ def table1(
         torque=torque(cfg),
         logs=dict(fixed=fixed["log"], adaptive=adaptive["log"], tuned=tuned["log"]),
     )
+    env = [envelope_use(r["log"], cfg.platform.envelope, cfg.sim.control_period)
+           for r in (fixed, adaptive, tuned)]  # fmt: skip
+    if env[0] is not None:  # the platform states the range its model was identified over
+        result["envelope"] = max(env, key=lambda e: e["share"])
     if study:
         result["eta_study"] = eta_study(cfg, scales, seeds, bar=bar, plant=plant)
         # one change at a time against the strongest baseline: adaptation started from the
@@ -281,4 +285,9 @@ def run(cfg: Config, workdir: Path, study: bool = True, quiet: bool = True, plan
 
 
 def report(res: dict) -> str:
-    return res["markdown"] + f"wrote {res['workdir']}/table1.json, table1.md, logs.npz"
+    warn = envelope_warning("the Table 1 protocol", res.get("envelope"))
+    return (
+        res["markdown"]
+        + (warn + "\n" if warn else "")
+        + (f"wrote {res['workdir']}/table1.json, table1.md, logs.npz")
+    )
