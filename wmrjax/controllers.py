@@ -34,13 +34,11 @@ class VelocityLoop(eqx.Module):
     coordinates: str = eqx.field(static=True, default="body")  # or "wheel"
 
 
-def body_gain(loop: VelocityLoop, robot: Robot) -> Array:
-    """The loop's K_P in (u, ω) coordinates, τ̄ = K_P e_c: diag(k_pu, k_pω), or B̄ K_P,wheel W
-    = (1/R²) [[Σk, L Δk], [L Δk, L² Σk]] per wheel (Σk = K_Pr + K_Pl, Δk = K_Pr − K_Pl)."""
+def wheel_gain(loop: VelocityLoop, robot: Robot) -> Array:
+    """A per-wheel loop's K_P in (u, ω) coordinates, τ̄ = K_P e_c: B̄ diag(K_Pr, K_Pl) W =
+    (1/R²) [[Σk, L Δk], [L Δk, L² Σk]] (Σk = K_Pr + K_Pl, Δk = K_Pr − K_Pl); a body loop's is
+    diag(kp) itself."""
     k = loop.kp
-    if loop.coordinates == "body":
-        z = jnp.zeros_like(k[0])
-        return stack([stack([k[0], z]), stack([z, k[1]])])
     S, D, L, R2 = k[0] + k[1], k[0] - k[1], robot.L, robot.R**2
     return stack([stack([S, L * D]), stack([L * D, L**2 * S])]) / R2
 

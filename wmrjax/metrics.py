@@ -70,6 +70,13 @@ def limit_use(log: dict, u_max: float, w_max: float, tau_max: float) -> dict:
     )  # fmt: skip
 
 
+def motion(u, w, Ts: float) -> np.ndarray:
+    """(|u|, |ω|, |u̇|, |ω̇|) per sample (N, 4), the rates over one period (0 at the first):
+    the range an identification log explores and a run on its model asks for."""
+    v = np.stack([np.asarray(u, float), np.asarray(w, float)], 1)
+    return np.concatenate([np.abs(v), np.abs(np.diff(v, axis=0, prepend=v[:1])) / Ts], 1)
+
+
 def envelope_use(log: dict, envelope, Ts: float) -> dict | None:
     """Where a run takes the platform beyond the envelope its model was identified over
     (`[platform] envelope`: |u|, |ω|, |u̇|, |ω̇|): the run's peaks of each, the share of samples
@@ -77,9 +84,8 @@ def envelope_use(log: dict, envelope, Ts: float) -> dict | None:
     env = np.asarray(envelope, float)
     if not np.isfinite(env).any():
         return None
-    v = np.asarray(log["s"])[:, 3:5]
-    a = np.abs(np.diff(v, axis=0, prepend=v[:1])) / Ts  # one period's change, as identify's
-    x = np.concatenate([np.abs(v), a], axis=1)
+    s = np.asarray(log["s"])
+    x = motion(s[:, 3], s[:, 4], Ts)
     beyond = x > env[None]
     return dict(envelope=[float(e) if np.isfinite(e) else None for e in env],
                 peak=x.max(0).tolist(), share=float(np.mean(beyond.any(1))),

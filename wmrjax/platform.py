@@ -26,7 +26,7 @@ import jax.numpy as jnp
 from jax import Array, lax
 from jaxtyping import Float
 
-from .controllers import VelocityLoop, body_gain, pd_torque
+from .controllers import VelocityLoop, pd_torque, wheel_gain
 from .integrators import INTEGRATORS
 from .members import matmul, per_member, stack
 from .robot import M_bar_diag, Robot, dynamics_cs
@@ -213,10 +213,10 @@ class PDLoop(AbstractPlatform):
 
     def first_order(self, A, Ts):
         """A diag(T_s/m, T_s/(I_c + m a²)) K_P (Eq. 44, 48, 50 with ∫ dt = T_s), K_P in (u, ω)
-        coordinates (`controllers.body_gain`)."""
+        coordinates (diag(kp), or `controllers.wheel_gain`)."""
         if self.loop.coordinates == "body":
             return A * (Ts / M_bar_diag(self.robot))[None] * self.loop.kp[None]
-        return matmul(A, (Ts / M_bar_diag(self.robot))[:, None] * body_gain(self.loop, self.robot))
+        return matmul(A, (Ts / M_bar_diag(self.robot))[:, None] * wheel_gain(self.loop, self.robot))
 
 
 def period(

@@ -17,6 +17,7 @@ from dataclasses import dataclass, replace
 import jax.numpy as jnp
 import numpy as np
 
+from ..metrics import motion
 from .identify_model import (
     NONE,
     log_loss,
@@ -223,14 +224,10 @@ def free_run(theta, log: dict, fw: Firmware, lo: int, n: int) -> dict:
 
 
 def envelope(log: dict) -> dict:
-    """The range the log explored: the largest |u|, |ω| and (over one period) |u̇|, |ω̇|."""
-    Ts = log["Ts"]
-    return dict(
-        u=float(np.max(np.abs(log["u"]))),
-        w=float(np.max(np.abs(log["w"]))),
-        du=float(np.max(np.abs(np.diff(log["u"]))) / Ts),
-        dw=float(np.max(np.abs(np.diff(log["w"]))) / Ts),
-    )
+    """The range the log explored: the largest |u|, |ω| and (over one period) |u̇|, |ω̇|
+    (`metrics.motion`)."""
+    peak = motion(log["u"], log["w"], log["Ts"]).max(0)
+    return dict(zip(("u", "w", "du", "dw"), map(float, peak)))
 
 
 def dead_zone(log: dict, fw: Firmware, split: int, h: int) -> dict:
