@@ -156,11 +156,13 @@ def test_the_api_page_runs():
     code = code.replace('["sim.duration=6"]', '["sim.duration=6", "network.warmup=50"]')
     printed = []
     exec(compile(code, "docs/API.md", "exec"), {"print": lambda *a: printed.append(a)})
-    assert len(printed) == 8
+    assert len(printed) == 9
     (mse, mse_tr, mse_ss), (K, shape), (law, dK), (many,), (cos, rel), (grad,), (tuned, loss) = (
         printed[:7]
     )
     th = printed[7][0]
+    same, run_mse = printed[8]
+    assert same is True and run_mse > 0
     assert law == "Samson" and dK.shape == (2, 3)
     assert 0 < float(mse) and np.isfinite([float(mse_tr), float(mse_ss)]).all() and K.shape == (3,)
     assert many.shape == (4,) and np.isfinite(many).all() and len(set(many.tolist())) == 4

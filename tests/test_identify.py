@@ -101,8 +101,9 @@ def test_a_run_folder_is_a_log(tmp_path, capsys):
     np.testing.assert_array_equal(log["u"], npz["s"][:, 3])
     np.testing.assert_array_equal(log["w_ref"], npz["v_c"][:, 1])
     assert log["Ts"] == pytest.approx(0.05)
-    report = identify.report(dict(identify.identify(log, identify.IdentifySection(steps=5)),
-                                  source=str(run), workdir=tmp_path))  # fmt: skip
+    fit = identify.identify(log, identify.IdentifySection(steps=5))
+    fit.pop("curves")
+    report = identify.report(identify.IdentifyResult(**fit, source=str(run), workdir=tmp_path))
     assert "closed-loop commands" in report
 
 

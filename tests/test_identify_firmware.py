@@ -157,8 +157,8 @@ def test_a_planted_dead_zone_is_warned_and_a_clean_log_is_quiet():
     split = len(w) * 4 // 5
     found = F.dead_zone(log, Firmware(), split, 3)
     assert found["u"] is None and found["w"]["share"] > 0.5 and found["w"]["below"] < 1.0
-    line = identify._dead_zone(dict(dead_zone=found))
+    line = identify._dead_zone(found)
     assert len(line) == 1 and line[0].startswith("warning: ω's small commands (|w_ref| ≤ ")
     clean = dict(identify.synthetic_log(THETA, cmds, noise=NOISE, seed=1), Ts=0.05)
     assert F.dead_zone(clean, Firmware(), split, 3) == {"u": None, "w": None}
-    assert identify._dead_zone(dict(dead_zone={"u": None, "w": None})) == []
+    assert identify._dead_zone({"u": None, "w": None}) == []

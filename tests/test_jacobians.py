@@ -332,13 +332,13 @@ def test_the_comparison_runs_every_seed_and_says_which_one_the_figure_shows(tmp_
 
     c = cfg("table1", "sim.duration=5.0", "network.warmup=300", "network.seed=3")
     res = study.run(c, tmp_path, seeds=3)
-    assert res["seeds"] == [3, 4, 5]
+    assert res.seeds == [3, 4, 5]
     per = json.loads((tmp_path / "jacobians.json").read_text())["per_seed"]
-    nn = [per[str(s)]["nn"]["rel_frobenius_median"] for s in res["seeds"]]
+    nn = [per[str(s)]["nn"]["rel_frobenius_median"] for s in res.seeds]
     assert len(set(nn)) == 3  # the network's seed matters, so one seed would not do
-    m = res["stats"]["nn"]["rel_frobenius_median"]
+    m = res.stats["nn"]["rel_frobenius_median"]
     assert (m["min"], m["median"], m["max"]) == (min(nn), sorted(nn)[1], max(nn))
-    assert f"network seed 3, rank {study.rank(nn[0], nn)} of 3" in res["shown"]
+    assert f"network seed 3, rank {study.rank(nn[0], nn)} of 3" in res.shown
     assert study.rank(0.3, [0.3, 0.1, 0.3, 0.2]) == 3 and study.rank(0.1, [0.3, 0.1, 0.2]) == 1
     # the vmapped seed is the seed run alone
     alone = study.compare(simulate(c, record_jacobians=True)["log"], c.adaptation.gamma)

@@ -152,7 +152,8 @@ def test_claims_report_what_the_runs_measure(study):
         assert r["n"] == sum(f["word"] != "chaotic" for f in r["families"])
         assert all(len(f["condition"]) + len(f["effect"]) < 300 for f in r["families"])
         assert r["paper"] and r["tested"]
-    report = claims.report(dict(claims=list(res.values()), workdir="x")).splitlines()
+    report = claims.report(claims.ClaimsResult(claims=list(res.values()), sets=[], workdir="x"))
+    report = report.splitlines()
     assert report.pop() == "wrote x/claims.json"
     n_holds = sum(r["verdict"] == "holds" for r in res.values())
     assert report[-1].startswith(f"{n_holds} of {len(res)} claims hold in every condition family")

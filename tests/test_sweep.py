@@ -242,8 +242,8 @@ def test_a_sweep_sets_its_base_and_says_which_jacobian_its_members_use(tmp_path)
     assert in_file.base.network.inputs == on_cli.base.network.inputs == "command"
     assert in_file.digest() == on_cli.digest() != plain.digest()
     table = dict(member=np.arange(1), status=np.array(["ok"]), seconds=1.0, mse=np.ones(1))
-    text = sweep.report(dict(table=table, source="s", workdir=tmp_path,
-                             source_of_J="NN J, command → pose"))  # fmt: skip
+    text = sweep.report(sweep.SweepResult(table=table, source="s", workdir=tmp_path,
+                                          source_of_J="NN J, command → pose"))  # fmt: skip
     assert "the adaptive law's Jacobian: NN J, command → pose" in text
     labels = {  # each source by its own name, the exact one an oracle
         s: source_of(dataclasses.replace(plain.base, adaptation=dataclasses.replace(
@@ -299,7 +299,7 @@ def test_an_eta_axis_with_zero_gives_each_member_its_fixed_gain_pi(tmp_path):
         np.testing.assert_allclose(t[f"PI_{k}"][i], (f - a) / f * 100, rtol=1e-9)
     assert np.all(t["PI_mse"][t["adaptation.eta"] == 0.0] == 0.0)
     assert "PI against the same member with η = 0" in sweep.report(
-        dict(table=t, source="s", workdir=tmp_path)
+        sweep.SweepResult(table=t, source="s", workdir=tmp_path)
     )
 
 

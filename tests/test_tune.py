@@ -163,19 +163,19 @@ def test_robustness_study_has_one_row_per_controller(tmp_path):
     bar = Bar(total=robustness.pieces(st))  # tuning steps, the gain grid, each sweep chunk
     res = robustness.run_study(st, tmp_path / "out", bar=bar)
     assert bar.done == bar.total > 5
-    assert list(res["summary"]) == list(robustness.CONTROLLERS)
-    rows = [line for line in res["markdown"].splitlines() if line.startswith("| ")][1:]
+    assert list(res.summary) == list(robustness.CONTROLLERS)
+    rows = [line for line in res.markdown.splitlines() if line.startswith("| ")][1:]
     assert len(rows) == len(robustness.CONTROLLERS) == 6
     # the nominal source's model is held at the nominal robot while the draws vary the robot
     assert robustness._controller_cfg(st, "adaptive (nominal J)").adaptation.nominal_of == "config"
     # 3 s runs, a 5 s transient: the whole run is transient and the steady part has no samples
-    assert "The transient part is the first 5 s" in res["markdown"]
-    for s in res["summary"].values():
+    assert "The transient part is the first 5 s" in res.markdown
+    for s in res.summary.values():
         for per in s["per_seed"]:
             assert per["median_common_steady"] is None
             assert per["median_common_transient"] == pytest.approx(per["median_common"], rel=1e-12)
     # the same draws for every controller
-    t = res["tables"]
+    t = res.tables
     for name in robustness.CONTROLLERS[1:]:
         np.testing.assert_array_equal(t[name]["robot.mass"], t["paper fixed gains"]["robot.mass"])
     assert (tmp_path / "out" / "robustness.png").stat().st_size > 10_000
@@ -194,7 +194,7 @@ def test_robustness_study_has_one_row_per_controller(tmp_path):
     np.testing.assert_array_equal(seed, np.repeat(np.arange(5), 8))
     mass = np.asarray(t["paper fixed gains"]["robot.mass"]).reshape(5, 8)
     assert (mass == mass[0]).all()
-    for s in res["summary"].values():
+    for s in res.summary.values():
         assert s["seeds"] == 5 and len(s["per_seed"]) == 5
         assert all(p["members"] == 8 for p in s["per_seed"])
         surv = [p["survive_no_delay"] for p in s["per_seed"]]

@@ -51,9 +51,9 @@ def test_animation_has_one_frame_per_period_of_playback_and_the_robot_moves(runs
         gif.seek(i)
         frames.append(np.asarray(gif.convert("RGB"), float))
     assert np.abs(frames[0] - frames[1]).mean() > 1.0  # the picture changes
-    from wmrjax import io
+    from wmrjax.studies.run import RunResult
 
-    res = animate.render(io.read_run(runs / "adaptive"), tmp_path / "b.gif", fps=5)
+    res = animate.render(RunResult.read(runs / "adaptive"), tmp_path / "b.gif", fps=5)
     (x0, y0, _), (x1, y1, _) = res["poses"][0], res["poses"][-1]
     assert np.hypot(x1 - x0, y1 - y0) > 0.5  # about 0.3 m/s for 2.8 s, and the offset closes
     log = np.load(runs / "adaptive" / "log.npz")

@@ -117,21 +117,20 @@ def _study(args):
 
 
 def _identify(args):
-    from .studies.identify import check_sizes, load_identify, read_log
+    from .studies.identify import IdentifySpec, check_sizes, load_identify, read_log
 
     settings = load_identify(args.settings or shipped.path("identify.toml"))
     log = read_log(args.log)
     check_sizes(args.log, log, settings)
-    spec = dict(log=log, settings=settings, source=str(args.log))
-    if args.validate is not None:
-        other = read_log(args.validate)
-        if abs(other["Ts"] - log["Ts"]) > 0.01 * log["Ts"]:
-            raise ConfigError(
-                f"{args.validate}: T_s = {other['Ts']:g} s (expected the fitted log's "
-                f"{log['Ts']:g} s, within 1 %: a delay is counted in periods)"
-            )
-        spec.update(validate=other, validate_source=str(args.validate))
-    return spec
+    if args.validate is None:
+        return IdentifySpec(log, settings, str(args.log))
+    other = read_log(args.validate)
+    if abs(other["Ts"] - log["Ts"]) > 0.01 * log["Ts"]:
+        raise ConfigError(
+            f"{args.validate}: T_s = {other['Ts']:g} s (expected the fitted log's "
+            f"{log['Ts']:g} s, within 1 %: a delay is counted in periods)"
+        )
+    return IdentifySpec(log, settings, str(args.log), other, str(args.validate))
 
 
 def _excite(args):
@@ -142,6 +141,7 @@ def _excite(args):
 
 def _predict(args):
     from .studies.identify_settings import load_settings
+    from .studies.predict import PredictSpec
     from .studies.table1 import source_variant
 
     ex, idf = load_settings(args.settings or shipped.path("identify.toml"))
@@ -162,15 +162,14 @@ def _predict(args):
         gains.append(K)
     model = None if args.platform is None else load(args.config, args.set, args.platform)
     source = None if model is None else str(args.platform)
-    return dict(cfg=cfg, plant=args.plant, excite=ex, identify=idf, gains=tuple(gains),
-                model=model, model_source=source)  # fmt: skip
+    return PredictSpec(cfg, args.plant, ex, idf, tuple(gains), model, source)
 
 
 def _report(args):
-    from .studies.report import check_readme
+    from .studies.report import ReportSpec, check_readme
 
     check_readme(args.readme)
-    return {}
+    return ReportSpec(args.quick, args.readme)
 
 
 def _only(args):
@@ -345,7 +344,7 @@ COMMANDS = {
         "claims; write DIR/FINDINGS.md (the five main findings, then one row per claim with "
         "its verdict, conditions, effect, n and command) and DIR/findings.json.",
         A.report, "report", _report, None,
-        lambda a: dict(quick=a.quick, quiet=a.quiet, readme=a.readme),
+        lambda a: dict(quiet=a.quiet),
         files=("FINDINGS.md", "findings.json", "transfer_table1.png",
                "transfer_table1_pioneer3dx.png", "pi_eta_table1.png",
                "pi_eta_table1_pioneer3dx.png", "transfer_mujoco.png", "gains_table1.png",
@@ -414,10 +413,11 @@ def _prepare_file(args):
         raise ConfigError("--out '': expected a file name")
     if args.command == "animate":
         from .studies.animate import check, check_frames
+        from .studies.run import RunResult
 
         out = args.out if args.out is not None else args.run_dir / "animation.gif"
         check(out, args.fps, args.speed, args.window)
-        run = io.read_run(args.run_dir)
+        run = RunResult.read(args.run_dir)
         check_frames(run, args.fps, args.speed)
         opts = dict(fps=args.fps, speed=args.speed, window=args.window)
         return "animate", run, out, opts
@@ -492,7 +492,7 @@ def main(argv=None) -> int:
     except ConfigError as e:
         print(f"wmrjax: error: {e}", file=sys.stderr)
         return 2
-    return NOT_OK if res.get("status") in ("diverged", "stopped") else 0
+    return NOT_OK if res.failed else 0
 
 
 def entry() -> int:

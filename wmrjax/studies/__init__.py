@@ -1,13 +1,13 @@
 """The studies: each command of the CLI as `run(spec, workdir) -> Result`, which writes its own
-files, and `report(Result) -> str`, what the command prints.
+files, and `report(Result) -> str`, what the command prints.  Each module's `<Study>Result`
+(`result.Result`) holds its record's fields; it is written one way and read back one way.
 
-| study | module | spec |
-|---|---|---|
-| one run | `run` | a `Config` |
-| Table 1 and its η study | `table1` | a `Config` |
-| the Jacobian sources compared | `jacobians` | a `Config` |
-| sweeps | `sweep` | a `sweep.Sweep` |
-| the paper's figures and claims | `figures`, `claims` (over `study.Study`) | a `Study` |
-| differentiable tuning | `tune` | a `Config` |
-| robustness | `robustness` | a `robustness.Robustness` |
+| spec | studies |
+|---|---|
+| a `Config` | `run`, `table1`, `jacobians`, `tune`, `transfer` |
+| `sweep.Sweep`, `calibrate.Calibration`, `robustness.Robustness` | each its own |
+| a `study.Study` (the cache of their runs) | `figures`, `claims` |
+| `identify_settings.ExciteSection`, `identify_settings.IdentifySpec` | `excite`, `identify` |
+| `predict.PredictSpec`, `compare.CompareSpec`, `report.ReportSpec` | each its own |
+| a `run.RunResult` (a run folder read back) | `animate` |
 """

@@ -14,6 +14,7 @@ binary of the `video` extra (imageio-ffmpeg), else one on the PATH.
 
 from __future__ import annotations
 
+import dataclasses
 import shutil
 import subprocess
 from pathlib import Path
@@ -22,6 +23,8 @@ import numpy as np
 
 from .. import io, metrics, plots
 from ..config import ConfigError
+from .result import Result
+from .run import RunResult
 
 FORMATS = ("gif", "mp4")
 
@@ -54,9 +57,9 @@ def ffmpeg() -> str | None:
 MAX_FRAMES = 20_000  # about 33 minutes at 10 frames a second
 
 
-def check_frames(run: dict, fps: int, speed: float) -> None:
+def check_frames(run: RunResult, fps: int, speed: float) -> None:
     """Refuse a movie of more than MAX_FRAMES frames (a tiny --speed), before any is drawn."""
-    t = np.asarray(run["log"]["t"], float)
+    t = np.asarray(run.log["t"], float)
     n = (t[-1] - t[0]) * fps / speed + 1
     if not n <= MAX_FRAMES:
         least = (t[-1] - t[0]) * fps / (MAX_FRAMES - 1)
@@ -129,7 +132,7 @@ def _figure(run: dict, window: float):
     from matplotlib.figure import Figure
     from matplotlib.patches import Polygon
 
-    log, cfg = metrics.unwrap_log(run["log"]), run["config"]
+    log, cfg = metrics.unwrap_log(run.log), run.config
     t, s, q_r = (log[k] for k in ("t", "s", "q_r"))
     e = log["e_tr"]
     rb = cfg["robot"]
@@ -183,7 +186,7 @@ def _figure(run: dict, window: float):
         ref_pt.set_data([q_r[k, 0]], [q_r[k, 1]])
         for c in cursors:
             c.set_xdata([t[k], t[k]])
-        title.set_text(f"{Path(run['source']).name}: t = {t[k]:5.2f} s, e_tr = {e[k]:.3f} m")
+        title.set_text(f"{Path(run.source).name}: t = {t[k]:5.2f} s, e_tr = {e[k]:.3f} m")
         c = view["centre"]
         here = s[k, :2] if np.isfinite(s[k, :2]).all() else None  # None: diverged, keep the view
         if c is not None and (here is None or not window or np.max(np.abs(here - c)) <= window / 4):
@@ -239,10 +242,10 @@ def _mp4(images, path, fps: int):
     subprocess.run(cmd, input=b"".join(im.tobytes() for im in images), check=True)
 
 
-def render(run: dict, out: Path, fps: int = 10, speed: float = 1.0, window: float = 4.0) -> dict:
+def render(run: RunResult, out: Path, fps: int = 10, speed: float = 1.0, window: float = 4.0):
     """Write the movie (atomically) and return {frames, samples, poses}: the log sample and the
     robot's pose drawn in each frame."""
-    samples = frame_samples(np.asarray(run["log"]["t"], float), fps, speed)
+    samples = frame_samples(np.asarray(run.log["t"], float), fps, speed)
     poses, images = [], []
     for pose, im in frames(run, samples, window):
         poses.append(pose)
@@ -252,16 +255,29 @@ def render(run: dict, out: Path, fps: int = 10, speed: float = 1.0, window: floa
     return dict(frames=len(samples), samples=samples.tolist(), poses=poses)
 
 
-def run(spec: dict, workdir: Path, fps: int = 10, speed: float = 1.0, window: float = 4.0):
-    """`wmrjax animate`: spec is the run folder read by `io.read_run`; workdir the movie file."""
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class AnimateResult(Result):
+    """`wmrjax animate`'s result: the movie (`workdir`, a file) and what it shows."""
+
+    frames: int
+    samples: list  # the log sample drawn in each frame
+    poses: list  # the robot's pose in each frame
+    seconds: float  # of the run
+    fps: int
+    speed: float
+
+
+def run(spec: RunResult, workdir: Path, fps: int = 10, speed: float = 1.0, window: float = 4.0):
+    """`wmrjax animate`: spec is the run folder (`RunResult.read`); workdir the movie file."""
     res = render(spec, workdir, fps=fps, speed=speed, window=window)
-    t = spec["log"]["t"]
-    return dict(res, out=Path(workdir), seconds=float(t[-1] - t[0]), fps=fps, speed=speed)
+    t = spec.log["t"]
+    return AnimateResult(workdir=Path(workdir), seconds=float(t[-1] - t[0]), fps=fps, speed=speed,
+                         **res)  # fmt: skip
 
 
-def report(res: dict) -> str:
-    play = res["frames"] / res["fps"]
+def report(res: AnimateResult) -> str:
+    play = res.frames / res.fps
     return (
-        f"wrote {res['out']}: {res['frames']} frames at {res['fps']} fps, {play:.1f} s of "
-        f"playback for {res['seconds']:.1f} s of run ({res['speed']:g}× real time)"
+        f"wrote {res.workdir}: {res.frames} frames at {res.fps} fps, {play:.1f} s of "
+        f"playback for {res.seconds:.1f} s of run ({res.speed:g}× real time)"
     )

@@ -37,6 +37,7 @@ from . import bound as B
 from . import sweep
 from .calibration_md import markdown
 from .paper import PAPER_PI, PAPER_TABLE1
+from .result import Result, aside
 from .sweep.spec import parse_axis
 
 NUMBERS = ("mse", "smc_u", "smc_w")  # Eqs. 64–66, in the order of `target`
@@ -473,7 +474,31 @@ def _summary(protocols: list, etas) -> list:
     return out
 
 
-def run(cal: Calibration, workdir: Path, quiet: bool = False, figure: Path | None = None) -> dict:
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class CalibrationResult(Result):
+    """`wmrjax calibrate`'s result, DIR/calibration.json: `calibrate`'s record."""
+
+    FILE = "calibration.json"
+    source: str
+    jacobian: str
+    summary: list  # `_summary` over the protocols that fit
+    summary_by_source: dict
+    target: list
+    tolerance: float
+    etas: list
+    seeds: list
+    axes: list
+    cells: list  # per (T_s, T) cell: its search
+    protocols: list  # `_protocol` per refined protocol
+    fitting: int
+    paper_PI_mse: float
+    bound: dict | None  # `bound.summary`, where the calibration asks for it
+    bound_protocols: dict
+    seconds: float
+    figures: tuple = aside(())  # the figures it drew
+
+
+def run(cal: Calibration, workdir: Path, quiet: bool = False, figure: Path | None = None):
     """`wmrjax calibrate`: DIR/calibration.json and DIR/calibration.md, the sweeps under
     DIR/search/ and DIR/predict/ (rerunning the same command resumes them)."""
     workdir = Path(workdir)
@@ -488,24 +513,23 @@ def run(cal: Calibration, workdir: Path, quiet: bool = False, figure: Path | Non
     t0 = time.perf_counter()
     with Bar("calibrate", quiet, total=pieces(cal)) as bar:
         res = calibrate(cal, workdir, bar)
-    res["seconds"] = time.perf_counter() - t0
-    md = markdown(res)
-    io.write_json(workdir / "calibration.json", dict(res, provenance=io.provenance()))
-    io.write_text(workdir / "calibration.md", md)
+    res = CalibrationResult(workdir=workdir, seconds=time.perf_counter() - t0, **res)
+    res.write()
+    io.write_text(workdir / "calibration.md", markdown(res.record()))
     written = []
-    if len(cal.section.etas) > 1 and res["protocols"]:
+    if len(cal.section.etas) > 1 and res.protocols:
         from .. import plots  # matplotlib, only when there is a figure to draw
 
         for path in [workdir / "calibration.png"] + ([figure] if figure else []):
-            io.write_figure(path, plots.calibration_figure(res))
+            io.write_figure(path, plots.calibration_figure(res.record()))
             written.append(path)
-    return dict(res, markdown=md, workdir=workdir, figures=written)
+    return dataclasses.replace(res, figures=tuple(written))
 
 
-def report(res: dict) -> str:
-    figure = ", calibration.png" if res["workdir"] / "calibration.png" in res["figures"] else ""
-    extra = "".join(f"; wrote {p}" for p in res["figures"][1:])
-    return res["markdown"] + (
-        f"{res['seconds']:.0f} s; wrote {res['workdir']}/calibration.md, calibration.json"
+def report(res: CalibrationResult) -> str:
+    figure = ", calibration.png" if res.workdir / "calibration.png" in res.figures else ""
+    extra = "".join(f"; wrote {p}" for p in res.figures[1:])
+    return markdown(res.record()) + (
+        f"{res.seconds:.0f} s; wrote {res.workdir}/calibration.md, calibration.json"
         f"{figure}, search/, predict/{extra}"
     )

@@ -16,14 +16,16 @@ Every claim is checked at the paper's η and at η × `ACTS`, where adaptation m
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
 
-from .. import io, metrics
+from .. import metrics
 from ..progress import Bar
 from . import verdicts as V
 from .paper import PAPER_GAINS, PAPER_TABLE1
+from .result import Result
 from .study import ACTS, INDIRECT, MODEL_ERRORS, PATHS, SEEDS, Study, source_of
 
 MUCH = 2.0  # "much better" (Fig. 7): the dynamic-level NN's window RMS at most 1/MUCH the other's
@@ -336,16 +338,22 @@ STAGES = (
 )  # fmt: skip
 
 
-def run(study: Study, workdir: Path, quiet: bool = True) -> dict:
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class ClaimsResult(Result):
+    """`wmrjax claims`' result, DIR/claims.json: `check`'s claims and the --set changes."""
+
+    FILE = "claims.json"
+    claims: list  # `check`: per claim its evidence, families and verdict
+    sets: list
+
+
+def run(study: Study, workdir: Path, quiet: bool = True) -> ClaimsResult:
     """`wmrjax claims`: every testable claim with its evidence and verdict; DIR/claims.json."""
     with Bar("claims", quiet, total=study.pieces(*STAGES)) as study.bar:
-        res = check(study)
-    io.write_json(
-        Path(workdir) / "claims.json",
-        dict(claims=res, sets=list(study.sets), provenance=io.provenance()),
-    )
-    return dict(claims=res, workdir=Path(workdir))
+        out = ClaimsResult(workdir=Path(workdir), claims=check(study), sets=list(study.sets))
+    out.write()
+    return out
 
 
-def report(res: dict) -> str:
-    return _table(res["claims"]) + f"\nwrote {res['workdir']}/claims.json"
+def report(res: ClaimsResult) -> str:
+    return _table(res.claims) + f"\nwrote {res.workdir}/claims.json"

@@ -5,13 +5,24 @@ written beside the figure (NAME.md)."""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 from .. import io, metrics, plots
 from ..config import ConfigError
+from .result import Result
+from .run import RunResult
 
 ROWS = (("MSE [m²]", "mse"), ("RMSE [m]", "rmse"), ("max error [m]", "max_error"),
         ("SMC_u", "smc_u"), ("SMC_ω", "smc_w"))  # fmt: skip
+
+
+@dataclasses.dataclass(frozen=True)
+class CompareSpec:
+    """The run folders to overlay (`RunResult.read`) and their labels."""
+
+    runs: tuple
+    labels: tuple
 
 
 def _differs(a: dict, b: dict, section: str):
@@ -23,7 +34,7 @@ def _differs(a: dict, b: dict, section: str):
     return None
 
 
-def load(folders, labels=None) -> dict:
+def load(folders, labels=None) -> CompareSpec:
     """The run folders, checked to share the first one's reference and horizon (one line
     naming the folder and the difference otherwise), with their labels."""
     folders = [Path(f) for f in folders]
@@ -31,37 +42,37 @@ def load(folders, labels=None) -> dict:
         raise ConfigError(
             f"--labels: {len(labels)} given for {len(folders)} folders (expected one per folder)"
         )
-    runs = [io.read_run(f) for f in folders]
+    runs = [RunResult.read(f) for f in folders]
     first = runs[0]
     for r in runs[1:]:
-        d = _differs(r["config"], first["config"], "reference")
+        d = _differs(r.config, first.config, "reference")
         if d:
             raise ConfigError(
-                f"{r['folder']}: [reference] {d[0]} is {d[1]!r}, {first['folder']}'s is {d[2]!r} "
+                f"{r.workdir}: [reference] {d[0]} is {d[1]!r}, {first.workdir}'s is {d[2]!r} "
                 "(compare overlays runs on the same reference)"
             )
         for k in ("duration", "control_period"):
-            v, v0 = r["config"]["sim"][k], first["config"]["sim"][k]
+            v, v0 = r.config["sim"][k], first.config["sim"][k]
             if v != v0:
                 raise ConfigError(
-                    f"{r['folder']}: [sim] {k} is {v}, {first['folder']}'s is {v0} "
+                    f"{r.workdir}: [sim] {k} is {v}, {first.workdir}'s is {v0} "
                     "(compare overlays runs on the same horizon)"
                 )
-    labels = labels or [r["folder"].name for r in runs]
-    return dict(runs=runs, labels=list(labels))
+    labels = labels or [r.workdir.name for r in runs]
+    return CompareSpec(tuple(runs), tuple(labels))
 
 
-def table(spec: dict) -> list[dict]:
+def table(spec: CompareSpec) -> list[dict]:
     """Per run: its metrics and its PI against the first run (None where either diverged)."""
-    base = spec["runs"][0]["metrics"]
+    base = spec.runs[0].metrics
     out = []
-    for label, r in zip(spec["labels"], spec["runs"]):
-        m = r["metrics"]
+    for label, r in zip(spec.labels, spec.runs):
+        m = r.metrics
         ok = m.get("status", "ok") == "ok" and base.get("status", "ok") == "ok"
         out.append(
             dict(
                 label=label,
-                folder=str(r["folder"]),
+                folder=str(r.workdir),
                 status=m.get("status", "ok"),
                 **{k: m.get(k) for _, k in ROWS},
                 final_gains=m.get("final_gains"),
@@ -100,16 +111,23 @@ def markdown(rows: list[dict]) -> str:
     )
 
 
-def run(spec: dict, workdir: Path) -> dict:
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class CompareResult(Result):
+    """`wmrjax compare`'s result: the figure (`workdir`, a file) and, beside it (.md), the
+    table of `rows`."""
+
+    rows: list  # `table`
+
+
+def run(spec: CompareSpec, workdir: Path) -> CompareResult:
     """`wmrjax compare`: the figure at workdir (a file name) and its table beside it (.md)."""
     out = Path(workdir)
     rows = table(spec)
-    md = markdown(rows)
-    logs = [metrics.unwrap_log(r["log"]) for r in spec["runs"]]
-    io.write_figure(out, plots.compare_figure(logs, spec["labels"]))
-    io.write_text(out.with_suffix(".md"), md)
-    return dict(rows=rows, markdown=md, out=out)
+    logs = [metrics.unwrap_log(r.log) for r in spec.runs]
+    io.write_figure(out, plots.compare_figure(logs, list(spec.labels)))
+    io.write_text(out.with_suffix(".md"), markdown(rows))
+    return CompareResult(workdir=out, rows=rows)
 
 
-def report(res: dict) -> str:
-    return res["markdown"] + f"wrote {res['out']} and {res['out'].with_suffix('.md')}"
+def report(res: CompareResult) -> str:
+    return markdown(res.rows) + f"wrote {res.workdir} and {res.workdir.with_suffix('.md')}"

@@ -15,6 +15,7 @@ The settings are `[excite]` of configs/identify.toml.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -22,6 +23,7 @@ import numpy as np
 
 from .. import io
 from .identify_settings import ExciteSection, load_settings
+from .result import Result
 
 
 def load_excite(path: Path | None) -> ExciteSection:
@@ -89,7 +91,18 @@ def _csv(c: dict, Ts: float) -> str:
     return "t,u_ref,w_ref\n" + "".join(f"{a:.{d}f},{b:.6f},{w:.6f}\n" for a, b, w in rows)
 
 
-def run(spec: ExciteSection, workdir: Path, validation: bool = False) -> dict:
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class ExciteResult(Result):
+    """`wmrjax excite`'s result: the sequences it wrote (CSV files, `identify.read_log`'s
+    input once logged) and the settings they follow."""
+
+    out: Path  # DIR/excitation.csv
+    samples: int
+    spec: ExciteSection
+    validation: Path | None  # DIR/validation.csv, if asked for
+
+
+def run(spec: ExciteSection, workdir: Path, validation: bool = False) -> ExciteResult:
     """Write DIR/excitation.csv (t, u_ref, w_ref), and DIR/validation.csv if asked."""
     c = commands(spec)
     out = Path(workdir) / "excitation.csv"
@@ -98,20 +111,21 @@ def run(spec: ExciteSection, workdir: Path, validation: bool = False) -> dict:
     if validation:
         other = Path(workdir) / "validation.csv"
         io.write_text(other, _csv(validation_commands(spec), spec.control_period))
-    return dict(out=out, samples=len(c["t"]), spec=spec, validation=other)
+    return ExciteResult(workdir=Path(workdir), out=out, samples=len(c["t"]), spec=spec,
+                        validation=other)  # fmt: skip
 
 
-def report(res: dict) -> str:
-    ex = res["spec"]
+def report(res: ExciteResult) -> str:
+    ex = res.spec
     return (
-        f"wrote {res['out']}: {res['samples']} commands every {ex.control_period:g} s "
+        f"wrote {res.out}: {res.samples} commands every {ex.control_period:g} s "
         f"({ex.duration:g} s), u_ref in [{ex.u_min:g}, {ex.u_max:g}] m/s, |ω_ref| ≤ {ex.w_max:g} "
         f"rad/s, {ex.lines} sines each over {ex.f_min:g}–{ex.f_max:g} Hz, and {ex.large:.0%} of "
         f"it in large-signal blocks of {ex.block:g} s (steps, reversals, chirps) up to "
         f"{ex.u_large:g} m/s and {ex.w_large:g} rad/s; play it on the robot, log "
         "t,u_ref,w_ref,u,w and run wmrjax identify LOG"
     ) + (
-        f"\nwrote {res['validation']}: play and log it too, for identify LOG --validate LOG2"
-        if res.get("validation")
+        f"\nwrote {res.validation}: play and log it too, for identify LOG --validate LOG2"
+        if res.validation
         else ""
     )

@@ -8,6 +8,7 @@ draws is, with where that run ranks among the runs of seeds `study.SEEDS` (`seed
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +16,7 @@ import numpy as np
 from .. import io, plots
 from ..progress import Bar
 from .paper import PAPER_GAINS
+from .result import Result
 from .study import GAMMA_Y, MODEL_ERRORS, SEEDS, Study, rank, window_error
 
 
@@ -242,13 +244,21 @@ def write(names, out: Path, study: Study) -> list[Path]:
     return written
 
 
-def run(study: Study, workdir: Path, only=None, quiet: bool = True) -> dict:
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class FiguresResult(Result):
+    """`wmrjax figures`' result: the figures it wrote into `workdir`, each with its caption
+    (NAME.md)."""
+
+    paths: list
+
+
+def run(study: Study, workdir: Path, only=None, quiet: bool = True) -> FiguresResult:
     """`wmrjax figures`: every figure (or those named) with its caption, into workdir."""
     names = only or list(FIGURES)
     total = study.pieces(*(s for n in names for s in FIGURES[n]["stages"]))
     with Bar("figures", quiet, total=total) as study.bar:
-        return dict(paths=write(names, Path(workdir), study))
+        return FiguresResult(workdir=Path(workdir), paths=write(names, Path(workdir), study))
 
 
-def report(res: dict) -> str:
-    return "\n".join(f"wrote {p} and its caption" for p in res["paths"])
+def report(res: FiguresResult) -> str:
+    return "\n".join(f"wrote {p} and its caption" for p in res.paths)

@@ -17,6 +17,7 @@ velocity.  θ's uncertainty is the Gauss–Newton covariance of step 2 with inde
 from __future__ import annotations
 
 import csv
+import dataclasses
 from pathlib import Path
 
 import equinox as eqx
@@ -38,7 +39,8 @@ from .identify_model import (
     window_samples,
     windows,
 )
-from .identify_settings import IdentifySection, load_settings
+from .identify_settings import IdentifySection, IdentifySpec, load_settings
+from .result import Result
 
 COLUMNS = ("t", "u_ref", "w_ref", "u", "w")
 NAMES = ("θ1", "θ2", "θ3", "θ4", "θ5", "θ6")
@@ -339,58 +341,76 @@ def check_model(source: str, theta) -> None:
         )
 
 
-def run(spec: dict, workdir: Path) -> dict:
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class IdentifyResult(Result):
+    """`wmrjax identify`'s result, DIR/identify.json: `identify`'s record (platform.toml holds
+    the model it fitted)."""
+
+    FILE = "identify.json"
+    limits: dict
+    delay: int
+    wheel_accel: list | None
+    shifts: dict  # shift -> windows' loss, −1, 0, +1 samples
+    misaligned: bool
+    Ts: float
+    samples: int
+    held_out_from: float
+    envelope: dict
+    dead_zone: dict | None
+    step1: dict  # least squares: θ, condition numbers, held-out fit
+    step2: dict  # simulated response: θ, σ, bootstrap σ, held-out fit, losses
+    validation: dict | None
+    ill: bool
+    source: str
+    validated: str | None = None  # the validation log
+
+
+def run(spec: IdentifySpec, workdir: Path) -> IdentifyResult:
     """Write DIR/platform.toml, DIR/identify.json and DIR/identify.png."""
     from .. import plots
 
     try:
-        res = identify(spec["log"], spec["settings"], spec["source"], spec.get("validate"))
+        res = identify(spec.log, spec.settings, spec.source, spec.validate)
     except np.linalg.LinAlgError as e:
         raise ConfigError(
-            f"{spec['source']}: the log does not determine the model ({e}): expected a log of "
+            f"{spec.source}: the log does not determine the model ({e}): expected a log of "
             "the robot's response to a varying command (wmrjax excite writes one)"
         ) from None
-    check_model(spec["source"], res["step2"]["theta"])
+    check_model(spec.source, res["step2"]["theta"])
     curves = res.pop("curves")
-    workdir = Path(workdir)
+    out = IdentifyResult(workdir=Path(workdir), source=spec.source,
+                         validated=spec.validate_source, **res)  # fmt: skip
     fig = plots.identify_figure(
         np.asarray(curves["t"]), np.asarray(curves["measured"]), np.asarray(curves["simulated"])
     )
-
-    def write(folder: Path):
-        toml = platform_toml(res["step2"]["theta"], spec["source"], res["limits"],
-                             workdir / "platform.toml", res["delay"], res["envelope"],
-                             res["wheel_accel"])  # fmt: skip
-        io.write_text(folder / "platform.toml", toml)
-        io.write_json(
-            folder / "identify.json", dict(res, source=spec["source"], provenance=io.provenance())
-        )
-        io.write_figure(folder / "identify.png", fig)
-
-    workdir.mkdir(parents=True, exist_ok=True)
-    write(workdir)
-    return dict(res, workdir=workdir, source=spec["source"], validated=spec.get("validate_source"))
+    toml = platform_toml(out.step2["theta"], out.source, out.limits, out.workdir / "platform.toml",
+                         out.delay, out.envelope, out.wheel_accel)  # fmt: skip
+    out.workdir.mkdir(parents=True, exist_ok=True)
+    io.write_text(out.workdir / "platform.toml", toml)
+    out.write()
+    io.write_figure(out.workdir / "identify.png", fig)
+    return out
 
 
-def report(res: dict) -> str:
-    s1, s2 = res["step1"], res["step2"]
+def report(res: IdentifyResult) -> str:
+    s1, s2 = res.step1, res.step2
     lines = [
-        f"{res['source']}: {res['samples']} samples every {res['Ts']:g} s; the last fifth "
-        f"(t ≥ {res['held_out_from']:g} s) held out"
+        f"{res.source}: {res.samples} samples every {res.Ts:g} s; the last fifth "
+        f"(t ≥ {res.held_out_from:g} s) held out"
     ]
-    if Path(res["source"]).is_dir():
+    if Path(res.source).is_dir():
         lines.append(
             "warning: a run folder holds closed-loop commands, which excite u ω and the command "
             "limits little: θ5 and any limit are poorly determined (wmrjax excite writes a "
             "sequence that excites them)"
         )
-    if res["ill"]:
+    if res.ill:
         lines.append(
             f"warning: the log does not excite the model enough (condition numbers "
             f"{s1['cond_u']:.3g}, {s1['cond_w']:.3g} > {ILL:g}): θ is poorly determined; "
             "wmrjax excite writes a sequence that does"
         )
-    lines += _timing(res) + _dead_zone(res)
+    lines += _timing(res) + _dead_zone(res.dead_zone)
     lines.append("  θ      unit   step 1 (least squares)   step 2 (simulated response) ± 1 σ "
                  "(Gauss–Newton, a lower bound; block bootstrap over the windows)")  # fmt: skip
     for i, (name, unit) in enumerate(zip(NAMES, UNITS)):
@@ -407,15 +427,15 @@ def report(res: dict) -> str:
         )
     lines += _validation(res)
     lines.append(f"  windows' loss: step 1 {s2['loss_step1']:.4g}, step 2 {s2['loss']:.4g}")
-    lim = {k: v for k, v in res["limits"].items() if v is not None}
-    if res.get("wheel_accel"):
-        lim["wheel_accel (a_u, a_ω)"] = res["wheel_accel"]
+    lim = {k: v for k, v in res.limits.items() if v is not None}
+    if res.wheel_accel:
+        lim["wheel_accel (a_u, a_ω)"] = res.wheel_accel
     if lim:
         lines.append(
             "  the log shows firmware limits, θ fitted on the setpoint they give: "
             + ", ".join(f"{k} = {_num(v)}" for k, v in lim.items())
         )
-    lines.append(f"wrote {res['workdir']}/platform.toml, identify.json, identify.png")
+    lines.append(f"wrote {res.workdir}/platform.toml, identify.json, identify.png")
     return "\n".join(lines)
 
 
@@ -423,9 +443,9 @@ def _num(v) -> str:
     return f"({v[0]:.3g}, {v[1]:.3g})" if isinstance(v, (tuple, list)) else f"{v:.3g}"
 
 
-def _timing(res: dict) -> list[str]:
-    sh = {int(d): x for d, x in res["shifts"].items()}
-    if res["misaligned"]:
+def _timing(res: IdentifyResult) -> list[str]:
+    sh = {int(d): x for d, x in res.shifts.items()}
+    if res.misaligned:
         return [
             f"warning: the commands shifted one sample earlier fit better (windows' loss "
             f"{sh[-1]:.4g} against {sh[0]:.4g}): the velocities respond to each command a row "
@@ -433,19 +453,19 @@ def _timing(res: dict) -> list[str]:
             "a row early; expected row k the sample at t_k and command k held over "
             "[t_k, t_k+1)); θ was fitted to the log as it is"
         ]
-    if res["delay"]:
+    if res.delay:
         return [
-            f"  the log shows a control delay of {res['delay']} period(s) (windows' loss "
-            f"{sh[res['delay']]:.4g} against {sh[0]:.4g} without): θ fitted with it; a log whose "
+            f"  the log shows a control delay of {res.delay} period(s) (windows' loss "
+            f"{sh[res.delay]:.4g} against {sh[0]:.4g} without): θ fitted with it; a log whose "
             "velocities are logged a row late looks the same"
         ]
     return []
 
 
-def _dead_zone(res: dict) -> list[str]:
+def _dead_zone(found: dict | None) -> list[str]:
     out = []
     for ch, unit in (("u", "m/s"), ("w", "rad/s")):
-        d = (res.get("dead_zone") or {}).get(ch)
+        d = (found or {}).get(ch)
         if d:
             less = "less" if d["share"] > 0 else "more"
             out.append(
@@ -471,13 +491,13 @@ def _disagree(s2: dict) -> list[str]:
     ]
 
 
-def _validation(res: dict) -> list[str]:
-    v = res.get("validation")
+def _validation(res: IdentifyResult) -> list[str]:
+    v = res.validation
     if v is None:
         return ["  the held-out part is the same kind of signal as the fit: --validate LOG2 "
                 "checks the model on another kind"]  # fmt: skip
     return [
-        f"  validation on {res.get('validated')}, run free: u RMSE {v['u']['rmse']:.3g} m/s "
+        f"  validation on {res.validated}, run free: u RMSE {v['u']['rmse']:.3g} m/s "
         f"({v['u']['of_rms']:.0%} of its RMS), ω RMSE {v['w']['rmse']:.3g} rad/s "
         f"({v['w']['of_rms']:.0%})"
     ]

@@ -90,3 +90,15 @@ class IdentifySection:
     steps: int = key("int", 600, "Adam steps of step 2", positive)
     learning_rate: float = key("float", 0.01, "Adam's step, relative to each θ's scale", positive)
     substeps: int = key("int", 10, "RK4 substeps per period of the simulation", positive)
+
+
+@dataclass(frozen=True)
+class IdentifySpec:
+    """What `wmrjax identify` fits: the log (`identify.read_log`), the settings and the log's
+    name, and a second log of another kind to validate on (`--validate`)."""
+
+    log: dict
+    settings: IdentifySection
+    source: str
+    validate: dict | None = None
+    validate_source: str | None = None

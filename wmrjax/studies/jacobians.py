@@ -8,6 +8,7 @@ config's own seed and says where it ranks."""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import jax
@@ -18,6 +19,7 @@ from .. import io, plots
 from ..adaptation import gain_gradient
 from ..config import LAWS, Config
 from ..laws import AbstractLaw, Kanayama
+from .result import Result
 from .run import simulate_seeds
 from .study import over_seeds, rank
 
@@ -82,43 +84,50 @@ def spread(per_seed: list[dict]) -> dict:
     return out
 
 
-def run(cfg: Config, workdir: Path, seeds: int = 5) -> dict:
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class JacobiansResult(Result):
+    """`wmrjax jacobians`' result, DIR/jacobians.json."""
+
+    FILE = "jacobians.json"
+    config: str
+    N: int  # periods
+    seeds: list
+    stats: dict  # `spread` of `compare` over the seeds
+    per_seed: dict  # seed -> `compare`
+    status: dict  # seed -> ok or diverged
+    diverged: list  # the seeds that diverged
+    shown: str  # which seed the figure shows, and its rank
+
+
+def run(cfg: Config, workdir: Path, seeds: int = 5) -> JacobiansResult:
     workdir = Path(workdir)
     ids = [cfg.network.seed + i for i in range(seeds)]
     runs = simulate_seeds(cfg, ids, record_jacobians=True)
     law = LAWS[cfg.controller.law]()
     per_seed = [compare(r["log"], cfg.adaptation.gamma, law) for r in runs]
-    stats = spread(per_seed)
     nn = [s["nn"]["rel_frobenius_median"] for s in per_seed] if "nn" in per_seed[0] else None
     where = (
         f"network seed {ids[0]}, rank {rank(nn[0], nn)} of {len(ids)} by the network's median error"
         if nn
         else f"network seed {ids[0]}"
     )
-    io.write_json(
-        workdir / "jacobians.json",
-        dict(
-            config=cfg.source,
-            seeds=ids,
-            stats=stats,
-            per_seed=dict(zip(map(str, ids), per_seed)),
-            status={str(i): r["status"] for i, r in zip(ids, runs)},
-            provenance=io.provenance(),
-        ),
+    out = JacobiansResult(
+        workdir=workdir,
+        config=cfg.source,
+        N=cfg.N,
+        seeds=ids,
+        stats=spread(per_seed),
+        per_seed=dict(zip(map(str, ids), per_seed)),
+        status={str(i): r["status"] for i, r in zip(ids, runs)},
+        diverged=[i for i, r in zip(ids, runs) if r["status"] != "ok"],
+        shown=where,
     )
+    out.write()
     io.write_figure(
         workdir / "jacobians.png",
         plots.jacobian_figure(runs[0]["log"], f"J = ∂q(k+1)/∂v_c(k) by source (Eq. 34), {where}"),
     )
-    return dict(
-        stats=stats,
-        seeds=ids,
-        shown=where,
-        diverged=[i for i, r in zip(ids, runs) if r["status"] != "ok"],
-        source=cfg.source,
-        N=cfg.N,
-        workdir=workdir,
-    )
+    return out
 
 
 def _s(m: dict, fmt: str) -> str:
@@ -127,26 +136,26 @@ def _s(m: dict, fmt: str) -> str:
     return med if lo == hi else f"{med} ({lo} … {hi})"
 
 
-def report(res: dict) -> str:
-    ids = res["seeds"]
-    first = next(iter(res["stats"].values()), {"same_sign_share": {}})
+def report(res: JacobiansResult) -> str:
+    ids = res.seeds
+    first = next(iter(res.stats.values()), {"same_sign_share": {}})
     gains = "; ".join(g.replace("theta", "θ") for g in first["same_sign_share"])
     lines = [
-        f"{res['source']}: Jacobian sources against exact (an oracle) over {res['N']} periods; "
+        f"{res.config}: Jacobian sources against exact (an oracle) over {res.N} periods; "
         f"median (min … max) over network seeds {ids[0]}–{ids[-1]}",
         f"  {'source':<9} {'rel. Frobenius error (median)':<30} {'gradient cosine (median)':<26} "
         f"same sign {gains}",
     ]
-    for name, s in res["stats"].items():
+    for name, s in res.stats.items():
         sh = "; ".join(_s(v, ".0%") for v in s["same_sign_share"].values())
         lines.append(
             f"  {name:<9} {_s(s['rel_frobenius_median'], '.3g'):<30} "
             f"{_s(s['gradient_cosine_median'], '.3f'):<26} {sh}"
         )
-    if res["diverged"]:
+    if res.diverged:
         lines.append(
-            f"  diverged, so their statistics take in non-finite samples: seeds {res['diverged']}"
+            f"  diverged, so their statistics take in non-finite samples: seeds {res.diverged}"
         )
-    lines.append(f"  the figure shows {res['shown']}")
-    lines.append(f"wrote {res['workdir']}/jacobians.json, jacobians.png")
+    lines.append(f"  the figure shows {res.shown}")
+    lines.append(f"wrote {res.workdir}/jacobians.json, jacobians.png")
     return "\n".join(lines)

@@ -27,6 +27,7 @@ from ..metrics import PI
 from ..progress import Bar
 from . import excite, identify
 from .baseline import tuned_gains
+from .result import Result
 from .run import on_plant, simulate
 from .table1 import fixed_variant, source_variant
 
@@ -224,20 +225,50 @@ def pieces(gains=()) -> int:
     return 3 + (2 + len(gains)) * (1 + len(SOURCES) * len(ETAS))
 
 
-def run(spec: dict, workdir: Path, quiet: bool = True) -> dict:
+@dataclasses.dataclass(frozen=True)
+class PredictSpec:
+    """What `wmrjax predict` runs: the config, the plant, the excitation and identification
+    settings, extra gain sets, and a given model (`--platform`) in place of identifying one."""
+
+    cfg: Config
+    plant: str
+    excite: object  # identify_settings.ExciteSection
+    identify: object  # identify_settings.IdentifySection
+    gains: tuple = ()
+    model: Config | None = None
+    model_source: str | None = None
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class PredictResult(Result):
+    """`wmrjax predict`'s result, DIR/predict.json: `predict`'s record."""
+
+    FILE = "predict.json"
+    plant: str
+    config: str
+    identified: dict  # the model: kind, θ, limits, delay, envelope (`given` where given)
+    held_out: dict | None  # the fit on the log's held-out part
+    validation: dict | None  # the fit on the validation sequence
+    rows: list  # per gain set and run: predicted and measured MSE and PI, and the verdict
+    holds: int
+    n: int
+
+
+def run(spec: PredictSpec, workdir: Path, quiet: bool = True) -> PredictResult:
     """Write DIR/predict.json, DIR/predict.md and DIR/identified.toml (the identified model;
     none where the model is given)."""
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
-    gains = spec.get("gains", ())
-    with Bar("predict", quiet, total=pieces(gains)) as bar:
-        res = predict(spec["cfg"], spec["plant"], spec["excite"], spec["identify"], workdir, bar,
-                      gains, spec.get("model"), spec.get("model_source"))  # fmt: skip
-    md = markdown(res)
-    io.write_json(workdir / "predict.json", dict(res, provenance=io.provenance()))
-    io.write_text(workdir / "predict.md", md)
-    return dict(res, markdown=md, workdir=workdir)
+    with Bar("predict", quiet, total=pieces(spec.gains)) as bar:
+        res = predict(spec.cfg, spec.plant, spec.excite, spec.identify, workdir, bar, spec.gains,
+                      spec.model, spec.model_source)  # fmt: skip
+    out = PredictResult(workdir=workdir, **res)
+    out.write()
+    io.write_text(workdir / "predict.md", markdown(res))
+    return out
 
 
-def report(res: dict) -> str:
-    return res["markdown"] + f"\nwrote {res['workdir']}/predict.md, predict.json, identified.toml"
+def report(res: PredictResult) -> str:
+    return markdown(res.record()) + (
+        f"\nwrote {res.workdir}/predict.md, predict.json, identified.toml"
+    )

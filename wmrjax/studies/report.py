@@ -33,6 +33,7 @@ from . import transfer as TR
 from . import verdicts as V
 from .bound import LABELS as BOUND_LABELS
 from .paper import PAPER_TABLE1
+from .result import Result
 from .run import simulate
 from .study import SEEDS, Study
 
@@ -323,11 +324,33 @@ def with_findings(text: str, data: dict) -> str:
     return head + START + "\n" + main_table(data) + END + rest.split(END, 1)[1]
 
 
-def run(
-    spec: dict, workdir: Path, quick: bool = False, quiet: bool = True, readme: Path | None = None
-) -> dict:
-    """Run the studies and write DIR/FINDINGS.md, DIR/findings.json and, given `readme`, the
-    findings block of that file."""
+@dataclasses.dataclass(frozen=True)
+class ReportSpec:
+    """What `wmrjax report` runs: the full studies or the --quick ones, and the README whose
+    findings block it rewrites (None: none)."""
+
+    quick: bool = False
+    readme: Path | None = None
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class ReportResult(Result):
+    """`wmrjax report`'s result, DIR/findings.json, of which DIR/FINDINGS.md is `markdown`."""
+
+    FILE = "findings.json"
+    PROVENANCE = False  # docs/findings.json is committed
+    transfer: dict  # platform -> `transfer.transfer`'s record
+    main: list  # the five main findings: finding, verdict, conditions, effect, n, command
+    more: list  # the other findings, alike
+    claims: list  # per claim: its verdict, families and values
+    quick: bool
+    transient: float
+
+
+def run(spec: ReportSpec, workdir: Path, quiet: bool = True) -> ReportResult:
+    """Run the studies and write DIR/FINDINGS.md, DIR/findings.json and, given `spec.readme`,
+    the findings block of that file."""
+    quick, readme = spec.quick, spec.readme
     p = QUICK if quick else FULL
     cfgs = {plat: load(shipped.path(f), list(p["sets"])) for plat, f in PLATFORMS.items()}
     sets = "".join(f" --set {s}" for s in p["sets"])
@@ -382,9 +405,9 @@ def run(
         quick=quick,
         transient=next(iter(cfgs.values())).metrics.transient,
     )
-    text = markdown(data)
-    io.write_json(Path(workdir) / "findings.json", data)
-    io.write_text(Path(workdir) / "FINDINGS.md", text)
+    out = ReportResult(workdir=Path(workdir), **data)
+    out.write()
+    io.write_text(Path(workdir) / "FINDINGS.md", markdown(data))
     for plat, res in transfer.items():
         io.write_figure(Path(workdir) / FIGURES[plat], TR.heatmap(res))
     for plat, t1 in tables.items():
@@ -394,7 +417,7 @@ def run(
         io.write_figure(Path(workdir) / GAIN_FIGURES[plat], fig)
     if readme is not None:
         io.write_text(Path(readme), with_findings(Path(readme).read_text(encoding="utf-8"), data))
-    return dict(data, markdown=text, workdir=Path(workdir))
+    return out
 
 
 def _table(rows: list[dict]) -> list[str]:
@@ -508,5 +531,5 @@ def _transfer(data: dict) -> list[str]:
     return lines
 
 
-def report(res: dict) -> str:
-    return main_table(res) + f"wrote {res['workdir']}/FINDINGS.md, findings.json"
+def report(res: ReportResult) -> str:
+    return main_table(res.record()) + f"wrote {res.workdir}/FINDINGS.md, findings.json"

@@ -24,6 +24,7 @@ from .. import io, limits
 from ..config import ConfigError
 from ..progress import Bar
 from . import sweep
+from .result import Result, aside
 from .study import STAGES, Study, over_seeds
 from .tune import pieces as tune_pieces
 from .tune import tune
@@ -278,9 +279,23 @@ def check_folder(st: Robustness, out: Path, figure: Path | None = None) -> None:
             )
 
 
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class RobustnessResult(Result):
+    """`wmrjax robustness`' result, DIR/robustness.json (each controller's draws in
+    DIR/<controller>/, as a sweep keeps them)."""
+
+    FILE = "robustness.json"
+    source: str
+    gains: dict  # controller -> the gains it runs with
+    summary: dict  # `summarize`: per controller, the MSE's quantiles and its failures
+    null: str = "a p10/median/p90 of null falls on a diverged draw (counted as infinite MSE)"
+    markdown: str
+    tables: dict = aside(None)  # controller -> its sweep's columns
+
+
 def run_study(
     st: Robustness, out: Path, quiet: bool = False, figure: Path | None = None, bar=None
-) -> dict:
+) -> RobustnessResult:
     """The study into `out`; its progress on `bar` if given, else on a bar of its own."""
     check_folder(st, out, figure)
     if bar is not None:
@@ -289,7 +304,7 @@ def run_study(
         return _study(st, Path(out), bar, figure)
 
 
-def _study(st: Robustness, out: Path, bar: Bar, figure: Path | None) -> dict:
+def _study(st: Robustness, out: Path, bar: Bar, figure: Path | None) -> RobustnessResult:
     g = gains(st, bar)
     values = draws(st)
     tables = {}
@@ -328,16 +343,9 @@ def _study(st: Robustness, out: Path, bar: Bar, figure: Path | None) -> dict:
                 f"{int(t['network.seed'][i])},{float(t['mse'][i])!r},{t['status'][i]}"
             )
     io.write_text(out / "robustness.csv", "\n".join(rows) + "\n")
-    io.write_json(
-        out / "robustness.json",
-        dict(
-            source=st.source,
-            gains=g,
-            summary=summary,
-            null="a p10/median/p90 of null falls on a diverged draw (counted as infinite MSE)",
-            provenance=io.provenance(),
-        ),
-    )
+    res = RobustnessResult(workdir=out, source=st.source, gains=g, summary=summary, markdown=md,
+                           tables=tables)  # fmt: skip
+    res.write()
     from .. import plots
 
     for path in [out / "robustness.png"] + ([figure] if figure else []):
@@ -349,7 +357,7 @@ def _study(st: Robustness, out: Path, bar: Bar, figure: Path | None) -> dict:
                 f"\n{st.samples} draws × network seeds 0–{st.network_seeds - 1}, pooled",
             ),
         )
-    return dict(tables=tables, summary=summary, gains=g, markdown=md)
+    return res
 
 
 PARTS = ("transient", "steady")
@@ -468,15 +476,14 @@ def markdown(st: Robustness, g: dict, summary: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def run(st: Robustness, workdir: Path, quiet: bool = False, figure: Path | None = None) -> dict:
+def run(st: Robustness, workdir: Path, quiet: bool = False, figure: Path | None = None):
     """`wmrjax robustness`: the study into workdir, DIR/robustness.md beside its tables."""
-    workdir = Path(workdir)
-    res = run_study(st, workdir, quiet=quiet, figure=figure)
-    io.write_text(workdir / "robustness.md", res["markdown"])
-    return dict(res, workdir=workdir)
+    res = run_study(st, Path(workdir), quiet=quiet, figure=figure)
+    io.write_text(res.workdir / "robustness.md", res.markdown)
+    return res
 
 
-def report(res: dict) -> str:
-    return res["markdown"] + (
-        f"wrote {res['workdir']}/robustness.md, robustness.json, robustness.csv, robustness.png"
+def report(res: RobustnessResult) -> str:
+    return res.markdown + (
+        f"wrote {res.workdir}/robustness.md, robustness.json, robustness.csv, robustness.png"
     )

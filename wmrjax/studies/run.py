@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import equinox as eqx
@@ -11,6 +12,7 @@ import numpy as np
 
 from .. import io, metrics, plant, plots, rollout
 from ..config import LAWS, SOURCES, Config, source, to_problem, variants
+from .result import Result
 from .verdicts import CHAOS_STEP
 
 
@@ -115,7 +117,8 @@ def run_and_write(
     cfg: Config, out: Path, figure: bool = True, record_jacobians: bool = False, plant=None
 ) -> dict:
     """Run cfg (on the outside plant `plant` where given) and write its folder `out`
-    (`io.RUN_FILES`, `io.RUN_FIGURE`), replaced whole: it never holds parts of two runs."""
+    (`io.RUN_FILES`, `io.RUN_FIGURE`), replaced whole: it never holds parts of two runs.  The
+    run's result, with `record`, what metrics.json holds."""
     result = on_plant(cfg, plant) if plant else simulate(cfg, record_jacobians)
     log = result["log"]
     status = dict(finite=result["finite"], status=result["status"], plant=plant or "simulated")
@@ -127,13 +130,12 @@ def run_and_write(
     if env is not None:
         result["envelope"] = env
 
+    result["record"] = dict(result["metrics"], **status, diverged_at=result["diverged_at"],
+                            limits=use, **({} if env is None else dict(envelope=env)))  # fmt: skip
+
     def write(folder: Path):
         io.write_npz(folder / "log.npz", log)
-        io.write_json(
-            folder / "metrics.json",
-            dict(result["metrics"], **status, diverged_at=result["diverged_at"], limits=use,
-                 **({} if env is None else dict(envelope=env))),
-        )  # fmt: skip
+        io.write_json(folder / "metrics.json", result["record"])
         io.write_json(
             folder / "config.json",
             dict(config=cfg.to_dict(), source=cfg.source, provenance=io.provenance()),
@@ -145,7 +147,8 @@ def run_and_write(
     return result
 
 
-def metrics_table(m: dict, cfg: Config) -> str:
+def metrics_table(m: dict, source: str, config: dict) -> str:
+    """The indices of a run (`m`, metrics.json's) under a line naming its config."""
     rows = [
         ("MSE [m²]", m["mse"]),
         ("RMSE [m]", m["rmse"]),
@@ -157,17 +160,46 @@ def metrics_table(m: dict, cfg: Config) -> str:
         ("SMC_ω (measured)", m["smc_w_measured"]),
     ]
     K = ", ".join(f"{k:.4g}" for k in m["final_gains"])
+    sim = config["sim"]
     lines = [
-        f"{cfg.source}: {cfg.reference.kind}, {cfg.N} periods of {cfg.sim.control_period} s",
+        f"{source}: {config['reference']['kind']}, {len_of(sim)} periods of "
+        f"{sim['control_period']} s",
         *(f"  {name:<20} {val:12.6g}" for name, val in rows),
         f"  {'final gains':<20} ({K})",
     ]
     return "\n".join(lines)
 
 
+def len_of(sim: dict) -> int:
+    """N, the periods of a run of [sim] `sim` (as `Config.N`)."""
+    return int(round(sim["duration"] / sim["control_period"]))
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class RunResult(Result):
+    """`wmrjax run`'s result, the run folder: `metrics` (metrics.json: `metrics.summary`'s
+    indices, status, plant and limit use), `log` (log.npz), `config` (config.json's, as a
+    dict) and its `source`.  `read(folder)` reads a folder that `wmrjax run` wrote."""
+
+    metrics: dict
+    log: dict
+    config: dict
+    source: str
+
+    @property
+    def status(self) -> str:
+        return self.metrics.get("status", "ok")
+
+    @classmethod
+    def read(cls, folder) -> RunResult:
+        r = io.read_run(folder)
+        return cls(workdir=r["folder"], metrics=r["metrics"], log=r["log"], config=r["config"],
+                   source=r["source"])  # fmt: skip
+
+
 def run(
     cfg: Config, workdir: Path, figure=True, extra_figure=None, record_jacobians=False, plant=None
-):
+) -> RunResult:
     """`wmrjax run`: one config, its files in workdir; on an outside plant with `plant`."""
     result = run_and_write(cfg, workdir, figure, record_jacobians, plant)
     if extra_figure:
@@ -175,15 +207,17 @@ def run(
         io.write_figure(
             extra_figure, plots.run_figure(result["log"], Path(cfg.source).name, law.gains)
         )
-    return dict(result, cfg=cfg, workdir=Path(workdir))
+    return RunResult(workdir=Path(workdir), metrics=result["record"], log=result["log"],
+                     config=cfg.to_dict(), source=cfg.source)  # fmt: skip
 
 
-def report(res: dict) -> str:
-    lines = [metrics_table(res["metrics"], res["cfg"])]
-    if res["status"] == "diverged":
+def report(res: RunResult) -> str:
+    m = res.metrics
+    lines = [metrics_table(m, res.source, res.config)]
+    if res.status == "diverged":
         lines.append(
-            f"  diverged at t = {res['diverged_at']:g} s (the first non-finite sample): the "
+            f"  diverged at t = {m['diverged_at']:g} s (the first non-finite sample): the "
             "metrics are not defined; metrics.json says status = diverged"
         )
-    warn = metrics.envelope_warning("this run", res.get("envelope"))
-    return "\n".join(lines + ([warn] if warn else []) + [f"wrote {res['workdir']}/"])
+    warn = metrics.envelope_warning("this run", m.get("envelope"))
+    return "\n".join(lines + ([warn] if warn else []) + [f"wrote {res.workdir}/"])

@@ -26,6 +26,7 @@ from ..metrics import PI, envelope_use, envelope_warning
 from ..progress import Bar
 from .baseline import TUNING, held_fixed, tuned_gains
 from .paper import PAPER_TABLE1
+from .result import Result, optional
 from .run import nudged, on_plant, simulate
 from .study import SEEDS
 from .table1_md import CAVEAT, INDEX_NAMES, READINGS, markdown
@@ -267,27 +268,54 @@ def _pi(fixed, adaptive):
     return PI(fixed, adaptive)
 
 
-def run(cfg: Config, workdir: Path, study: bool = True, quiet: bool = True, plant=None) -> dict:
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Table1Result(Result):
+    """`wmrjax table1`'s result, DIR/table1.json: `table1`'s record and its page, table1.md."""
+
+    FILE = "table1.json"
+    config: str
+    rows: dict  # index (mse, smc_u, smc_w) -> paper's, fixed, adaptive, tuned values and PI
+    caveat: str
+    fixed_gains: list
+    adaptive_final_gains: list
+    tuned_gains: dict  # `baseline.tuned_gains`
+    diverged_at: dict  # run -> the time it diverged, or None
+    status: str  # ok or diverged
+    jacobian: str
+    reading: str
+    eta: list
+    transient: float
+    nominal_error: float
+    seeds: list
+    plant: str
+    torque: str
+    envelope: dict | None = optional()  # `metrics.envelope_use` where the platform states one
+    eta_study: list | None = optional()  # `eta_study`'s rows
+    from_tuned: list | None = optional()  # the same, started from the tuned gains
+    markdown: str
+
+
+def run(cfg: Config, workdir: Path, study: bool = True, quiet: bool = True, plant=None):
     """`wmrjax table1`: DIR/table1.json, table1.md and the two runs' logs.npz (on an outside
     plant with `plant`)."""
     workdir = Path(workdir)
     with Bar("table1", quiet, total=pieces(cfg, study, plant)) as bar:
         res = table1(cfg, study=study, bar=bar, plant=plant)
     logs = res.pop("logs")
-    res["markdown"] = markdown(res)
-    io.write_json(workdir / "table1.json", dict(res, provenance=io.provenance()))
-    io.write_text(workdir / "table1.md", res["markdown"])
+    out = Table1Result(workdir=workdir, markdown=markdown(res), **res)
+    out.write()
+    io.write_text(workdir / "table1.md", out.markdown)
     io.write_npz(
         workdir / "logs.npz",
         {f"{run}_{k}": v for run, log in logs.items() for k, v in log.items()},
     )
-    return dict(res, workdir=workdir)
+    return out
 
 
-def report(res: dict) -> str:
-    warn = envelope_warning("the Table 1 protocol", res.get("envelope"))
+def report(res: Table1Result) -> str:
+    warn = envelope_warning("the Table 1 protocol", res.envelope)
     return (
-        res["markdown"]
+        res.markdown
         + (warn + "\n" if warn else "")
-        + (f"wrote {res['workdir']}/table1.json, table1.md, logs.npz")
+        + (f"wrote {res.workdir}/table1.json, table1.md, logs.npz")
     )

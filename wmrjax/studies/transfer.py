@@ -28,6 +28,7 @@ from ..progress import Bar
 from . import table1 as T
 from . import verdicts as V
 from .baseline import held_fixed, tuned_gains
+from .result import Result
 from .run import limits
 from .study import SEEDS
 
@@ -335,7 +336,25 @@ def heatmap(res: dict):
     return fig
 
 
-def run(cfg: Config, workdir: Path, quick: bool = False, quiet: bool = True, plant=None) -> dict:
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class TransferResult(Result):
+    """`wmrjax transfer`'s result, DIR/transfer.json: `transfer`'s record and its page."""
+
+    FILE = "transfer.json"
+    config: str
+    platform: str
+    tuned_gains: dict  # `baseline.tuned_gains`, or the gains given
+    scales: list
+    seeds: list
+    torque_limit: float | None
+    plant: str
+    conditions: list  # per condition: name, family, `evaluate`'s fixed run and rows
+    answer: str
+    quick: bool
+    markdown: str
+
+
+def run(cfg: Config, workdir: Path, quick: bool = False, quiet: bool = True, plant=None):
     """`wmrjax transfer`: DIR/transfer.json, transfer.md and transfer.png (the heat map); on
     an outside plant with `plant`."""
     if quick:
@@ -344,16 +363,14 @@ def run(cfg: Config, workdir: Path, quick: bool = False, quiet: bool = True, pla
         else dict(scales=SCALES, seeds=SEEDS, names=None)  # fmt: skip
     n = len(p["names"]) if p["names"] else len(conditions(cfg, plant))
     with Bar("transfer", quiet, total=pieces(cfg, n, p["scales"], p["seeds"], plant)) as bar:
-        res = transfer(cfg, bar=bar, plant=plant, **p)
-    res["quick"] = quick
-    res["markdown"] = markdown(res)
-    fig = heatmap(res)
-    io.write_json(Path(workdir) / "transfer.json", dict(res, provenance=io.provenance()))
-    io.write_text(Path(workdir) / "transfer.md", res["markdown"])
-    io.write_figure(Path(workdir) / "transfer.png", fig)
-    return dict(res, workdir=Path(workdir))
+        res = dict(transfer(cfg, bar=bar, plant=plant, **p), quick=quick)
+    out = TransferResult(workdir=Path(workdir), markdown=markdown(res), **res)
+    out.write()
+    io.write_text(out.workdir / "transfer.md", out.markdown)
+    io.write_figure(out.workdir / "transfer.png", heatmap(res))
+    return out
 
 
-def report(res: dict) -> str:
-    return (res["answer"] + "\n\n" + "\n".join(summary_table(res))
-            + f"\nwrote {res['workdir']}/transfer.json, transfer.md, transfer.png")  # fmt: skip
+def report(res: TransferResult) -> str:
+    return (res.answer + "\n\n" + "\n".join(summary_table(res.record()))
+            + f"\nwrote {res.workdir}/transfer.json, transfer.md, transfer.png")  # fmt: skip

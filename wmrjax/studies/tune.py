@@ -27,6 +27,7 @@ from .. import config as C
 from .. import io, rollout
 from ..descent import descend
 from ..progress import Bar
+from .result import Result
 from .run import run_and_write
 
 
@@ -247,7 +248,24 @@ def tuned_config(cfg: C.Config, tuned: dict) -> C.Config:
     return cfg
 
 
-def run(cfg: C.Config, workdir: Path, quiet: bool = True) -> dict:
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class TuneResult(Result):
+    """`wmrjax tune`'s result, DIR/tune.json: `tune`'s record and the config it tuned."""
+
+    FILE = "tune.json"
+    params: list
+    initial: dict  # param -> its value before tuning
+    tuned: dict  # param -> its value after
+    history: list  # per step: step, loss, mse
+    train_members: int
+    status: str  # ok or stopped
+    stopped: dict | None  # step and reason, where a step was not finite
+    tuned_after_steps: int
+    evaluation: dict  # `evaluation`
+    config: str
+
+
+def run(cfg: C.Config, workdir: Path, quiet: bool = True) -> TuneResult:
     """`wmrjax tune`: DIR/tune.json, loss.png and a run with the tuned values in DIR/run/."""
     from .. import plots
 
@@ -255,35 +273,34 @@ def run(cfg: C.Config, workdir: Path, quiet: bool = True) -> dict:
     workdir = Path(workdir)
     print(f"{cfg.source}: tuning {', '.join(cfg.tune.params)} for {cfg.tune.steps} steps")
     with Bar("tune", quiet, total=pieces(cfg.tune)) as bar:
-        res = tune(cfg, bar)
-    io.write_json(workdir / "tune.json", dict(res, config=cfg.source, provenance=io.provenance()))
-    io.write_figure(workdir / "loss.png", plots.loss_curve(res["history"]))
-    run_and_write(tuned_config(cfg, res["tuned"]), workdir / "run")
-    return dict(res, workdir=workdir)
+        out = TuneResult(workdir=workdir, config=cfg.source, **tune(cfg, bar))
+    out.write()
+    io.write_figure(workdir / "loss.png", plots.loss_curve(out.history))
+    run_and_write(tuned_config(cfg, out.tuned), workdir / "run")
+    return out
 
 
 def _g(x) -> str:
     return "—" if x is None else f"{x:.4g}"
 
 
-def report(res: dict) -> str:
-    h = res["history"]
+def report(res: TuneResult) -> str:
+    h = res.history
     lines = []
-    if res["status"] == "stopped":
-        st = res["stopped"]
+    if res.status == "stopped":
+        st = res.stopped
         lines.append(
             f"  stopped at step {st['step']}: {st['reason']}; the tuned values below are those "
-            f"after {res['tuned_after_steps']} finite steps (tune.json: status = stopped)"
+            f"after {res.tuned_after_steps} finite steps (tune.json: status = stopped)"
         )
     lines.append(
-        f"  training loss {h[0]['loss']:.6g} -> {h[-1]['loss']:.6g} "
-        f"({res['train_members']} members)"
+        f"  training loss {h[0]['loss']:.6g} -> {h[-1]['loss']:.6g} ({res.train_members} members)"
     )
-    for k in res["params"]:
-        tuned = res["tuned"][k]
+    for k in res.params:
+        tuned = res.tuned[k]
         tuned = [round(v, 6) for v in tuned] if isinstance(tuned, list) else round(tuned, 6)
-        lines.append(f"  {k}: {res['initial'][k]} -> {tuned}")
-    ev = res["evaluation"]
+        lines.append(f"  {k}: {res.initial[k]} -> {tuned}")
+    ev = res.evaluation
     t = f"{ev['transient_s']:g} s"
     lines.append(
         f"  MSE [m²] before -> after tuning: all periods; the first {t} (transient); "
@@ -295,5 +312,5 @@ def report(res: dict) -> str:
             for k in ("mse", "transient_mse", "steady_mse")
         ]
         lines.append(f"  {g['role']:<20} ({g['members']} members)  " + "; ".join(cells))
-    lines.append(f"wrote {res['workdir']}/tune.json, loss.png, run/")
+    lines.append(f"wrote {res.workdir}/tune.json, loss.png, run/")
     return "\n".join(lines)

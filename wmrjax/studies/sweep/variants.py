@@ -73,7 +73,7 @@ def agreement(sw: Sweep):
 
 def run_variants(sw: Sweep, out: Path, quiet: bool, figure: Path | None, one) -> dict:
     """Each variant's sweep into out/<variant>/ (`one(variant, folder, figure, bar)` runs it),
-    then comparison.md."""
+    then comparison.md: {variants (name -> its result), source, comparison}."""
     out = Path(out)
     check_folder(sw, out, figure)
     total = sum(chunks(v.chunk, len(next(iter(members(v).values())))) for _, v in sw.variants)
@@ -82,10 +82,10 @@ def run_variants(sw: Sweep, out: Path, quiet: bool, figure: Path | None, one) ->
         for name, v in sw.variants:
             fig = figure_of(Path(figure), name) if figure else None
             res[name] = one(v, out / folder_of(name), fig, bar)
-    text = comparison(sw, combined({n: r["table"] for n, r in res.items()}))
+    text = comparison(sw, combined({n: r.table for n, r in res.items()}))
     if text and jax.process_index() == 0:
         io.write_text(out / "comparison.md", f"# {sw.source}\n\n{text}\n")
-    return dict(variants=res, source=sw.source, workdir=out, comparison=text)
+    return dict(variants=res, source=sw.source, comparison=text)
 
 
 def comparison(sw: Sweep, table: dict) -> str:

@@ -1,0 +1,94 @@
+"""Every command's study is `run(spec, workdir) -> Result` and `report(Result) -> str`; a result
+writes its record one way and reads it back one way, so that the report of what a command
+wrote is what it printed."""
+
+import dataclasses
+import importlib
+import inspect
+import json
+import typing
+from pathlib import Path
+
+import numpy as np
+import pytest
+from helpers import CONFIGS, NOISE, PIONEER, write_log
+
+from wmrjax.cli import COMMANDS, main
+from wmrjax.config import ConfigError
+from wmrjax.studies.result import Result, aside, optional
+from wmrjax.studies.study import Study
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Planted(Result):
+    FILE = "planted.json"
+    numbers: list
+    name: str
+    extra: dict | None = optional()
+    drawn: tuple = aside(())
+
+
+def test_a_record_holds_its_fields_and_reads_back(tmp_path):
+    r = Planted(workdir=tmp_path, numbers=[1.0, float("inf")], name="a", drawn=("x.png",))
+    r.write()
+    on_disk = json.loads((tmp_path / "planted.json").read_text())
+    assert list(on_disk) == ["numbers", "name", "provenance"]  # no aside, no unset optional
+    back = Planted.read(tmp_path)
+    assert back.numbers == [1.0, None]  # strict JSON: a non-finite number is written as null
+    assert (back.name, back.extra, back.drawn, back.workdir) == ("a", None, (), tmp_path)
+    Planted(workdir=tmp_path, numbers=[], name="b", extra={"k": 1}).write()
+    assert Planted.read(tmp_path).extra == {"k": 1}
+
+
+def test_a_folder_without_the_record_is_refused_in_one_line(tmp_path):
+    with pytest.raises(ConfigError, match=r"planted\.json: cannot read it"):
+        Planted.read(tmp_path)
+    (tmp_path / "planted.json").write_text('{"numbers": []}')
+    with pytest.raises(ConfigError, match=r"planted\.json: no name \(expected the planted"):
+        Planted.read(tmp_path)
+
+
+def _classes(hint) -> tuple:
+    return typing.get_args(hint) or (hint,)
+
+
+@pytest.mark.parametrize("command", [c for c, cmd in COMMANDS.items() if cmd.module])
+def test_every_study_runs_a_typed_spec_into_a_result_that_it_reports(command):
+    """run(spec, workdir, ...) -> a Result; report(that Result) -> str; the spec a dataclass
+    (figures and claims share `Study`, the cache of their runs)."""
+    mod = importlib.import_module(f"wmrjax.studies.{COMMANDS[command].module}")
+    first = next(iter(inspect.signature(mod.run).parameters))
+    spec = typing.get_type_hints(mod.run)[first]
+    assert dataclasses.is_dataclass(spec) or spec is Study, (command, spec)
+    (arg,) = inspect.signature(mod.report).parameters
+    results = _classes(typing.get_type_hints(mod.report)[arg])
+    assert all(issubclass(r, Result) for r in results), (command, results)
+    assert typing.get_type_hints(mod.report)["return"] is str
+
+
+def test_what_run_printed_is_the_report_of_the_folder_it_wrote(tmp_path, capsys):
+    from wmrjax.studies import run
+
+    out = tmp_path / "r"
+    assert main(["run", str(CONFIGS / "linear.toml"), "--out", str(out), "--no-figure",
+                 "--set", "sim.duration=3"]) == 0  # fmt: skip
+    printed = capsys.readouterr().out
+    again = run.RunResult.read(out)
+    assert run.report(again) + "\n" == printed
+    assert again.status == "ok" and again.log["s"].shape == (30, 5)
+
+
+def test_what_identify_printed_is_the_report_of_the_folder_it_wrote(tmp_path, capsys):
+    from wmrjax.studies import excite, identify
+
+    ex = dataclasses.replace(excite.load_excite(CONFIGS / "identify.toml"), duration=30.0)
+    log = identify.synthetic_log(np.asarray(PIONEER["laser"]), excite.commands(ex), noise=NOISE)
+    path = write_log(tmp_path / "log.csv", log)
+    (tmp_path / "fast.toml").write_text("[identify]\nsteps = 5\n")
+    out = tmp_path / "id"
+    assert main(["identify", str(path), "--out", str(out), "--settings",
+                 str(tmp_path / "fast.toml")]) == 0  # fmt: skip
+    printed = capsys.readouterr().out
+    again = identify.IdentifyResult.read(out)
+    assert identify.report(again) + "\n" == printed
+    assert isinstance(again.step2["theta"], list) and Path(again.source) == path
