@@ -2,7 +2,13 @@
 a Python loop against the simulated platform gives `wmrjax.run`'s run, the exact source is
 refused, and the MuJoCo robot does what its firmware says."""
 
+import json
 import math
+import os
+import platform
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,19 +19,40 @@ from wmrjax import config as C
 from wmrjax import plant as P
 from wmrjax.controller import controller
 
-# the step and the scan compile the same operations in two programs: XLA may round a
-# transcendental function differently in each (a few ulp), and the loop feeds that back
+# the step and the scan compile the same operations in two programs: on a CPU with FMA, XLA
+# fuses a multiply and an add into one rounding in one program and not in the other (an ulp),
+# and the loop feeds that back; without FMA the two are the same to the bit (test below)
 LOOP_RTOL = 1e-9
+SETS = [
+    ("adaptation.enabled=false",),
+    ("network.warmup=100",),
+    ("adaptation.jacobian=nominal", "sim.control_delay=1"),
+]
+BITWISE = """
+import json, sys
+import numpy as np
+import wmrjax
+from helpers import cfg, run_log
+from wmrjax import plant as P
+from wmrjax.controller import controller
+
+wmrjax.setup()
+out = []
+for sets in json.loads(sys.argv[1]):
+    c = cfg("table1", "sim.duration=2", *sets)
+    ctrl = controller(c)
+    state, log, _ = P.drive(ctrl, P.Simulated(c), c.N)
+    ref = run_log(wmrjax.to_problem(c))
+    same = {k: np.array_equal(np.asarray(log[k]), np.asarray(ref.log[k]))
+            for k in ("s", "v_c", "e_p", "K", "e_tr")}
+    same["final K"] = np.array_equal(np.asarray(ctrl.gains(state)), np.asarray(ref.final.K))
+    same["mse"] = float(ctrl.metrics(state).mse) == float(ref.metrics.mse)
+    out.append(same)
+print(json.dumps(out))
+"""
 
 
-@pytest.mark.parametrize(
-    "sets",
-    [
-        ("adaptation.enabled=false",),
-        ("network.warmup=100",),
-        ("adaptation.jacobian=nominal", "sim.control_delay=1"),
-    ],
-)
+@pytest.mark.parametrize("sets", SETS)
 def test_the_step_in_a_python_loop_is_run_on_the_simulated_platform(sets):
     c = cfg("table1", "sim.duration=2", *sets)
     ctrl = controller(c)
@@ -35,6 +62,19 @@ def test_the_step_in_a_python_loop_is_run_on_the_simulated_platform(sets):
         np.testing.assert_allclose(log[k], np.asarray(out.log[k]), rtol=LOOP_RTOL, atol=1e-12)
     np.testing.assert_allclose(ctrl.gains(state), out.final.K, rtol=LOOP_RTOL)
     np.testing.assert_allclose(float(ctrl.metrics(state).mse), float(out.metrics.mse), rtol=1e-9)
+
+
+@pytest.mark.skipif(platform.machine() not in ("x86_64", "AMD64"), reason="an x86 XLA flag")
+def test_without_fma_the_step_loop_is_run_bit_for_bit():
+    """The same three runs in a fresh process whose XLA emits no FMA (`--xla_cpu_max_isa=AVX`):
+    every logged sample, the final gains and the MSE of the step loop are `run`'s, to the bit."""
+    env = {**os.environ, "XLA_FLAGS": "--xla_cpu_max_isa=AVX", "WMRJAX_CACHE": "off",
+           "PYTHONPATH": str(Path(__file__).parent)}  # fmt: skip
+    p = subprocess.run([sys.executable, "-c", BITWISE, json.dumps(SETS)], env=env,
+                       capture_output=True, text=True, timeout=600)  # fmt: skip
+    assert p.returncode == 0, p.stderr[-2000:]
+    for sets, same in zip(SETS, json.loads(p.stdout.splitlines()[-1])):
+        assert all(same.values()), (sets, same)
 
 
 def test_the_exact_source_is_refused_for_an_outside_plant():

@@ -10,7 +10,8 @@ period k (`rollout.command`, Eq. 26–27): the two halves `rollout.run` runs aro
 platform.  The exact source needs the true plant's model, so it is refused; the nominal and
 analytic ones read the config's platform as the model, and the network warms up on it
 (`[network] warmup`, 0: no warm-up).  `finish` learns from the last period; `metrics` gives the
-run's metrics (Eq. 63–66) so far.
+run's metrics (Eq. 63–66) so far.  A loop of `step` on the simulated platform is `run`: to the
+bit where XLA emits no FMA, else within the ulps of multiply-adds it fuses in one program only.
 """
 
 from __future__ import annotations
