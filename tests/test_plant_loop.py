@@ -197,6 +197,30 @@ def test_predict_with_a_given_model_that_is_the_plant_predicts_it(tmp_path, caps
     assert "the model of " in (out / "predict.md").read_text()
 
 
+def test_predict_runs_the_plant_as_it_is_and_the_model_as_given(tmp_path):
+    """A model that is not the plant (θ1, θ2 × 2): the plant's fixed-gain run is the config on
+    its own platform, and the prediction that model's; so they differ."""
+    import dataclasses
+
+    from wmrjax.progress import Bar
+    from wmrjax.studies import predict, run
+    from wmrjax.studies.table1 import fixed_variant
+
+    c = cfg("table1_pioneer3dx", "sim.duration=3", "network.warmup=50")
+    th = c.platform.theta
+    model = dataclasses.replace(c, platform=dataclasses.replace(
+        c.platform, theta=(2 * th[0], 2 * th[1], *th[2:])))  # fmt: skip
+    res = predict.predict(c, "simulated", None, None, tmp_path, Bar(), model=model,
+                          model_source="a model")  # fmt: skip
+    fixed = res["rows"][0]
+    assert fixed["run"] == "fixed"
+    own = run.simulate(fixed_variant(c))["metrics"]["mse"]
+    theirs = run.simulate(fixed_variant(model))["metrics"]["mse"]
+    assert fixed["plant"]["mse"] == pytest.approx(own, rel=LOOP_RTOL)
+    assert fixed["predicted"]["mse"] == pytest.approx(theirs, rel=1e-12)
+    assert abs(own - theirs) > 1e-3 * own
+
+
 def test_predict_refuses_gains_that_are_not_three_positive_numbers(tmp_path, monkeypatch, capsys):
     from helpers import refused
 

@@ -83,9 +83,10 @@ def drive(ctrl: Controller, plant, N: int, progress=None) -> tuple:
     return state, log, np.concatenate([np.asarray(pose, float), np.asarray(vel, float)])
 
 
-def run_on(cfg, name: str, progress=None) -> tuple:
-    """`drive` the config's controller on the plant `name` (`load`), closed afterwards."""
-    ctrl, plant = Controller(cfg), load(name)(cfg)
+def run_on(cfg, name: str, progress=None, plant_cfg=None) -> tuple:
+    """`drive` the config's controller on the plant `name` (`load`) made from `plant_cfg`
+    (default: cfg), closed afterwards."""
+    ctrl, plant = Controller(cfg), load(name)(cfg if plant_cfg is None else plant_cfg)
     try:
         return drive(ctrl, plant, cfg.N, progress)
     finally:

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import io, plant
-from ..config import Config
+from ..config import PLATFORM_SECTIONS, Config
 from ..jacobians import label
 from ..metrics import PI
 from ..progress import Bar
@@ -144,9 +144,9 @@ def predict(cfg: Config, name: str, ex, settings, workdir: Path, bar: Bar, gains
     gain_sets += [(f"K = ({', '.join(f'{k:g}' for k in K)})", K) for K in gains]
     for gains_name, K in gain_sets:
         base_model, base_plant = {}, {}
-        for row, c in runs(_with_gains(cfg, tuple(K))):
-            c = _model_of(c, model_cfg)  # the controller's model: the identified one
-            r = on_plant(c, name)["metrics"]["mse"]  # on the plant (it has its own delay)
+        for row, true in runs(_with_gains(cfg, tuple(K))):
+            c = _model_of(true, model_cfg)  # the controller's model: the identified one
+            r = on_plant(c, name, plant_cfg=true)["metrics"]["mse"]  # on the plant as it is
             m = simulate(_delayed(c, model_cfg))["metrics"]["mse"]  # on that model
             bar.step()
             if row == "fixed":
@@ -165,8 +165,9 @@ def predict(cfg: Config, name: str, ex, settings, workdir: Path, bar: Bar, gains
 
 
 def _model_of(c: Config, model_cfg: Config) -> Config:
-    """Run config c with the identified platform in place of its own."""
-    return dataclasses.replace(c, platform=model_cfg.platform)
+    """Run config c with the model's platform in place of its own: the sections a platform
+    file sets (`config.PLATFORM_SECTIONS`: [platform], [robot], [velocity_loop])."""
+    return dataclasses.replace(c, **{s: getattr(model_cfg, s) for s in PLATFORM_SECTIONS})
 
 
 def _delayed(c: Config, model_cfg: Config) -> Config:

@@ -91,9 +91,10 @@ def _seed_results(pb, seeds, record: tuple) -> list[dict]:
     return results
 
 
-def on_plant(cfg: Config, name: str, progress=None) -> dict:
-    """`simulate`'s result for the config's controller on an outside plant (`plant.run_on`)."""
-    state, log, s_final = plant.run_on(cfg, name, progress)
+def on_plant(cfg: Config, name: str, progress=None, plant_cfg: Config | None = None) -> dict:
+    """`simulate`'s result for the config's controller on an outside plant (`plant.run_on`),
+    made from `plant_cfg` (default: cfg; it differs where the controller's model does)."""
+    state, log, s_final = plant.run_on(cfg, name, progress, plant_cfg)
     log = metrics.unwrap_log(log)
     at = metrics.diverged_at(log, s_final)
     finite = bool(np.all(np.isfinite(s_final)) and at is None)
