@@ -26,7 +26,9 @@ def _fit(tmp_path, capsys, firmware, ex=SHORT, *more):
     out = tmp_path / "id"
     path = write_log(tmp_path / "log.csv", log)
     assert main(["identify", str(path), "--out", str(out), *more]) == 0
-    return json.loads((out / "identify.json").read_text()), capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert identify.report(identify.IdentifyResult.read(out)) + "\n" == printed  # read back
+    return json.loads((out / "identify.json").read_text()), printed
 
 
 def test_torque_limited_wheels_by_hand():

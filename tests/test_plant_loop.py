@@ -64,6 +64,7 @@ def test_the_step_in_a_python_loop_is_run_on_the_simulated_platform(sets):
     np.testing.assert_allclose(float(ctrl.metrics(state).mse), float(out.metrics.mse), rtol=1e-9)
 
 
+@pytest.mark.slow  # a fresh process, compiled without the cache
 @pytest.mark.skipif(platform.machine() not in ("x86_64", "AMD64"), reason="an x86 XLA flag")
 def test_without_fma_the_step_loop_is_run_bit_for_bit():
     """The same three runs in a fresh process whose XLA emits no FMA (`--xla_cpu_max_isa=AVX`):
@@ -197,6 +198,7 @@ def test_predict_with_a_given_model_that_is_the_plant_predicts_it(tmp_path, caps
     assert "the model of " in (out / "predict.md").read_text()
 
 
+@pytest.mark.slow  # 26 rows, each run on the plant and on the model
 def test_predict_runs_the_plant_as_it_is_and_the_model_as_given(tmp_path):
     """A model that is not the plant (θ1, θ2 × 2): the plant's fixed-gain run is the config on
     its own platform, and the prediction that model's; so they differ."""
@@ -219,6 +221,19 @@ def test_predict_runs_the_plant_as_it_is_and_the_model_as_given(tmp_path):
     assert fixed["plant"]["mse"] == pytest.approx(own, rel=LOOP_RTOL)
     assert fixed["predicted"]["mse"] == pytest.approx(theirs, rel=1e-12)
     assert abs(own - theirs) > 1e-3 * own
+
+
+def test_a_model_given_is_all_of_a_platform_file():
+    """predict's controller model takes every section a platform file sets, a pd model's
+    [robot] and [velocity_loop] too, and nothing else."""
+    from wmrjax.studies import predict
+
+    c = cfg("table1_pioneer3dx", "sim.duration=3")
+    model = cfg("table1", "sim.duration=7")  # a pd platform, another robot and loop
+    got = predict._model_of(c, model)
+    assert (got.platform, got.robot, got.velocity_loop) == (
+        model.platform, model.robot, model.velocity_loop)  # fmt: skip
+    assert got.sim == c.sim and got.controller == c.controller
 
 
 def test_predict_refuses_gains_that_are_not_three_positive_numbers(tmp_path, monkeypatch, capsys):

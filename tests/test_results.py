@@ -1,17 +1,15 @@
 """Every command's study is `run(spec, workdir) -> Result` and `report(Result) -> str`; a result
 writes its record one way and reads it back one way, so that the report of what a command
-wrote is what it printed."""
+wrote is what it printed (here for run; for identify in test_identify_firmware)."""
 
 import dataclasses
 import importlib
 import inspect
 import json
 import typing
-from pathlib import Path
 
-import numpy as np
 import pytest
-from helpers import CONFIGS, NOISE, PIONEER, write_log
+from helpers import CONFIGS
 
 from wmrjax.cli import COMMANDS, main
 from wmrjax.config import ConfigError
@@ -71,24 +69,8 @@ def test_what_run_printed_is_the_report_of_the_folder_it_wrote(tmp_path, capsys)
 
     out = tmp_path / "r"
     assert main(["run", str(CONFIGS / "linear.toml"), "--out", str(out), "--no-figure",
-                 "--set", "sim.duration=3"]) == 0  # fmt: skip
+                 "--set", "sim.duration=5"]) == 0  # fmt: skip
     printed = capsys.readouterr().out
     again = run.RunResult.read(out)
     assert run.report(again) + "\n" == printed
-    assert again.status == "ok" and again.log["s"].shape == (30, 5)
-
-
-def test_what_identify_printed_is_the_report_of_the_folder_it_wrote(tmp_path, capsys):
-    from wmrjax.studies import excite, identify
-
-    ex = dataclasses.replace(excite.load_excite(CONFIGS / "identify.toml"), duration=30.0)
-    log = identify.synthetic_log(np.asarray(PIONEER["laser"]), excite.commands(ex), noise=NOISE)
-    path = write_log(tmp_path / "log.csv", log)
-    (tmp_path / "fast.toml").write_text("[identify]\nsteps = 5\n")
-    out = tmp_path / "id"
-    assert main(["identify", str(path), "--out", str(out), "--settings",
-                 str(tmp_path / "fast.toml")]) == 0  # fmt: skip
-    printed = capsys.readouterr().out
-    again = identify.IdentifyResult.read(out)
-    assert identify.report(again) + "\n" == printed
-    assert isinstance(again.step2["theta"], list) and Path(again.source) == path
+    assert again.status == "ok" and again.log["s"].shape == (50, 5)
