@@ -164,3 +164,21 @@ def test_a_planted_dead_zone_is_warned_and_a_clean_log_is_quiet():
     clean = dict(identify.synthetic_log(THETA, cmds, noise=NOISE, seed=1), Ts=0.05)
     assert F.dead_zone(clean, Firmware(), split, 3) == {"u": None, "w": None}
     assert identify._dead_zone({"u": None, "w": None}) == []
+
+
+@pytest.mark.slow  # a tuning through the whole loop
+def test_a_tuned_run_beyond_the_identified_envelope_is_warned_once(tmp_path, capsys):
+    """tune's run with the tuned values says in one line where it leaves the envelope, and
+    tune.json holds where; without an envelope it says nothing."""
+    text = identify.platform_toml(PIONEER["laser"], "a log", envelope=dict(u=0.2, w=0.5, du=9,
+                                                                           dw=9))  # fmt: skip
+    (tmp_path / "platform.toml").write_text(text)
+    argv = ["tune", str(CONFIGS / "tune.toml"), "--set", "tune.steps=1", "--set",
+            "sim.duration=3", "--set", "network.warmup=20", "--quiet", "--out"]  # fmt: skip
+    assert main([*argv, str(tmp_path / "t"), "--platform", str(tmp_path / "platform.toml")]) == 0
+    out = capsys.readouterr().out
+    assert out.count("warning:") == 1 and "the run with the tuned values takes" in out
+    assert json.loads((tmp_path / "t" / "tune.json").read_text())["envelope"]["outside"]
+    assert main([*argv, str(tmp_path / "q")]) == 0
+    assert "warning" not in capsys.readouterr().out
+    assert "envelope" not in json.loads((tmp_path / "q" / "tune.json").read_text())

@@ -26,8 +26,9 @@ import numpy as np
 from .. import config as C
 from .. import io, rollout
 from ..descent import descend
+from ..metrics import envelope_warning
 from ..progress import Bar
-from .result import Result
+from .result import Result, optional
 from .run import run_and_write
 
 
@@ -263,6 +264,7 @@ class TuneResult(Result):
     tuned_after_steps: int
     evaluation: dict  # `evaluation`
     config: str
+    envelope: dict | None = optional()  # the tuned run beyond the platform's stated envelope
 
 
 def run(cfg: C.Config, workdir: Path, quiet: bool = True) -> TuneResult:
@@ -274,9 +276,10 @@ def run(cfg: C.Config, workdir: Path, quiet: bool = True) -> TuneResult:
     print(f"{cfg.source}: tuning {', '.join(cfg.tune.params)} for {cfg.tune.steps} steps")
     with Bar("tune", quiet, total=pieces(cfg.tune)) as bar:
         out = TuneResult(workdir=workdir, config=cfg.source, **tune(cfg, bar))
+    tuned = run_and_write(tuned_config(cfg, out.tuned), workdir / "run")
+    out = dataclasses.replace(out, envelope=tuned.get("envelope"))
     out.write()
     io.write_figure(workdir / "loss.png", plots.loss_curve(out.history))
-    run_and_write(tuned_config(cfg, out.tuned), workdir / "run")
     return out
 
 
@@ -312,5 +315,7 @@ def report(res: TuneResult) -> str:
             for k in ("mse", "transient_mse", "steady_mse")
         ]
         lines.append(f"  {g['role']:<20} ({g['members']} members)  " + "; ".join(cells))
+    warn = envelope_warning("the run with the tuned values", res.envelope)
+    lines += [warn] if warn else []
     lines.append(f"wrote {res.workdir}/tune.json, loss.png, run/")
     return "\n".join(lines)
