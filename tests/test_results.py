@@ -44,6 +44,9 @@ def test_a_folder_without_the_record_is_refused_in_one_line(tmp_path):
     (tmp_path / "planted.json").write_text('{"numbers": []}')
     with pytest.raises(ConfigError, match=r"planted\.json: no name \(expected the planted"):
         Planted.read(tmp_path)
+    (tmp_path / "planted.json").write_text("[1, 2]")
+    with pytest.raises(ConfigError, match=r"planted\.json: not a table of keys"):
+        Planted.read(tmp_path)
 
 
 def _classes(hint) -> tuple:

@@ -137,7 +137,7 @@ MUTANTS = [
     ("jacobians", "A = S_A(theta) if robot is None else S_C(theta, robot)", "A = S_A(theta)", "tracked point: the analytic J of A when C is tracked"),
     ("direct_model", "q, q1 = (s[:3], s_next[:3]) if pose is None else (pose(s[:3]), pose(s_next[:3]))", "q, q1 = s[:3], s_next[:3]", "tracked point: the network learns A's motion when C is tracked"),
     ("studies/result", 'if f.metadata.get("file", True) and not (f.metadata.get("optional") and v is None):', 'if f.metadata.get("file", True):', "results: an unset optional field written as null"),
-    ("studies/result", "if not isinstance(data, dict) or need - set(data):", "if not isinstance(data, dict):", "results: a record without a field read without a word"),
+    ("studies/result", "        if need - set(data):", "        if False:", "results: a record without a field read without a word"),
     ("plant", "load(name)(cfg if plant_cfg is None else plant_cfg)", "load(name)(cfg)", "predict: the plant made from the model's config"),
     ("studies/predict", "**{s: getattr(model_cfg, s) for s in PLATFORM_SECTIONS}", "platform=model_cfg.platform", "predict: a given model without its [robot] and [velocity_loop]"),
 ]

@@ -76,12 +76,13 @@ class Result:
             data = json.loads(path.read_text(encoding="utf-8"))
         except (OSError, ValueError) as e:
             raise ConfigError(f"{path}: cannot read it ({e.__class__.__name__}: {e})") from None
-        if isinstance(data, dict):
-            data.pop("provenance", None)
+        if not isinstance(data, dict):
+            raise ConfigError(f"{path}: not a table of keys (expected the {cls.FILE} it wrote)")
         names = {f.name for f in dataclasses.fields(cls) if f.metadata.get("file", True)}
         need = {f.name for f in dataclasses.fields(cls)
                 if f.name in names and f.default is dataclasses.MISSING}  # fmt: skip
-        if not isinstance(data, dict) or need - set(data):
-            missing = sorted(need - set(data)) if isinstance(data, dict) else ["(a table)"]
-            raise ConfigError(f"{path}: no {missing[0]} (expected the {cls.FILE} a study wrote)")
-        return cls(workdir=Path(folder), **{k: v for k, v in data.items() if k in names})
+        if need - set(data):
+            missing = sorted(need - set(data))[0]
+            raise ConfigError(f"{path}: no {missing} (expected the {cls.FILE} a study wrote)")
+        return cls(workdir=Path(folder), **{k: v for k, v in data.items() if k in names})  # the
+        # provenance, and any key a newer version added, are left out
