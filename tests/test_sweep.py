@@ -369,6 +369,10 @@ def test_variants_run_the_whole_sweep_each_and_compare_side_by_side(tmp_path, ca
     for folder, want in (("slow", plain), ("fast_2", alone)):
         got = dict(np.load(tmp_path / "o" / folder / "results.npz"))
         tables_agree(got, {k: v for k, v in want.items() if k != "seconds"}, rtol=0)
+        back = sweep.SweepResult.read(tmp_path / "o" / folder)  # the folder read back
+        tables_agree({k: v for k, v in back.table.items() if k != "seconds"}, got, rtol=0)
+        best = [ln for ln in sweep.report(back).splitlines() if "best MSE" in ln]
+        assert len(best) == 1 and best[0] in said  # what the command printed of it
     text = (tmp_path / "o" / "comparison.md").read_text()
     rows = [r for r in text.splitlines() if r.startswith("| 90 |")]
     assert [r.split(" | ")[3] for r in rows] == ["slow", "fast, 2"] * 2  # side by side

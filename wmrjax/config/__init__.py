@@ -25,13 +25,12 @@ from .keys import (
 from .problem import dtype, placed, require_dtype, source, to_problem, variants
 from .reading import PLATFORM_SECTIONS, from_dict, load, parse_override, read_toml
 from .registry import acts, config_markdown, keys_markdown, leaf, set_leaf, traced, transform
-from .sections import KEYS, LAWS, PLATFORMS, SECTIONS, SOURCES, Config, TuneConfig, tunable
+from .sections import KEYS, LAWS, PLATFORMS, SECTIONS, SOURCES, Config, TuneConfig, periods, tunable
 
 __all__ = [
     "Config", "ConfigError", "KEYS", "LAWS", "PER_GAIN", "PLATFORMS", "PLATFORM_SECTIONS",
-    "SECTIONS", "SOURCES",
-    "TuneConfig", "acts", "all_positive", "config_markdown", "dtype", "from_dict", "key",
-    "keys_markdown", "leaf", "load", "nonneg", "ordered", "parse_override", "placed", "positive",
-    "read_toml", "require_dtype", "section", "seed", "set_leaf", "shipped", "source", "to_problem",
-    "traced", "transform", "tunable", "value", "variants"
+    "SECTIONS", "SOURCES", "TuneConfig", "acts", "all_positive", "config_markdown", "dtype",
+    "from_dict", "key", "keys_markdown", "leaf", "load", "nonneg", "ordered", "parse_override",
+    "periods", "placed", "positive", "read_toml", "require_dtype", "section", "seed", "set_leaf",
+    "shipped", "source", "to_problem", "traced", "transform", "tunable", "value", "variants"
 ]  # fmt: skip

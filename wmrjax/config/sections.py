@@ -82,6 +82,11 @@ class TuneConfig:
     )
 
 
+def periods(duration: float, control_period: float) -> int:
+    """N, the control periods of a run of `duration` seconds."""
+    return int(round(duration / control_period))
+
+
 @dataclass(frozen=True)
 class Config:
     robot: RobotConfig = RobotConfig()
@@ -102,7 +107,7 @@ class Config:
 
     @property
     def N(self) -> int:
-        return int(round(self.sim.duration / self.sim.control_period))
+        return periods(self.sim.duration, self.sim.control_period)
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)

@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import io, metrics, plant, plots, rollout
-from ..config import LAWS, SOURCES, Config, source, to_problem, variants
+from ..config import LAWS, SOURCES, Config, periods, source, to_problem, variants
 from .result import Result
 from .verdicts import CHAOS_STEP
 
@@ -162,18 +162,13 @@ def metrics_table(m: dict, source: str, config: dict) -> str:
     ]
     K = ", ".join(f"{k:.4g}" for k in m["final_gains"])
     sim = config["sim"]
+    N = periods(sim["duration"], sim["control_period"])
     lines = [
-        f"{source}: {config['reference']['kind']}, {len_of(sim)} periods of "
-        f"{sim['control_period']} s",
+        f"{source}: {config['reference']['kind']}, {N} periods of {sim['control_period']} s",
         *(f"  {name:<20} {val:12.6g}" for name, val in rows),
         f"  {'final gains':<20} ({K})",
     ]
     return "\n".join(lines)
-
-
-def len_of(sim: dict) -> int:
-    """N, the periods of a run of [sim] `sim` (as `Config.N`)."""
-    return int(round(sim["duration"] / sim["control_period"]))
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

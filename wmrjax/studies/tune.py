@@ -275,9 +275,9 @@ def run(cfg: C.Config, workdir: Path, quiet: bool = True) -> TuneResult:
     workdir = Path(workdir)
     print(f"{cfg.source}: tuning {', '.join(cfg.tune.params)} for {cfg.tune.steps} steps")
     with Bar("tune", quiet, total=pieces(cfg.tune)) as bar:
-        out = TuneResult(workdir=workdir, config=cfg.source, **tune(cfg, bar))
-    tuned = run_and_write(tuned_config(cfg, out.tuned), workdir / "run")
-    out = dataclasses.replace(out, envelope=tuned.get("envelope"))
+        res = tune(cfg, bar)
+    tuned = run_and_write(tuned_config(cfg, res["tuned"]), workdir / "run")
+    out = TuneResult(workdir=workdir, config=cfg.source, envelope=tuned.get("envelope"), **res)
     out.write()
     io.write_figure(workdir / "loss.png", plots.loss_curve(out.history))
     return out
