@@ -37,6 +37,13 @@ BASES = {  # each traced key is swept on the first base where it has an effect
     "square": ("sim.duration=12.0", "reference.side=1.0", "reference.corner_radius=0.3"),
     "linear": SHORT,
     "figure8": (*SHORT, "adaptation.enabled=true", "adaptation.jacobian=nominal"),
+    "sinusoid": (
+        *SHORT,
+        'platform.kind="pi"',
+        "robot.torque_limit=3.0",
+        "velocity_loop.integral=0.5",
+        "robot.scrub=[0.3, 0.5]",
+    ),  # fmt: skip
 }
 SPECIAL = {  # two values that make a difference where a ±25 % change need not
     "robot.torque_limit": (2.0, 3.0),
@@ -49,6 +56,7 @@ SPECIAL = {  # two values that make a difference where a ±25 % change need not
     "change.at": (0.5, 1.5),
     "change.wheel_torque_scale": ((0.05, 1.0), (0.1, 1.0)),  # a limit that binds
     "network.seed": (0.0, 1.0),
+    "velocity_loop.integral": (0.5, 2.0),
     "adaptation.gain_max": ((1.0, 120.0, 3.0), (100.0, 1000.0, 100.0)),
     "adaptation.gain_min": ((0.01, 0.01, 0.01), (1.0, 120.0, 3.0)),
 }

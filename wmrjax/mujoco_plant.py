@@ -106,3 +106,92 @@ class MujocoRobot:
         omega = v[5]  # its angular velocity: the base's frame, z up
         vel = np.array([u, omega]) + self.rng.normal(size=2) * np.asarray(self.p.noise)
         return np.array([q[0], q[1], th]), vel
+
+
+SPIN_RATES = (0.1, 0.2, 0.3, 0.5, 1.0, 2.0, 4.0)  # [rad/s] of the spin test
+
+
+def turning_resistance(cfg, rates=SPIN_RATES, u: float = 0.0) -> np.ndarray:
+    """The spin test: the torque the floor resists a steady turn with.  The robot is held at
+    (u, ω) for 3 s by a stiff wheel loop (k = 5 N m s/rad, no torque limit); the wheels' mean
+    torques over the last second, on Eq. 24's ω axis, L (τ_r − τ_l)/R, are what the floor
+    takes.  Rows (ω reached [rad/s], torque [N m], the wheels' turn rate R (φ̇_r − φ̇_l)/(2L)
+    [rad/s]: more than ω where they slip), one per rate."""
+    import mujoco
+
+    p = cfg.plant
+    model = mujoco.MjModel.from_xml_string(mjcf(p.mass, 1e6, 5.0, p.timestep))
+    data = mujoco.MjData(model)
+    left, right = model.actuator("left").id, model.actuator("right").id
+    steps, out = round(3.0 / p.timestep), []
+    for w in rates:
+        mujoco.mj_resetData(model, data)
+        data.qpos[:7] = [0.0, 0.0, R, 1.0, 0.0, 0.0, 0.0]
+        data.ctrl[left], data.ctrl[right] = (u - L * w) / R, (u + L * w) / R
+        tau = []
+        for k in range(steps):
+            mujoco.mj_step(model, data)
+            if k >= steps * 2 // 3:
+                tau.append(data.actuator_force[[left, right]].copy())
+        tl, tr = np.mean(tau, 0)
+        wl, wr = (data.qvel[model.joint(j).dofadr[0]] for j in ("left", "right"))
+        out.append((float(data.qvel[5]), L * (tr - tl) / R, float(R * (wr - wl) / (2 * L))))
+    return np.asarray(out)
+
+
+def scrub_fit(rows: np.ndarray) -> tuple[float, float]:
+    """(T_t, ω_t) of the `pi` platform's scrub, T_t tanh(ω/ω_t), least squares on the spin
+    test's rows: T_t in closed form for each ω_t of a log-spaced grid, the best pair kept."""
+    w, T = rows[:, 0], rows[:, 1]  # the first two columns
+    best = (np.inf, 0.0, 1.0)
+    for w_t in np.geomspace(0.01, 10.0, 601):
+        g = np.tanh(w / w_t)
+        c = float(g @ T / (g @ g))
+        best = min(best, (float(np.sum((c * g - T) ** 2)), c, float(w_t)))
+    return best[1], best[2]
+
+
+def spec_platform(cfg, scrub: tuple[float, float]) -> str:
+    """The robot as the `pi` platform, from its own MJCF and [plant] (an oracle: what a model
+    built from the plant's drawings and its firmware's settings holds, where `wmrjax identify`
+    sees only a log), with the spin test's `scrub`: a platform file for `--platform`.  Each
+    wheel's spin inertia I_w joins Eq. 25's diagonal as 2 I_w/R² (m) and 2 I_w L²/R² (I_c)."""
+    import mujoco
+
+    p = cfg.plant
+    model = mujoco.MjModel.from_xml_string(mjcf(p.mass, p.torque_limit, p.wheel_gain, p.timestep))
+    data = mujoco.MjData(model)
+    data.qpos[:7] = [0.0, 0.0, R, 1.0, 0.0, 0.0, 0.0]
+    mujoco.mj_forward(model, data)
+    com, I_c = data.subtree_com[1], 0.0
+    for b in range(1, model.nbody):  # about the vertical through the centre of mass
+        rot = data.ximat[b].reshape(3, 3)
+        r = data.xipos[b] - com
+        I_c += (rot @ np.diag(model.body_inertia[b]) @ rot.T)[2, 2] + model.body_mass[b] * (
+            r[0] ** 2 + r[1] ** 2
+        )
+    I_w = float(model.body_inertia[model.body("wheel_left").id][2])
+    m = float(np.sum(model.body_mass[1:]))
+    I_c = float(I_c)
+    return f"""# The MuJoCo robot as the pi platform, from its MJCF and [plant] (an oracle for
+# identification), the scrub from the spin test (wmrjax.mujoco_plant.turning_resistance).
+[platform]
+kind = "pi"
+u_max = {p.u_max!r}
+w_max = {p.w_max!r}
+
+[robot]
+mass = {m + 2 * I_w / R**2!r}
+inertia = {I_c + 2 * I_w * L**2 / R**2!r}
+com_offset = {float(com[0])!r}
+wheel_radius = {R!r}
+half_axle = {L!r}
+torque_limit = {p.torque_limit!r}
+scrub = [{scrub[0]!r}, {scrub[1]!r}]
+
+[velocity_loop]
+coordinates = "wheel"
+kp = [{p.wheel_gain!r}, {p.wheel_gain!r}]
+kd = [0.0, 0.0]
+integral = {p.wheel_integral!r}
+"""

@@ -7,10 +7,10 @@ setpoint it acted on last and its controller's memory (`start`).  `period` clips
 state by `n` substeps of the subclass's `respond`.  A new platform: a final class and keys.
 
 - `PDLoop` (`pd`): Eq. 25 under the built-in digital PD velocity loop (Eq. 28–29).
+- `PILoop` (`pi`): the same with a PI loop and the ground's resistance to turning.
 - `VelocityInput` (`velocity_input`): the identified model of a robot with its own velocity
   controller (De La Cruz & Carelli 2006; Martins et al. 2008); no torques.
 - `dynamic_nn.DynamicNN`: the dynamic-level NN torque controller of Fig. 5 on Eq. 25.
-
 A disturbance d(t) enters Eq. 25 over a window, a `Change` alters the robot from a time on,
 `VelocityNoise` adds noise to the measured velocity.  Arrays may carry a member axis last.
 """
@@ -29,7 +29,7 @@ from jaxtyping import Float
 from .controllers import VelocityLoop, pd_torque, wheel_gain
 from .integrators import INTEGRATORS
 from .members import matmul, per_member, stack
-from .robot import M_bar_diag, Robot, dynamics_cs
+from .robot import M_bar_diag, Robot, dynamics_cs, wheel_rates
 from .trig import cos_sin
 
 
@@ -188,6 +188,16 @@ def measured(z, noise: Array | None, j: Array) -> Array:
     return v if noise is None else v + noise[j.astype(jnp.int32)]
 
 
+def scaled_mass(platform: AbstractPlatform, error: Array) -> AbstractPlatform:
+    """The platform's nominal model on Eq. 25: m and I_c × (1 + error), no disturbance."""
+    r = platform.robot
+    return eqx.tree_at(
+        lambda p: (p.robot.m, p.robot.I_c),
+        _unchanged(_undisturbed(platform)),
+        (r.m * (1.0 + error), r.I_c * (1.0 + error)),
+    )
+
+
 class PDLoop(AbstractPlatform):
     """Eq. 25 under the built-in PD velocity loop (Eq. 28–29); state: the loop's last e_c."""
 
@@ -204,12 +214,7 @@ class PDLoop(AbstractPlatform):
         return period(self, s, state, v_c, t0, Ts, n, integrator, noise)
 
     def nominal(self, error):
-        r = self.robot
-        return eqx.tree_at(
-            lambda p: (p.robot.m, p.robot.I_c),
-            _unchanged(_undisturbed(self)),
-            (r.m * (1.0 + error), r.I_c * (1.0 + error)),
-        )
+        return scaled_mass(self, error)
 
     def first_order(self, A, Ts):
         """A diag(T_s/m, T_s/(I_c + m a²)) K_P (Eq. 44, 48, 50 with ∫ dt = T_s), K_P in (u, ω)
@@ -229,8 +234,10 @@ def period(
     n: int,
     integrator: str = "rk4",
     noise: Array | None = None,
+    resist=None,
 ) -> tuple[Array, Array, Array]:
-    """Advance one control period of the PD platform under the held command v_c.
+    """Advance one control period of the PD platform under the held command v_c; `resist`
+    (None: none) maps (u, ω) to a further force on Eq. 25's right side, evaluated per stage.
 
     Returns (s_next, e_c_prev_next, τ of every substep (n, 2)).  The plant is integrated as
     `robot.dynamics_cs`, with cos θ and sin θ as states started from θ: the same ODE as
@@ -251,11 +258,64 @@ def period(
             loop = VelocityLoop(loop.kp * k[None], loop.kd * k[None], loop.coordinates)
         tau = pd_torque(e_c, e_prev, dt, loop, rob_t)
         d = disturbance_at(t, platform.disturbance) + drag_at(change, t, stack([z[3], z[4]]))
-        step = INTEGRATORS[integrator](lambda zz, tt: dynamics_cs(zz, tau, d, rob_t))
-        return (step(z, t, dt), e_c), tau
+
+        def field(zz, tt):
+            force = d if resist is None else d + resist(zz[3], zz[4])
+            return dynamics_cs(zz, tau, force, rob_t)
+
+        return (INTEGRATORS[integrator](field)(z, t, dt), e_c), tau
 
     (z_next, e_last), taus = lax.scan(substep, (lift(s), e_c_prev), jnp.arange(n, dtype=s.dtype))
     return drop(z_next), e_last, taus
+
+
+class PILoop(AbstractPlatform):
+    """Eq. 25 with the ground's resistance to turning, under a per-wheel PI velocity loop.
+
+    The loop is `PDLoop`'s on the setpoint v_c shifted by the integral part: each wheel's
+    rate error e_φ (`wheel_rates` of v_c − v) is summed once a period, at its start,
+    ξ ← clip(ξ + e_φ T_s, ±τ_max/(K_P k_i)) (so that it never asks for more than the torque
+    limit), and the wheels' setpoints gain k_i ξ.  The tyres' contact patches resist turning
+    by a torque −T_t tanh(ω/ω_t) on Eq. 25's ω axis (scrub: Coulomb-like above ω_t, viscous
+    below).  State: (e_c of the last substep, ξ)."""
+
+    robot: Robot
+    loop: VelocityLoop
+    disturbance: Disturbance
+    integral: Float[Array, ""]  # k_i [1/s]
+    scrub: Float[Array, "2"]  # (T_t [N m], ω_t [rad/s])
+    change: Change | None = None
+    kind: ClassVar[str] = "pi"
+
+    def start(self, key, s, v_c_prev):
+        return v_c_prev - s[3:], jnp.zeros_like(s[3:])
+
+    def log_memory(self, memory) -> dict:
+        return {"integral": memory[1]}
+
+    def respond(self, state, s, v_c, t0, Ts, n, integrator="rk4", noise=None):
+        e_prev, xi = state
+        r, k, ki = self.robot, self.loop.kp, self.integral
+        v0 = s[3:] if noise is None else s[3:] + noise[0]
+        reach = jnp.where(k * ki > 0, r.tau_max / jnp.where(k * ki > 0, k * ki, 1.0), jnp.inf)
+        xi = jnp.clip(xi + wheel_rates(v_c - v0, r) * Ts, -reach, reach)
+        shift = ki * xi  # (φ̇_r, φ̇_l) added to the setpoint, as (u, ω)
+        v_set = v_c + stack([r.R * (shift[0] + shift[1]) / 2,
+                             r.R * (shift[0] - shift[1]) / (2 * r.L)])  # fmt: skip
+        T, w_t = self.scrub[0], self.scrub[1]
+
+        def resist(u, w):
+            return stack([jnp.zeros_like(w), -T * jnp.tanh(w / w_t)])
+
+        s1, e_last, tau = period(self, s, e_prev, v_set, t0, Ts, n, integrator, noise, resist)
+        return s1, (e_last, xi), tau
+
+    def nominal(self, error):
+        return scaled_mass(self, error)
+
+    def first_order(self, A, Ts):
+        """`PDLoop.first_order`: the P part alone over one period."""
+        return PDLoop.first_order(self, A, Ts)
 
 
 class VelocityInput(AbstractPlatform):

@@ -14,6 +14,10 @@ from .keys import all_positive, key, nonneg, positive
 PLATFORMS = Registry(AbstractPlatform, "kind")  # [platform] kind -> type
 
 
+def _scrub(v):
+    return None if v[0] >= 0 and v[1] > 0 else "T_t ≥ 0 and ω_t > 0 (ω_t divides ω)"
+
+
 @dataclass(frozen=True)
 class RobotConfig:
     """The simulated platform (Eq. 25)."""
@@ -40,6 +44,15 @@ class RobotConfig:
         positive,
         to="platform.robot.tau_max",
         inf_ok=True,
+    )
+    scrub: tuple = key(
+        "vec",
+        (0.0, 1.0),
+        "pi: the ground's resistance to turning, −T_t tanh(ω/ω_t) on Eq. 25's ω axis "
+        "(T_t [N m], ω_t [rad/s]; the tyres' scrub)",
+        _scrub,
+        2,
+        to="platform.scrub",
     )
 
 
@@ -73,6 +86,14 @@ class VelocityLoopConfig:
         choices=("body", "wheel"),
         to="platform.loop.coordinates",
     )
+    integral: float = key(
+        "float",
+        0.0,
+        "pi: the integral gain over the proportional one, k_i [1/s]: each wheel's rate error, "
+        "summed once a period, shifts its setpoint by k_i ξ",
+        nonneg,
+        to="platform.integral",
+    )
 
 
 def _theta(v):
@@ -86,7 +107,9 @@ class PlatformConfig:
     kind: str = key(
         "str",
         "pd",
-        "pd: Eq. 25 under the PD velocity loop of [robot] and [velocity_loop]; velocity_input: "
+        "pd: Eq. 25 under the PD velocity loop of [robot] and [velocity_loop]; pi: the same "
+        "with [velocity_loop] integral and [robot] scrub (a firmware's PI loop, the ground's "
+        "resistance to turning); velocity_input: "
         "the identified model u̇ = (θ3/θ1) ω² − (θ4/θ1) u + u_ref/θ1, "
         "ω̇ = −(θ5/θ2) u ω − (θ6/θ2) ω + ω_ref/θ2 (De La Cruz & Carelli 2006)",
         choices=PLATFORMS,

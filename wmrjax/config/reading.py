@@ -159,7 +159,7 @@ def _check_change(source: str, cfg: Config) -> None:
     if cfg.platform.kind == "velocity_input" and ch.loop_scale != 1.0:
         raise ConfigError(f"{where} loop_scale: expected 1.0 on velocity_input (its identified "
                           "model has no loop gains to scale)")  # fmt: skip
-    limited = (math.isfinite(cfg.robot.torque_limit) if cfg.platform.kind == "pd"
+    limited = (math.isfinite(cfg.robot.torque_limit) if cfg.platform.kind != "velocity_input"
                else all(math.isfinite(a) for a in cfg.platform.wheel_accel))  # fmt: skip
     if ch.wheel_torque_scale != default.wheel_torque_scale and not limited:
         raise ConfigError(f"{where} wheel_torque_scale: expected (1.0, 1.0) without a torque "
