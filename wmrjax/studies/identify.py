@@ -29,6 +29,7 @@ from .. import io, limits
 from ..config import ConfigError
 from ..descent import descend
 from . import identify_firmware as F
+from . import identify_pi as P
 from .identify_model import (
     NONE,
     least_squares,
@@ -40,7 +41,7 @@ from .identify_model import (
     windows,
 )
 from .identify_settings import IdentifySection, IdentifySpec, load_settings
-from .result import Result
+from .result import Result, optional
 
 COLUMNS = ("t", "u_ref", "w_ref", "u", "w")
 NAMES = ("θ1", "θ2", "θ3", "θ4", "θ5", "θ6")
@@ -266,6 +267,8 @@ def identify(log: dict, spec: IdentifySection, source: str = "the log", validate
         step1=dict(ls, held_out=_fit(held_out(ls["theta"], log, split, n, fw))),
         step2=dict(ref, held_out=_fit(curves := held_out(ref["theta"], log, split, n, fw))),
         validation=None if validate is None else _fit(F.free_run(ref["theta"], validate, fw, 0, n)),
+        pi=None if spec.model != "pi" else P.identified(log, fw, split, spec, ref["theta"],
+                                                         validate),
         curves=curves,
         ill=max(ls["cond_u"], ls["cond_w"]) > ILL,
     )  # fmt: skip
@@ -363,6 +366,7 @@ class IdentifyResult(Result):
     ill: bool
     source: str
     validated: str | None = None  # the validation log
+    pi: dict | None = optional()  # the pi platform's fit, with [identify] model = "pi"
 
 
 def run(spec: IdentifySpec, workdir: Path) -> IdentifyResult:
@@ -385,6 +389,8 @@ def run(spec: IdentifySpec, workdir: Path) -> IdentifyResult:
     )
     toml = platform_toml(out.step2["theta"], out.source, out.limits, out.workdir / "platform.toml",
                          out.delay, out.envelope, out.wheel_accel)  # fmt: skip
+    if out.pi is not None:
+        toml = P.platform_toml(out.pi, out.limits, out.source, out.workdir / "platform.toml")
     out.workdir.mkdir(parents=True, exist_ok=True)
     io.write_text(out.workdir / "platform.toml", toml)
     out.write()
@@ -426,6 +432,7 @@ def report(res: IdentifyResult) -> str:
             f"its variance), ω RMSE {h['w']['rmse']:.3g} rad/s ({h['w']['explained']:.1%})"
         )
     lines += _validation(res)
+    lines += P.report_lines(res.pi)
     lines.append(f"  windows' loss: step 1 {s2['loss_step1']:.4g}, step 2 {s2['loss']:.4g}")
     lim = {k: v for k, v in res.limits.items() if v is not None}
     if res.wheel_accel:

@@ -204,13 +204,18 @@ def wheel_limits(theta, log: dict, fw: Firmware, split: int, spec) -> Firmware:
 
 def free_run(theta, log: dict, fw: Firmware, lo: int, n: int) -> dict:
     """The model with its firmware run free over the samples [lo, N) of the log from the first
-    one's measured velocity: per channel the RMSE, its share of the signal's RMS and the share
-    of variance explained (1 − var(e)/var(y)); with the curves."""
+    one's measured velocity, its errors per channel (`free_run_errors`)."""
     a = acted(log, fw)
     v = np.stack([log["u"], log["w"]], 1)[lo:]
     c = np.stack([a["u_ref"], a["w_ref"]], 1)[lo:-1]
     sim = np.asarray(simulate(jnp.asarray(theta), jnp.asarray(v[0]), jnp.asarray(c), log["Ts"], n,
                               jnp.asarray(fw.accel)))  # fmt: skip
+    return free_run_errors(v, sim, log["t"][lo:])
+
+
+def free_run_errors(v: np.ndarray, sim: np.ndarray, t) -> dict:
+    """A free run's errors against the measured v, per channel: the RMSE, its share of the
+    signal's RMS and the share of variance explained (1 − var(e)/var(y)); with the curves."""
     e = sim - v
     out = {}
     for i, ch in enumerate(("u", "w")):
@@ -220,7 +225,7 @@ def free_run(theta, log: dict, fw: Firmware, lo: int, n: int) -> dict:
             of_rms=rmse / max(float(np.sqrt(np.mean(v[:, i] ** 2))), 1e-300),
             explained=float(1 - np.var(e[:, i]) / np.var(v[:, i])),
         )
-    return dict(out, t=log["t"][lo:].tolist(), measured=v.tolist(), simulated=sim.tolist())
+    return dict(out, t=np.asarray(t).tolist(), measured=v.tolist(), simulated=sim.tolist())
 
 
 def envelope(log: dict) -> dict:

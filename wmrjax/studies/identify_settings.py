@@ -7,7 +7,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..config import ConfigError, key, positive, read_toml, section
+from ..config import ConfigError, all_positive, key, positive, read_toml, section
 
 MAX_SAMPLES = 10**7  # an excitation of at most this many commands (a CSV of about 300 MB)
 MAX_SINES = 10**8  # samples × sines of the two multisines (8 bytes each, and their sum)
@@ -90,6 +90,15 @@ class IdentifySection:
     steps: int = key("int", 600, "Adam steps of step 2", positive)
     learning_rate: float = key("float", 0.01, "Adam's step, relative to each θ's scale", positive)
     substeps: int = key("int", 10, "RK4 substeps per period of the simulation", positive)
+    model: str = key(
+        "str", "velocity_input", "the model platform.toml holds: velocity_input (θ1 … θ6) or "
+        "pi (the pi platform: Eq. 25 under a torque-limited PI wheel loop, with the floor's "
+        "scrub; θ is fitted too, as its start)", choices=("velocity_input", "pi"),
+    )  # fmt: skip
+    robot: tuple = key(
+        "vec", (9.0, 0.0975, 0.165), "pi: the body's m [kg], R [m] and L [m], given (a log of "
+        "velocities shows the forces only over m)", all_positive, 3,
+    )  # fmt: skip
 
 
 @dataclass(frozen=True)

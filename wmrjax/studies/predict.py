@@ -26,6 +26,7 @@ from ..jacobians import label
 from ..metrics import PI
 from ..progress import Bar
 from . import excite, identify
+from . import identify_pi as P
 from .baseline import tuned_gains
 from .result import Result
 from .run import on_plant, simulate
@@ -59,8 +60,13 @@ def excitation_log(cfg: Config, name: str, ex, cmds: dict | None = None) -> dict
 def identified(cfg: Config, fit: dict, path: Path) -> Config:
     """The config on the identified velocity-input platform, its firmware included (written to
     `path` as the platform.toml `wmrjax identify` writes): its command and acceleration limits,
-    and a delay of one period where the log shows one (`[sim] control_delay`, at most 1)."""
+    and a delay of one period where the log shows one (`[sim] control_delay`, at most 1); or on
+    the pi platform, where `[identify] model = "pi"` fitted it (`identify_pi`)."""
     theta, limits = fit["step2"]["theta"], fit["limits"]
+    sim = dataclasses.replace(cfg.sim, control_delay=min(fit["delay"], 1))
+    if fit.get("pi") is not None:
+        io.write_text(path, P.platform_toml(fit["pi"], limits, "the plant", path))
+        return dataclasses.replace(P.on_config(cfg, fit["pi"], limits), sim=sim)
     io.write_text(path, identify.platform_toml(theta, "the plant", limits, path, fit["delay"],
                                                fit["envelope"], fit["wheel_accel"]))  # fmt: skip
     found = {k: float(v) for k, v in limits.items() if v is not None}
@@ -69,7 +75,6 @@ def identified(cfg: Config, fit: dict, path: Path) -> Config:
     platform = dataclasses.replace(
         cfg.platform, kind="velocity_input", theta=tuple(map(float, theta)), **found
     )
-    sim = dataclasses.replace(cfg.sim, control_delay=min(fit["delay"], 1))
     return dataclasses.replace(cfg, platform=platform, sim=sim)
 
 
@@ -110,11 +115,13 @@ def _identify(cfg: Config, name: str, ex, settings, workdir: Path, bar: Bar) -> 
     other = excitation_log(cfg, name, ex, excite.validation_commands(ex))
     bar.step()
     other = dict(other, Ts=log["Ts"])
+    body = (cfg.robot.mass, cfg.robot.wheel_radius, cfg.robot.half_axle)  # the config's
+    settings = dataclasses.replace(settings, robot=body)
     fit = identify.identify(log, settings, "the plant's excitation", validate=other)
     bar.step()
     found = dict(theta=fit["step2"]["theta"], limits=fit["limits"], delay=fit["delay"],
                  wheel_accel=fit["wheel_accel"], envelope=fit["envelope"],
-                 dead_zone=fit["dead_zone"])  # fmt: skip
+                 dead_zone=fit["dead_zone"], pi=fit.get("pi"))  # fmt: skip
     return identified(cfg, fit, Path(workdir) / "identified.toml"), found, fit
 
 
@@ -159,7 +166,8 @@ def predict(cfg: Config, name: str, ex, settings, workdir: Path, bar: Bar, gains
                              verdict=verdict(pred, real)))  # fmt: skip
     return dict(
         plant=name, config=cfg.source, identified=found,
-        held_out=fit["step2"]["held_out"] if fit else None, validation=fit.get("validation"),
+        held_out=(fit.get("pi") or fit["step2"])["held_out"] if fit else None,
+        validation=(fit.get("pi") or fit).get("validation"),
         rows=rows, holds=sum(r["verdict"] == "the prediction holds" for r in rows), n=len(rows),
     )  # fmt: skip
 
@@ -177,23 +185,27 @@ def _delayed(c: Config, model_cfg: Config) -> Config:
 
 
 def markdown(res: dict) -> str:
-    lim = ", ".join(f"{k} = {v:.3g}" for k, v in res["identified"]["limits"].items() if v)
-    if res["identified"].get("wheel_accel"):
-        a_u, a_w = res["identified"]["wheel_accel"]
+    found = res["identified"]
+    pi = found.get("pi")
+    lim = ", ".join(f"{k} = {v:.3g}" for k, v in found["limits"].items()
+                    if v and (not pi or k in ("u_max", "w_max")))  # fmt: skip
+    if found.get("wheel_accel") and not pi:
+        a_u, a_w = found["wheel_accel"]
         lim += f"{', ' if lim else ''}torque-limited wheels (a_u, a_ω) = ({a_u:.3g}, {a_w:.3g})"
-    theta = ", ".join(f"{x:.4g}" for x in res["identified"]["theta"] or ())
-    model = ("the model identified from the plant's excitation" if "source" not in
-             res["identified"] else f"the model of {res['identified']['source']} (given, not "
-             f"identified: {res['identified']['kind']})")  # fmt: skip
+    shown = (
+        ", θ = ({})".format(", ".join(f"{x:.4g}" for x in found["theta"])) if found["theta"] else ""
+    )
+    if pi:  # the pi platform: its fitted parameters (θ was only its start)
+        shown = ", the pi platform: " + ", ".join(f"{k} {v:.4g}" for k, v in pi["params"].items())
+    model = (
+        "the model identified from the plant's excitation" if "source" not in found
+        else f"the model of {found['source']} (given, not identified: {found['kind']})"
+    )  # fmt: skip
     lines = [
         f"Prediction against the plant `{res['plant']}` ({res['config']}): {model}"
-        + (f", θ = ({theta})" if theta else "")
+        + shown
         + (f", {lim}" if lim else "")
-        + (
-            f", a delay of {res['identified']['delay']} period(s)"
-            if res["identified"]["delay"]
-            else ""
-        )
+        + (f", a delay of {found['delay']} period(s)" if found["delay"] else "")
         + f"; it holds in {res['holds']} of {res['n']} rows "
         f"(MSE within × {FACTOR:g} and PI of the plant's sign, ±{POINTS:g} point counted as "
         "none).",

@@ -1,0 +1,211 @@
+"""`wmrjax identify` with `[identify] model = "pi"`: the `pi` platform (docs/MODEL.md
+§Platforms: Eq. 25, a per-wheel PI loop with a torque limit, the floor's scrub) fitted to a log.
+
+The body's scale is given, not fitted: a log of velocities shows the forces only over m, so
+m, R and L come from `[identify] robot`.  Fitted by Adam on the windows' simulated response,
+as step 2 fits θ (`identify_model`): I_c, a, the wheels' gain K_P, their torque limit τ_max,
+the integral gain k_i and the scrub (T_t, ω_t), each positive one in log space.  Each window
+starts from its measured velocity and from the loop's integral at that sample, which the log
+itself gives: ξ summed from the logged wheel-rate errors, as the firmware sums what it
+measures.  The commands are the setpoint the firmware made of them (`identify_firmware`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..controllers import VelocityLoop
+from ..descent import descend
+from ..platform import Disturbance, PILoop
+from ..robot import Robot, wheel_rates
+from .identify_model import scale, window_samples
+
+NAMES = ("inertia", "com_offset", "kp", "torque_limit", "integral", "scrub_torque", "scrub_rate")
+UNITS = ("kg m²", "m", "N m s/rad", "N m", "1/s", "N m", "rad/s")
+REAL = 1  # the index of the one real parameter (a); the others are fitted in log space
+
+
+def platform(p, body) -> PILoop:
+    """The pi platform of parameters p (`NAMES`) on the body (m, R, L), without limits."""
+    z = jnp.zeros((), p.dtype)
+    m, R, L = (z + b for b in body)
+    robot = Robot(m=m, I_c=p[0], a=p[1], R=R, L=L, tau_max=p[3])
+    loop = VelocityLoop(kp=jnp.stack([p[2], p[2]]), kd=jnp.zeros(2, p.dtype), coordinates="wheel")
+    return PILoop(robot=robot, loop=loop, integral=p[4], scrub=jnp.stack([p[5], p[6]]),
+                  disturbance=Disturbance(start=z, end=z, d=jnp.zeros(2, p.dtype)))  # fmt: skip
+
+
+def integrals(P: PILoop, v, c, Ts):
+    """ξ at each sample before that period's sum: the logged errors summed and bounded as the
+    loop sums them (`platform.PILoop.respond`)."""
+    k, ki, r = P.loop.kp, P.integral, P.robot
+    reach = r.tau_max / (k * ki)
+
+    def add(xi, vc):
+        xi1 = jnp.clip(xi + wheel_rates(vc[1] - vc[0], r) * Ts, -reach, reach)
+        return xi1, xi
+
+    return jax.lax.scan(add, jnp.zeros(2, v.dtype), (v, c))[1]
+
+
+def simulate(P: PILoop, v0, xi0, cmds, Ts, n: int):
+    """(u, ω) after each of the window's held commands (W, 2), from v0 and ξ0."""
+    s0 = jnp.concatenate([jnp.zeros(3, v0.dtype), v0])
+    state = (cmds[0], (cmds[0] - v0, xi0))
+    Ts, t0 = jnp.asarray(Ts, v0.dtype), jnp.zeros((), v0.dtype)
+
+    def step(carry, vc):
+        s, st = carry
+        s1, st1, _ = P.period(st, s, vc, t0, Ts, n)
+        return (s1, st1), s1[3:]
+
+    return jax.lax.scan(step, (s0, state), cmds)[1]
+
+
+def _arrays(log: dict):
+    v = jnp.asarray(np.stack([log["u"], log["w"]], 1))
+    return v, jnp.asarray(np.stack([log["u_ref"], log["w_ref"]], 1))
+
+
+def window_loss(p, body, log: dict, lo: int, hi: int, W: int, n: int, sc) -> jax.Array:
+    """The windows' mean squared error in [lo, hi), each channel over its scale `sc`."""
+    v, c = _arrays(log)
+    P = platform(p, body)
+    xi = integrals(P, v, c, log["Ts"])
+    starts = np.arange(lo, hi - W, W)
+    cmds = jnp.stack([c[k : k + W] for k in starts])
+    meas = jnp.stack([v[k + 1 : k + W + 1] for k in starts])
+    sim = jax.vmap(lambda a, b, d: simulate(P, a, b, d, log["Ts"], n))(v[starts], xi[starts], cmds)
+    return jnp.mean(((sim - meas) / sc) ** 2)
+
+
+def to_params(z, z0):
+    """Parameters from the search variable: z0 + z, exponentiated except a."""
+    x = z0 + z
+    return jnp.where(jnp.arange(len(NAMES)) == REAL, x, jnp.exp(x))
+
+
+def start(log: dict, split: int, body, theta) -> np.ndarray:
+    """Where the search starts: the velocity-input fit's time constant τ = θ1/θ4 sets K_P =
+    m R²/(2τ) and k_i = 1/τ; the largest logged |u̇| sets τ_max = m R max|u̇|; I_c = m L²,
+    a = 0, and a scrub of I_c × 1 rad/s² below 0.5 rad/s."""
+    m, R, L = body
+    tau = float(np.clip(theta[0] / theta[3], 0.02, 10.0)) if theta[3] > 0 else 0.3
+    du = float(np.max(np.abs(np.diff(log["u"][:split])))) / log["Ts"]
+    I_c = m * L**2
+    return np.array([I_c, 0.0, m * R**2 / (2 * tau), m * R * max(du, 0.1), 1 / tau, I_c, 0.5])
+
+
+def fit(log: dict, split: int, spec, body, theta) -> dict:
+    """The pi platform's parameters over the first `split` samples: the best of Adam's steps
+    (the start included), its loss and the start's."""
+    W, n = window_samples(spec.window, log["Ts"]), spec.substeps
+    sc = scale(log, split)
+    p0 = start(log, split, body, theta)
+    z0 = jnp.asarray(np.where(np.arange(len(NAMES)) == REAL, p0, np.log(np.abs(p0) + 1e-300)))
+    vg = jax.jit(jax.value_and_grad(
+        lambda z: window_loss(to_params(z, z0), body, log, 1, split, W, n, sc)))  # fmt: skip
+    first = float(vg(jnp.zeros_like(z0))[0])
+    kept = dict(z=jnp.zeros_like(z0), loss=first)
+
+    def see(i, z, value, aux):
+        if np.isfinite(float(value)) and float(value) < kept["loss"]:
+            kept.update(z=z, loss=float(value))
+
+    def value_and_grad(z, i):
+        v, g = vg(z)
+        return (v, None), g
+
+    descend(value_and_grad, jnp.zeros_like(z0), spec.steps, 3 * spec.learning_rate, see)
+    p = np.asarray(to_params(kept["z"], z0))
+    body = dict(zip(("mass", "wheel_radius", "half_axle"), map(float, body)))
+    return dict(params=dict(zip(NAMES, p.tolist())), loss=kept["loss"], loss_start=first, body=body)
+
+
+def free_run(params: dict, body, log: dict, lo: int, n: int) -> dict:
+    """The fitted platform run free over the samples [lo, N) from the first one's measured
+    velocity and the loop's integral there: per channel as `identify_firmware.free_run`."""
+    from .identify_firmware import free_run_errors
+
+    p = jnp.asarray([params[k] for k in NAMES])
+    P = platform(p, body)
+    v, c = _arrays(log)
+    xi = integrals(P, v, c, log["Ts"])
+    sim = simulate(P, v[lo], xi[lo], c[lo:-1], log["Ts"], n)
+    sim = np.concatenate([np.asarray(v[lo : lo + 1]), np.asarray(sim)])
+    return free_run_errors(np.asarray(v[lo:]), sim, log["t"][lo:])
+
+
+def platform_toml(found: dict, limits: dict, source: str, path) -> str:
+    """The fitted pi platform as a platform file for `--platform`, its command limits
+    included (its torque limit stands for the acceleration limits)."""
+    q, b = found["params"], found["body"]
+    lim = "".join(f"{k} = {float(limits[k])!r}\n" for k in ("u_max", "w_max") if limits.get(k))
+    return (
+        f"# The pi platform identified from {source} by `wmrjax identify` ([identify] model =\n"
+        '# "pi"; identify.json holds the fit), its body\'s scale given.  Use it as:\n'
+        f"# wmrjax table1 --platform {path}\n"
+        f'[platform]\nkind = "pi"\n{lim}\n'
+        f"[robot]\nmass = {b['mass']!r}\ninertia = {q['inertia']!r}\n"
+        f"com_offset = {q['com_offset']!r}\nwheel_radius = {b['wheel_radius']!r}\n"
+        f"half_axle = {b['half_axle']!r}\ntorque_limit = {q['torque_limit']!r}\n"
+        f"scrub = [{q['scrub_torque']!r}, {q['scrub_rate']!r}]\n\n"
+        f'[velocity_loop]\ncoordinates = "wheel"\nkp = [{q["kp"]!r}, {q["kp"]!r}]\n'
+        f"kd = [0.0, 0.0]\nintegral = {q['integral']!r}\n"
+    )
+
+
+def identified(log: dict, fw, split: int, spec, theta, validate=None) -> dict:
+    """The fit on the setpoint the firmware `fw` made of the log's commands (its delay and
+    command limits: the pi loop's torque limit is what its acceleration limits stand for), with
+    its free runs over the held-out samples and over the validation log."""
+    from .identify_firmware import acted
+
+    fw = replace(fw, du_max=None, dw_max=None, wheel_accel=None)
+    a = acted(log, fw)
+    found = fit(a, split, spec, spec.robot, theta)
+    found["held_out"] = _channels(free_run(found["params"], spec.robot, a, split, spec.substeps))
+    if validate is not None:
+        v = free_run(found["params"], spec.robot, acted(validate, fw), 0, spec.substeps)
+        found["validation"] = _channels(v)
+    return found
+
+
+def _channels(h: dict) -> dict:
+    return {ch: h[ch] for ch in ("u", "w")}
+
+
+def report_lines(found: dict | None) -> list[str]:
+    """The pi fit's lines of identify's report (none without one)."""
+    if found is None:
+        return []
+    b = found["body"]
+    lines = [f"  the pi platform (its body given: m {b['mass']:g} kg, R {b['wheel_radius']:g} m, "
+             f"L {b['half_axle']:g} m), windows' loss {found['loss_start']:.4g} at its start, "
+             f"{found['loss']:.4g} fitted:"]  # fmt: skip
+    lines += [f"    {k:<13} {found['params'][k]:>10.4g} {u}" for k, u in zip(NAMES, UNITS)]
+    for tag in ("held_out", "validation"):
+        if tag in found:
+            h = found[tag]
+            lines.append(f"    {tag.replace('_', ' ')}, pi: u {h['u']['of_rms']:.1%} of its RMS, "
+                         f"ω {h['w']['of_rms']:.1%}")  # fmt: skip
+    return lines
+
+
+def on_config(cfg, found: dict, limits: dict):
+    """The config cfg on the fitted pi platform: what `platform_toml` writes, in its sections."""
+    q, b = found["params"], found["body"]
+    lim = {k: float(limits[k]) for k in ("u_max", "w_max") if limits.get(k)}
+    robot = replace(
+        cfg.robot, mass=b["mass"], wheel_radius=b["wheel_radius"], half_axle=b["half_axle"],
+        inertia=q["inertia"], com_offset=q["com_offset"], torque_limit=q["torque_limit"],
+        scrub=(q["scrub_torque"], q["scrub_rate"]),
+    )  # fmt: skip
+    loop = replace(cfg.velocity_loop, coordinates="wheel", kp=(q["kp"], q["kp"]), kd=(0.0, 0.0),
+                   integral=q["integral"])  # fmt: skip
+    return replace(cfg, platform=replace(cfg.platform, kind="pi", **lim), robot=robot,
+                   velocity_loop=loop)  # fmt: skip
