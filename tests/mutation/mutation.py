@@ -121,7 +121,7 @@ MUTANTS = [
     ("platform", "jnp.where(now, robot.I_c * s, robot.I_c)", "jnp.where(now, robot.I_c, robot.I_c)", "change: a payload leaves the inertia"),
     ("platform", "return jnp.where(on(change, t)[None], -change.drag * v,", "return jnp.where(on(change, t)[None], change.drag * v,", "change: drag pushes instead of drags"),
     ("platform", "th_t = th.at[:2].multiply(k)", "th_t = th.at[:1].multiply(k)", "change: payload on velocity_input scales θ1 only"),
-    ("platform", "_unchanged(_undisturbed(self)),", "_undisturbed(self),", "change: the PD nominal model sees the change untold"),
+    ("platform", "_unchanged(_undisturbed(platform)),", "_undisturbed(platform),", "change: the PD nominal model sees the change untold"),
     ("studies/verdicts", "if min(pis) > 0 and med >= POINTS:", "if med >= POINTS:", "verdicts: helps without every seed positive"),
     ("studies/verdicts", "np.abs(K - K0) > MOVED * np.abs(K0)", "np.abs(K - K0) > MOVED", "verdicts: moved judged in absolute, not relative, terms"),
     ("studies/transfer", "pi = PI(mse_f, p[\"mse\"])", "pi = PI(p[\"mse\"], mse_f)", "transfer: PI with fixed and adaptive swapped"),
@@ -140,6 +140,10 @@ MUTANTS = [
     ("studies/result", "        if need - set(data):", "        if False:", "results: a record without a field read without a word"),
     ("plant", "load(name)(cfg if plant_cfg is None else plant_cfg)", "load(name)(cfg)", "predict: the plant made from the model's config"),
     ("studies/predict", "**{s: getattr(model_cfg, s) for s in PLATFORM_SECTIONS}", "platform=model_cfg.platform", "predict: a given model without its [robot] and [velocity_loop]"),
+    ("platform", "xi = jnp.clip(xi + wheel_rates(v_c - v0, r) * Ts, -reach, reach)", "xi = xi + wheel_rates(v_c - v0, r) * Ts", "pi: the integral part unbounded"),
+    ("platform", "-T * jnp.tanh(w / w_t)", "T * jnp.tanh(w / w_t)", "pi: the scrub pushes the turn on"),
+    ("platform", "r.R * (shift[0] - shift[1]) / (2 * r.L)", "r.R * (shift[1] - shift[0]) / (2 * r.L)", "pi: the integral's turn from the wheels swapped"),
+    ("mujoco_plant", "mass = {m + 2 * I_w / R**2!r}", "mass = {m!r}", "the robot's pi file without the wheels' spin inertia"),
 ]
 # fmt: on
 
@@ -159,6 +163,7 @@ COVERS = {
     "integrators": ["test_plant.py"],
     "references": ["test_references.py", "test_equations.py"],
     "platform": [
+        "test_pi_platform.py",
         "test_platforms.py",
         "test_change.py",
         "test_equations.py",
@@ -180,6 +185,7 @@ COVERS = {
     "studies/result": ["test_results.py"],
     "plant": ["test_plant_loop.py"],
     "studies/predict": ["test_plant_loop.py"],
+    "mujoco_plant": ["test_pi_platform.py", "test_plant_loop.py"],
 }
 # the golden record fails for any change of any number, and the mutation list's own test for
 # any mutant (its snippet is gone): neither says whether a test of the code caught the slip
