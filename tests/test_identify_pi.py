@@ -15,11 +15,17 @@ TRUE = dict(inertia=0.23, com_offset=-0.048, kp=0.165, torque_limit=1.5, integra
             scrub_torque=1.0, scrub_rate=0.3)  # fmt: skip
 
 
-def _planted(duration=60.0):
+def _planted(duration=60.0, firmware=None):
+    """A log of the pi platform with TRUE under identify's excitation, from rest; `firmware`
+    (an `identify_firmware.Firmware`) acts on the commands first, the log keeps those sent."""
+    from wmrjax.studies import identify_firmware as F
+
     cmds = excite.commands(excite.ExciteSection(duration=duration, block=10.0))
     Ts = float(cmds["t"][1] - cmds["t"][0])
     P = identify_pi.platform(jnp.asarray([TRUE[k] for k in identify_pi.NAMES]), BODY)
-    c = jnp.asarray(np.stack([cmds["u_ref"], cmds["w_ref"]], 1))
+    rest = np.zeros(len(cmds["t"]))
+    a = F.acted(dict(cmds, u=rest, w=rest, Ts=Ts), firmware or F.Firmware())
+    c = jnp.asarray(np.stack([a["u_ref"], a["w_ref"]], 1))
     v = identify_pi.simulate(P, jnp.zeros(2), jnp.zeros(2), c[:-1], Ts, 10)
     v = np.concatenate([np.zeros((1, 2)), np.asarray(v)])
     return dict(t=cmds["t"], u_ref=cmds["u_ref"], w_ref=cmds["w_ref"], u=v[:, 0], w=v[:, 1], Ts=Ts)
@@ -63,13 +69,15 @@ def test_a_planted_pi_platform_is_recovered():
 
 def test_the_pi_file_and_the_config_predict_builds_are_the_same_platform(tmp_path):
     """What identify writes (platform.toml, read back with --platform) and what predict runs
-    (`on_config`) hold the same pi platform, its command limits and nothing of the ramps."""
+    (`on_config`) hold the same pi platform: the log's command limits, the ramps its own fit
+    kept, none of the velocity-input fit's."""
     from helpers import CONFIGS
 
     from wmrjax import config as C
 
-    found = dict(params=TRUE, body=dict(zip(("mass", "wheel_radius", "half_axle"), BODY)))
-    limits = dict(u_max=1.1, w_max=None, du_max=3.0, dw_max=None)
+    body = dict(zip(("mass", "wheel_radius", "half_axle"), BODY))
+    found = dict(params=TRUE, body=body, ramps=dict(du_max=2.0, dw_max=None))
+    limits = dict(u_max=1.1, w_max=None, du_max=3.0, dw_max=None)  # the velocity-input fit's
     path = tmp_path / "platform.toml"
     path.write_text(identify_pi.platform_toml(found, limits, "a log", path))
     base = CONFIGS / "table1_pioneer3dx.toml"
@@ -78,7 +86,7 @@ def test_the_pi_file_and_the_config_predict_builds_are_the_same_platform(tmp_pat
     for sec in C.PLATFORM_SECTIONS:
         assert getattr(read, sec) == getattr(built, sec), sec
     assert read.platform.kind == "pi" and read.platform.u_max == 1.1
-    assert read.platform.du_max == float("inf") and read.platform.w_max == 5.236  # the config's
+    assert read.platform.du_max == 2.0 and read.platform.w_max == 5.236  # the config's
     assert read.robot.scrub == (1.0, 0.3) and read.velocity_loop.integral == 1.0
 
 
@@ -108,3 +116,17 @@ def test_identify_with_the_pi_model_writes_a_pi_platform_that_runs(tmp_path, cap
             "--platform", str(out / "platform.toml"), "--out", str(tmp_path / "r"),
             "--set", "sim.duration=3"]  # fmt: skip
     assert main(argv) == 0
+
+
+@pytest.mark.slow
+def test_a_setpoint_ramp_is_kept_only_where_it_cuts_the_pi_fits_loss():
+    """The firmware step's ramps (du_max, dω_max) go into the pi platform where the log has
+    them, and not where they only distort a log without one."""
+    from wmrjax.studies import identify_firmware as F
+
+    fw = F.Firmware(du_max=1.0, dw_max=4.0)
+    spec = dataclasses.replace(IdentifySection(), robot=BODY)
+    theta = (0.3, 0.3, 0.0, 1.0, 0.0, 1.0)
+    for log, kept in ((_planted(30.0, fw), True), (_planted(30.0), False)):
+        found = identify_pi.identified(log, fw, len(log["t"]) * 4 // 5, spec, theta)
+        assert (found["ramps"] == dict(du_max=1.0, dw_max=4.0)) == kept, found["ramps"]

@@ -140,11 +140,17 @@ def free_run(params: dict, body, log: dict, lo: int, n: int) -> dict:
     return free_run_errors(np.asarray(v[lo:]), sim, log["t"][lo:])
 
 
+def limits_kept(found: dict, limits: dict) -> dict:
+    """The command limits the log shows and the ramps the pi fit kept: those found."""
+    both = {k: limits.get(k) for k in ("u_max", "w_max")} | found.get("ramps", {})
+    return {k: v for k, v in both.items() if v is not None}
+
+
 def platform_toml(found: dict, limits: dict, source: str, path) -> str:
-    """The fitted pi platform as a platform file for `--platform`, its command limits
-    included (its torque limit stands for the acceleration limits)."""
+    """The fitted pi platform as a platform file for `--platform`, its command limits and the
+    ramps its fit kept included."""
     q, b = found["params"], found["body"]
-    lim = "".join(f"{k} = {float(limits[k])!r}\n" for k in ("u_max", "w_max") if limits.get(k))
+    lim = "".join(f"{k} = {float(v)!r}\n" for k, v in limits_kept(found, limits).items())
     return (
         f"# The pi platform identified from {source} by `wmrjax identify` ([identify] model =\n"
         '# "pi"; identify.json holds the fit), its body\'s scale given.  Use it as:\n'
@@ -160,17 +166,24 @@ def platform_toml(found: dict, limits: dict, source: str, path) -> str:
 
 
 def identified(log: dict, fw, split: int, spec, theta, validate=None) -> dict:
-    """The fit on the setpoint the firmware `fw` made of the log's commands (its delay and
-    command limits: the pi loop's torque limit is what its acceleration limits stand for), with
-    its free runs over the held-out samples and over the validation log."""
-    from .identify_firmware import acted
+    """The fit on the setpoint the firmware `fw` made of the log's commands: its delay and
+    command limits, and its setpoint ramps only where they cut the pi fit's loss too (by the
+    share `identify_firmware.SUPPORT`), since the pi loop's torque limit may be what they stood
+    for; with its free runs over the held-out samples and over the validation log."""
+    from .identify_firmware import SUPPORT, acted
 
-    fw = replace(fw, du_max=None, dw_max=None, wheel_accel=None)
-    a = acted(log, fw)
-    found = fit(a, split, spec, spec.robot, theta)
+    bare = replace(fw, du_max=None, dw_max=None, wheel_accel=None)
+    ramped = replace(fw, wheel_accel=None)
+    found = fit(acted(log, bare), split, spec, spec.robot, theta)
+    if ramped != bare:
+        other = fit(acted(log, ramped), split, spec, spec.robot, theta)
+        if other["loss"] < SUPPORT * found["loss"]:
+            found, bare = other, ramped
+    found["ramps"] = dict(du_max=bare.du_max, dw_max=bare.dw_max)
+    a = acted(log, bare)
     found["held_out"] = _channels(free_run(found["params"], spec.robot, a, split, spec.substeps))
     if validate is not None:
-        v = free_run(found["params"], spec.robot, acted(validate, fw), 0, spec.substeps)
+        v = free_run(found["params"], spec.robot, acted(validate, bare), 0, spec.substeps)
         found["validation"] = _channels(v)
     return found
 
@@ -188,6 +201,10 @@ def report_lines(found: dict | None) -> list[str]:
              f"L {b['half_axle']:g} m), windows' loss {found['loss_start']:.4g} at its start, "
              f"{found['loss']:.4g} fitted:"]  # fmt: skip
     lines += [f"    {k:<13} {found['params'][k]:>10.4g} {u}" for k, u in zip(NAMES, UNITS)]
+    ramps = {k: v for k, v in found["ramps"].items() if v is not None}
+    if ramps:
+        lines.append("    the setpoint ramps kept (they cut its loss too): "
+                     + ", ".join(f"{k} = {v:.3g}" for k, v in ramps.items()))  # fmt: skip
     for tag in ("held_out", "validation"):
         if tag in found:
             h = found[tag]
@@ -199,7 +216,7 @@ def report_lines(found: dict | None) -> list[str]:
 def on_config(cfg, found: dict, limits: dict):
     """The config cfg on the fitted pi platform: what `platform_toml` writes, in its sections."""
     q, b = found["params"], found["body"]
-    lim = {k: float(limits[k]) for k in ("u_max", "w_max") if limits.get(k)}
+    lim = {k: float(v) for k, v in limits_kept(found, limits).items()}
     robot = replace(
         cfg.robot, mass=b["mass"], wheel_radius=b["wheel_radius"], half_axle=b["half_axle"],
         inertia=q["inertia"], com_offset=q["com_offset"], torque_limit=q["torque_limit"],

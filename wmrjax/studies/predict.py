@@ -187,8 +187,8 @@ def _delayed(c: Config, model_cfg: Config) -> Config:
 def markdown(res: dict) -> str:
     found = res["identified"]
     pi = found.get("pi")
-    lim = ", ".join(f"{k} = {v:.3g}" for k, v in found["limits"].items()
-                    if v and (not pi or k in ("u_max", "w_max")))  # fmt: skip
+    kept = found["limits"] if not pi else P.limits_kept(pi, found["limits"])
+    lim = ", ".join(f"{k} = {v:.3g}" for k, v in kept.items() if v)
     if found.get("wheel_accel") and not pi:
         a_u, a_w = found["wheel_accel"]
         lim += f"{', ' if lim else ''}torque-limited wheels (a_u, a_ω) = ({a_u:.3g}, {a_w:.3g})"
