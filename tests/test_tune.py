@@ -201,3 +201,49 @@ def test_robustness_study_has_one_row_per_controller(tmp_path):
         if s["survive_no_delay"] is not None:
             assert s["survive_no_delay"]["min"] == min(surv)
             assert s["survive_no_delay"]["max"] == max(surv)
+
+
+PI_FILE = """[platform]
+kind = "pi"
+[robot]
+scrub = [0.5, 0.3]
+torque_limit = 3.0
+[velocity_loop]
+integral = 1.0
+"""
+
+
+def _short_robustness(tmp_path):
+    (tmp_path / "table1.toml").write_text((CONFIGS / "table1.toml").read_text())
+    text = (CONFIGS / "robustness.toml").read_text()
+    text = text.replace('set = ["sim.duration=30.0", "network.warmup=5000"]',
+                        'set = ["sim.duration=3.0", "network.warmup=100"]')  # fmt: skip
+    text = text.replace("samples = 600", "samples = 4").replace("tune_steps = 40", "tune_steps = 2")
+    p = tmp_path / "robustness.toml"
+    p.write_text(text.replace("network_seeds = 5", "network_seeds = 1"))
+    return p
+
+
+def test_robustness_refuses_a_velocity_input_platform_before_it_runs(tmp_path):
+    (tmp_path / "vi.toml").write_text('[platform]\nkind = "velocity_input"\n')
+    with pytest.raises(ConfigError, match=r"\[robustness\] base: expected a pd or pi platform"):
+        robustness.load(_short_robustness(tmp_path), platform=tmp_path / "vi.toml")
+    st = robustness.load(_short_robustness(tmp_path))
+    assert st.controllers == robustness.CONTROLLERS  # pd: every controller
+
+
+@pytest.mark.slow
+def test_robustness_on_a_pi_platform_file(tmp_path):
+    """--platform FILE: the draws act on the file's robot; the dynamic-level NN, a torque
+    controller for the pd platform, is left out; a folder of another platform is not mixed."""
+    (tmp_path / "pi.toml").write_text(PI_FILE)
+    st = robustness.load(_short_robustness(tmp_path), platform=tmp_path / "pi.toml")
+    assert "dynamic-level NN" not in st.controllers and len(st.controllers) == 5
+    assert robustness._controller_cfg(st, "adaptive (NN J)").platform.kind == "pi"
+    res = robustness.run_study(st, tmp_path / "out", quiet=True)
+    assert list(res.summary) == list(st.controllers)
+    assert f"on the platform of {tmp_path / 'pi.toml'}" in res.markdown
+    assert "dynamic-level NN" not in res.markdown
+    plain = robustness.load(_short_robustness(tmp_path))
+    with pytest.raises(ConfigError, match="holds a robustness study of other settings"):
+        robustness.check_folder(plain, tmp_path / "out")

@@ -102,7 +102,7 @@ def _calibrate(args):
 def _robustness(args):
     from .studies.robustness import load
 
-    return load(args.config, samples=args.samples)
+    return load(args.config, samples=args.samples, platform=args.platform)
 
 
 def _study(args):

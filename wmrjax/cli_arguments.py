@@ -177,6 +177,7 @@ def robustness(p):
     )
     p.add_argument("--out", type=out, default=None, help="output folder (results/robustness)")
     p.add_argument("--samples", type=int, default=None, help="override the number of draws")
+    add_platform(p)
     add_figure(p, "the MSE-distribution figure")
 
 

@@ -9,7 +9,8 @@ one-period control delay (a Bernoulli draw) and a torque limit; the controllers'
 the nominal robot (the nominal source's by `nominal_of = "config"`).  Every draw runs with each
 network seed, the same seeds for every controller; each statistic is its median and range over
 the seeds.  The draws × seeds are the members of a sweep (`sweep.run_sweep`): sharded,
-resumable, divergent members flagged.
+resumable, divergent members flagged.  `--platform FILE` puts a pd or pi platform file over the
+base's (the dynamic-level NN, a torque controller for pd, then sits out).
 """
 
 from __future__ import annotations
@@ -62,6 +63,13 @@ class Robustness:
     ranges: dict
     delay_share: float
     raw: dict
+    platform: Path | None = None  # a platform file over the base's (--platform)
+    controllers: tuple = CONTROLLERS  # the dynamic-level NN only on the pd platform
+
+
+def _load(st: Robustness, sets=()) -> C.Config:
+    """The base config with the study's platform file and `sets`."""
+    return C.load(st.base, list(sets), platform=st.platform)
 
 
 def _low_high(v):
@@ -113,7 +121,10 @@ class UncertaintySection:
     )  # fmt: skip
 
 
-def load(path, samples: int | None = None) -> Robustness:
+def load(path, samples: int | None = None, platform: Path | None = None) -> Robustness:
+    """The study file at `path`; `platform`: a platform file over its base config's (a pd or
+    pi platform: the draws act on the robot's m, I_c, a and R; the dynamic-level NN, a
+    torque controller, runs on pd alone)."""
     path = Path(path)
     raw = C.read_toml(path)
     src = str(path)
@@ -141,17 +152,26 @@ def load(path, samples: int | None = None) -> Robustness:
         tune_steps=r.tune_steps,
         ranges={k: getattr(u, k) for k in FACTORS if getattr(u, k) is not None},
         delay_share=u.delay_share,
-        raw=raw,
+        raw=raw if platform is None else dict(raw, platform=C.read_toml(platform)),
+        platform=platform,
     )
-    C.load(study.base)  # an error in the base config names the base config
-    for name in CONTROLLERS:  # validate every controller's config before anything runs
+    kind = _load(study).platform.kind  # an error in the base config names the base config
+    if kind == "velocity_input":
+        raise ConfigError(
+            f"{src}: [robustness] base: expected a pd or pi platform, got velocity_input "
+            "(the draws act on the robot's m, I_c, a and R, which the velocity-input model has "
+            'not: identify the pi platform, [identify] model = "pi")'
+        )
+    if kind != "pd":
+        study = dataclasses.replace(study, controllers=CONTROLLERS[:-1])
+    for name in study.controllers:  # validate every controller's config before anything runs
         try:
             cfg = _controller_cfg(study, name, gains=(1.0, 1.0, 1.0))
         except ConfigError as e:
             raise ConfigError(f"{src}: [robustness] set (for {name}): {e}") from None
     members = study.samples * study.network_seeds
-    limits.check_members(src, members * len(CONTROLLERS), "[robustness] samples")
-    limits.check(cfg, members=members, log=False, repeats=len(CONTROLLERS), where=src)
+    limits.check_members(src, members * len(study.controllers), "[robustness] samples")
+    limits.check(cfg, members=members, log=False, repeats=len(study.controllers), where=src)
     return study
 
 
@@ -172,7 +192,7 @@ def _controller_cfg(st: Robustness, name: str, gains=None) -> C.Config:
         "adaptive (NN J)": ["adaptation.enabled=true", "adaptation.jacobian=nn", *eta],
         "dynamic-level NN": ["adaptation.enabled=false", "controller.type=dynamic_nn", g],
     }[name]
-    return C.load(st.base, [*sets, *[e for e in extra if e]])
+    return _load(st, [*sets, *[e for e in extra if e]])
 
 
 def draws(st: Robustness) -> dict:
@@ -204,8 +224,8 @@ def _axes(st: Robustness) -> tuple:
 
 def _nominal(st: Robustness) -> C.Config:
     """The fixed-gain config whose gains `tune` tunes (from the paper's)."""
-    nominal = C.load(
-        st.base, [*st.sets, "adaptation.enabled=false", "controller.gains=[1.0, 120.0, 3.0]"]
+    nominal = _load(
+        st, [*st.sets, "adaptation.enabled=false", "controller.gains=[1.0, 120.0, 3.0]"]
     )
     nominal = dataclasses.replace(
         nominal,
@@ -223,8 +243,10 @@ def _nominal(st: Robustness) -> C.Config:
 
 
 def gains(st: Robustness, bar: Bar | None = None) -> dict:
-    """The tuned fixed gains and the dynamic-level NN's linear-tuned gains."""
+    """The tuned fixed gains and the dynamic-level NN's linear-tuned gains (where it runs)."""
     tuned = tuple(tune(_nominal(st), bar)["tuned"]["controller.gains"])
+    if "dynamic-level NN" not in st.controllers:
+        return {"tuned fixed gains": tuned}
     dyn = Study(st.sets, configs=st.base.parent, bar=bar).dynamic_gains
     return {"tuned fixed gains": tuned, "dynamic-level NN": dyn}
 
@@ -234,8 +256,8 @@ def pieces(st: Robustness) -> int:
     per_controller = sweep.chunks(st.chunk, st.samples * st.network_seeds)
     return (
         tune_pieces(_nominal(st).tune)
-        + STAGES["dynamic_gains"][0]
-        + len(CONTROLLERS) * per_controller
+        + STAGES["dynamic_gains"][0] * ("dynamic-level NN" in st.controllers)
+        + len(st.controllers) * per_controller
     )
 
 
@@ -254,7 +276,7 @@ def check_folder(st: Robustness, out: Path, figure: Path | None = None) -> None:
     out = Path(out)
     if not out.is_dir():
         return
-    mine = {_folder(n) for n in CONTROLLERS} | set(OUTPUTS)
+    mine = {_folder(n) for n in st.controllers} | set(OUTPUTS)
     if figure is not None and Path(figure).resolve().parent == out.resolve():
         mine.add(Path(figure).name)
     for p in sorted(out.iterdir()):
@@ -263,7 +285,7 @@ def check_folder(st: Robustness, out: Path, figure: Path | None = None) -> None:
                 f"{st.source}: --out {out}: holds {p.name!r}, which this study does not write; "
                 "refusing to write into it (choose another --out)"
             )
-    for name in CONTROLLERS:
+    for name in st.controllers:
         sweep.check_paths(out / _folder(name), st.source)
         mf = out / _folder(name) / "manifest.json"
         if not mf.exists():
@@ -308,7 +330,7 @@ def _study(st: Robustness, out: Path, bar: Bar, figure: Path | None) -> Robustne
     g = gains(st, bar)
     values = draws(st)
     tables = {}
-    for name in CONTROLLERS:
+    for name in st.controllers:
         cfg = _controller_cfg(st, name, g.get(name))
         sw = sweep.Sweep(
             source=f"{st.source} [{name}]",
@@ -432,14 +454,17 @@ def markdown(st: Robustness, g: dict, summary: dict) -> str:
     n = st.network_seeds
     seeds = "network seed 0" if n == 1 else f"median (min–max) over network seeds 0–{n - 1}"
     lines = [
-        f"Robustness study ({st.source}): {st.samples} draws of {ranges}; "
+        f"Robustness study ({st.source}"
+        + (f", on the platform of {st.platform}" if st.platform else "")
+        + f"): {st.samples} draws of {ranges}; "
         f"one-period delay in {st.delay_share:.0%} of them; each draw under every network seed "
         f"0–{n - 1}.",
         f"Tuned fixed gains {tuple(round(x, 3) for x in g['tuned fixed gains'])}; "
-        f"dynamic-level NN gains {g['dynamic-level NN']}; adaptive η × {st.eta_scale:g}. "
+        + (f"dynamic-level NN gains {g['dynamic-level NN']}; " if "dynamic-level NN" in g else "")
+        + f"adaptive η × {st.eta_scale:g}. "
         f"Diverged (non-finite or e_tr > {st.error_bound:g} m) counts as infinite MSE. "
         f"Each cell: {seeds}. The transient part is the first "
-        f"{C.load(st.base, list(st.sets)).metrics.transient:g} s, the steady part the rest.",
+        f"{_load(st, st.sets).metrics.transient:g} s, the steady part the rest.",
         "",
         "| controller | survives, no delay | survives, delay | median MSE [m²] | 90 % | "
         "median on the draws all survive | its transient / steady part | "
