@@ -144,6 +144,8 @@ MUTANTS = [
     ("platform", "-T * jnp.tanh(w / w_t)", "T * jnp.tanh(w / w_t)", "pi: the scrub pushes the turn on"),
     ("platform", "r.R * (shift[0] - shift[1]) / (2 * r.L)", "r.R * (shift[1] - shift[0]) / (2 * r.L)", "pi: the integral's turn from the wheels swapped"),
     ("mujoco_plant", "mass = {m + 2 * I_w / R**2!r}", "mass = {m!r}", "the robot's pi file without the wheels' spin inertia"),
+    ("studies/robustness", 'if kind == "velocity_input":', "if False:", "robustness: a velocity-input platform accepted"),
+    ("studies/robustness", "raw=raw if platform is None else dict(raw, platform=C.read_toml(platform)),", "raw=raw,", "robustness: a folder of another platform mixed in"),
 ]
 # fmt: on
 
@@ -186,6 +188,7 @@ COVERS = {
     "plant": ["test_plant_loop.py"],
     "studies/predict": ["test_plant_loop.py"],
     "mujoco_plant": ["test_pi_platform.py", "test_plant_loop.py"],
+    "studies/robustness": ["test_tune.py"],
 }
 # the golden record fails for any change of any number, and the mutation list's own test for
 # any mutant (its snippet is gone): neither says whether a test of the code caught the slip
