@@ -101,8 +101,9 @@ def start(log: dict, split: int, body, theta) -> np.ndarray:
 
 
 def fit(log: dict, split: int, spec, body, theta) -> dict:
-    """The pi platform's parameters over the first `split` samples: the best of Adam's steps
-    (the start included), its loss and the start's."""
+    """The pi platform's parameters over the first `split` samples: the best of `[identify]
+    steps` Adam steps of 3 × `[identify] learning_rate` in log space (the start included), its
+    loss and the start's."""
     W, n = window_samples(spec.window, log["Ts"]), spec.substeps
     sc = scale(log, split)
     p0 = start(log, split, body, theta)
