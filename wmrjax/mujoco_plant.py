@@ -19,6 +19,8 @@ import math
 
 import numpy as np
 
+from .config import toml_text
+
 L, R = 0.165, 0.0975  # half the wheel separation, the wheel radius [m] (the Pioneer 3-DX's)
 CASTER = 0.04  # the caster sphere's radius [m], 0.2 m behind the axle
 WHEEL_MASS, CASTER_MASS = 0.5, 0.2  # [kg]; the base is the rest of [plant] mass
@@ -172,26 +174,20 @@ def spec_platform(cfg, scrub: tuple[float, float]) -> str:
         )
     I_w = float(model.body_inertia[model.body("wheel_left").id][2])
     m = float(np.sum(model.body_mass[1:]))
-    I_c = float(I_c)
-    return f"""# The MuJoCo robot as the pi platform, from its MJCF and [plant] (an oracle for
-# identification), the scrub from the spin test (wmrjax.mujoco_plant.turning_resistance).
-[platform]
-kind = "pi"
-u_max = {p.u_max!r}
-w_max = {p.w_max!r}
-
-[robot]
-mass = {m + 2 * I_w / R**2!r}
-inertia = {I_c + 2 * I_w * L**2 / R**2!r}
-com_offset = {float(com[0])!r}
-wheel_radius = {R!r}
-half_axle = {L!r}
-torque_limit = {p.torque_limit!r}
-scrub = [{scrub[0]!r}, {scrub[1]!r}]
-
-[velocity_loop]
-coordinates = "wheel"
-kp = [{p.wheel_gain!r}, {p.wheel_gain!r}]
-kd = [0.0, 0.0]
-integral = {p.wheel_integral!r}
-"""
+    robot = dict(mass=m + 2 * I_w / R**2, inertia=float(I_c) + 2 * I_w * L**2 / R**2,
+                 com_offset=float(com[0]), wheel_radius=R, half_axle=L,
+                 torque_limit=p.torque_limit, scrub=tuple(scrub))  # fmt: skip
+    loop = dict(
+        coordinates="wheel", kp=(p.wheel_gain,) * 2, kd=(0.0, 0.0), integral=p.wheel_integral
+    )
+    return (
+        "# The MuJoCo robot as the pi platform, from its MJCF and [plant] (an oracle for\n"
+        "# identification), the scrub from the spin test (mujoco_plant.turning_resistance).\n"
+        + toml_text(
+            dict(
+                platform=dict(kind="pi", u_max=p.u_max, w_max=p.w_max),
+                robot=robot,
+                velocity_loop=loop,
+            )
+        )  # fmt: skip
+    )

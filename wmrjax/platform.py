@@ -293,12 +293,19 @@ class PILoop(AbstractPlatform):
     def log_memory(self, memory) -> dict:
         return {"integral": memory[1]}
 
+    def summed(self, xi: Array, e_c: Array, Ts: Array) -> Array:
+        """ξ after one period's sum of the wheel-rate error of e_c = v_c − v, bounded so that
+        K_P k_i ξ never passes τ_max."""
+        k, ki = self.loop.kp, self.integral
+        reach = jnp.where(k * ki > 0, self.robot.tau_max / jnp.where(k * ki > 0, k * ki, 1.0),
+                          jnp.inf)  # fmt: skip
+        return jnp.clip(xi + wheel_rates(e_c, self.robot) * Ts, -reach, reach)
+
     def respond(self, state, s, v_c, t0, Ts, n, integrator="rk4", noise=None):
         e_prev, xi = state
-        r, k, ki = self.robot, self.loop.kp, self.integral
+        r, ki = self.robot, self.integral
         v0 = s[3:] if noise is None else s[3:] + noise[0]
-        reach = jnp.where(k * ki > 0, r.tau_max / jnp.where(k * ki > 0, k * ki, 1.0), jnp.inf)
-        xi = jnp.clip(xi + wheel_rates(v_c - v0, r) * Ts, -reach, reach)
+        xi = self.summed(xi, v_c - v0, Ts)
         shift = ki * xi  # (φ̇_r, φ̇_l) added to the setpoint, as (u, ω)
         v_set = v_c + stack([r.R * (shift[0] + shift[1]) / 2,
                              r.R * (shift[0] - shift[1]) / (2 * r.L)])  # fmt: skip

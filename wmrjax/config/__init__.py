@@ -23,7 +23,7 @@ from .keys import (
     value,
 )
 from .problem import dtype, placed, require_dtype, source, to_problem, variants
-from .reading import PLATFORM_SECTIONS, from_dict, load, parse_override, read_toml
+from .reading import PLATFORM_SECTIONS, from_dict, load, parse_override, read_toml, toml_text
 from .registry import acts, config_markdown, keys_markdown, leaf, set_leaf, traced, transform
 from .sections import KEYS, LAWS, PLATFORMS, SECTIONS, SOURCES, Config, TuneConfig, periods, tunable
 
@@ -32,5 +32,6 @@ __all__ = [
     "SECTIONS", "SOURCES", "TuneConfig", "acts", "all_positive", "config_markdown", "dtype",
     "from_dict", "key", "keys_markdown", "leaf", "load", "nonneg", "ordered", "parse_override",
     "periods", "placed", "positive", "read_toml", "require_dtype", "section", "seed", "set_leaf",
-    "shipped", "source", "to_problem", "traced", "transform", "tunable", "value", "variants"
+    "shipped", "source", "to_problem", "toml_text", "traced", "transform", "tunable", "value",
+    "variants"
 ]  # fmt: skip

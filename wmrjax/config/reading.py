@@ -227,6 +227,19 @@ def load(path: str | Path, overrides: list[str] = (), platform: str | Path | Non
     return from_dict(raw, src)
 
 
+def toml_text(sections: dict) -> str:
+    """{section: {key: value}} as TOML, each float at full precision (`repr`), so that a file
+    read back holds the same numbers: what a platform file written by the project needs."""
+
+    def value(v):
+        if isinstance(v, (tuple, list)):
+            return "[" + ", ".join(value(x) for x in v) + "]"
+        return f'"{v}"' if isinstance(v, str) else repr(float(v))
+
+    return "\n".join(f"[{sec}]\n" + "".join(f"{k} = {value(v)}\n" for k, v in keys.items())
+                     for sec, keys in sections.items())  # fmt: skip
+
+
 def read_toml(path: str | Path) -> dict:
     path = Path(path)
     if path.exists() and not path.is_file():  # a folder, a FIFO or a device: never read

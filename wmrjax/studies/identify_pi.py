@@ -14,15 +14,17 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..config import toml_text
 from ..controllers import VelocityLoop
 from ..descent import descend
 from ..platform import Disturbance, PILoop
-from ..robot import Robot, wheel_rates
-from .identify_model import scale, window_samples
+from ..robot import Robot
+from .identify_model import scale, window_samples, windows
 
 NAMES = ("inertia", "com_offset", "kp", "torque_limit", "integral", "scrub_torque", "scrub_rate")
 UNITS = ("kg m²", "m", "N m s/rad", "N m", "1/s", "N m", "rad/s")
@@ -41,13 +43,10 @@ def platform(p, body) -> PILoop:
 
 def integrals(P: PILoop, v, c, Ts):
     """ξ at each sample before that period's sum: the logged errors summed and bounded as the
-    loop sums them (`platform.PILoop.respond`)."""
-    k, ki, r = P.loop.kp, P.integral, P.robot
-    reach = r.tau_max / (k * ki)
+    loop sums them (`platform.PILoop.summed`)."""
 
     def add(xi, vc):
-        xi1 = jnp.clip(xi + wheel_rates(vc[1] - vc[0], r) * Ts, -reach, reach)
-        return xi1, xi
+        return P.summed(xi, vc[1] - vc[0], Ts), xi
 
     return jax.lax.scan(add, jnp.zeros(2, v.dtype), (v, c))[1]
 
@@ -71,16 +70,22 @@ def _arrays(log: dict):
     return v, jnp.asarray(np.stack([log["u_ref"], log["w_ref"]], 1))
 
 
-def window_loss(p, body, log: dict, lo: int, hi: int, W: int, n: int, sc) -> jax.Array:
-    """The windows' mean squared error in [lo, hi), each channel over its scale `sc`."""
-    v, c = _arrays(log)
+def window_loss(p, body, v, c, Ts, starts, cmds, meas, sc, n: int) -> jax.Array:
+    """The mean squared error of the windows (`identify_model.windows`) that start at the
+    samples `starts` of the log's velocities v and commands c, each channel over its scale."""
     P = platform(p, body)
-    xi = integrals(P, v, c, log["Ts"])
-    starts = np.arange(lo, hi - W, W)
-    cmds = jnp.stack([c[k : k + W] for k in starts])
-    meas = jnp.stack([v[k + 1 : k + W + 1] for k in starts])
-    sim = jax.vmap(lambda a, b, d: simulate(P, a, b, d, log["Ts"], n))(v[starts], xi[starts], cmds)
-    return jnp.mean(((sim - meas) / sc) ** 2)
+    xi = integrals(P, v, c, Ts)[starts]
+    sim = jax.vmap(lambda a, b, d: simulate(P, a, b, d, Ts, n))(meas[:, 0], xi, cmds)
+    return jnp.mean(((sim - meas[:, 1:]) / sc) ** 2)
+
+
+@eqx.filter_jit
+def _value_and_grad(z, z0, body, v, c, Ts, starts, cmds, meas, sc, n: int):
+    """`window_loss` and its gradient in the search variable z: one program for every log of
+    the same shape (both of `identified`'s fits)."""
+    return jax.value_and_grad(
+        lambda z: window_loss(to_params(z, z0), body, v, c, Ts, starts, cmds, meas, sc, n)
+    )(z)
 
 
 def to_params(z, z0):
@@ -105,11 +110,17 @@ def fit(log: dict, split: int, spec, body, theta) -> dict:
     steps` Adam steps of 3 × `[identify] learning_rate` in log space (the start included), its
     loss and the start's."""
     W, n = window_samples(spec.window, log["Ts"]), spec.substeps
-    sc = scale(log, split)
     p0 = start(log, split, body, theta)
     z0 = jnp.asarray(np.where(np.arange(len(NAMES)) == REAL, p0, np.log(np.abs(p0) + 1e-300)))
-    vg = jax.jit(jax.value_and_grad(
-        lambda z: window_loss(to_params(z, z0), body, log, 1, split, W, n, sc)))  # fmt: skip
+    v, c = _arrays(log)
+    _, cmds, meas = windows(log, 1, split, W)  # from sample 1: ξ has a sample to sum before
+    starts = jnp.arange(1, split - W, W)
+    data = (z0, jnp.asarray(body, float), v, c, jnp.asarray(log["Ts"]), starts, cmds, meas,
+            scale(log, split))  # fmt: skip
+
+    def vg(z):
+        return _value_and_grad(z, *data, n)
+
     first = float(vg(jnp.zeros_like(z0))[0])
     kept = dict(z=jnp.zeros_like(z0), loss=first)
 
@@ -147,22 +158,25 @@ def limits_kept(found: dict, limits: dict) -> dict:
     return {k: v for k, v in both.items() if v is not None}
 
 
-def platform_toml(found: dict, limits: dict, source: str, path) -> str:
-    """The fitted pi platform as a platform file for `--platform`, its command limits and the
-    ramps its fit kept included."""
+def sections(found: dict, limits: dict) -> dict:
+    """The fitted pi platform as a platform file's sections {section: {key: value}}: the body
+    given, the parameters fitted, the command limits the log shows and the ramps kept."""
     q, b = found["params"], found["body"]
-    lim = "".join(f"{k} = {float(v)!r}\n" for k, v in limits_kept(found, limits).items())
+    return {
+        "platform": {"kind": "pi", **limits_kept(found, limits)},
+        "robot": dict(b, inertia=q["inertia"], com_offset=q["com_offset"],
+                      torque_limit=q["torque_limit"], scrub=(q["scrub_torque"], q["scrub_rate"])),
+        "velocity_loop": dict(coordinates="wheel", kp=(q["kp"], q["kp"]), kd=(0.0, 0.0),
+                              integral=q["integral"]),
+    }  # fmt: skip
+
+
+def platform_toml(found: dict, limits: dict, source: str, path) -> str:
+    """The fitted pi platform as a platform file for `--platform` (`sections`)."""
     return (
         f"# The pi platform identified from {source} by `wmrjax identify` ([identify] model =\n"
         '# "pi"; identify.json holds the fit), its body\'s scale given.  Use it as:\n'
-        f"# wmrjax table1 --platform {path}\n"
-        f'[platform]\nkind = "pi"\n{lim}\n'
-        f"[robot]\nmass = {b['mass']!r}\ninertia = {q['inertia']!r}\n"
-        f"com_offset = {q['com_offset']!r}\nwheel_radius = {b['wheel_radius']!r}\n"
-        f"half_axle = {b['half_axle']!r}\ntorque_limit = {q['torque_limit']!r}\n"
-        f"scrub = [{q['scrub_torque']!r}, {q['scrub_rate']!r}]\n\n"
-        f'[velocity_loop]\ncoordinates = "wheel"\nkp = [{q["kp"]!r}, {q["kp"]!r}]\n'
-        f"kd = [0.0, 0.0]\nintegral = {q['integral']!r}\n"
+        f"# wmrjax table1 --platform {path}\n" + toml_text(sections(found, limits))
     )
 
 
@@ -215,15 +229,6 @@ def report_lines(found: dict | None) -> list[str]:
 
 
 def on_config(cfg, found: dict, limits: dict):
-    """The config cfg on the fitted pi platform: what `platform_toml` writes, in its sections."""
-    q, b = found["params"], found["body"]
-    lim = {k: float(v) for k, v in limits_kept(found, limits).items()}
-    robot = replace(
-        cfg.robot, mass=b["mass"], wheel_radius=b["wheel_radius"], half_axle=b["half_axle"],
-        inertia=q["inertia"], com_offset=q["com_offset"], torque_limit=q["torque_limit"],
-        scrub=(q["scrub_torque"], q["scrub_rate"]),
-    )  # fmt: skip
-    loop = replace(cfg.velocity_loop, coordinates="wheel", kp=(q["kp"], q["kp"]), kd=(0.0, 0.0),
-                   integral=q["integral"])  # fmt: skip
-    return replace(cfg, platform=replace(cfg.platform, kind="pi", **lim), robot=robot,
-                   velocity_loop=loop)  # fmt: skip
+    """The config cfg on the fitted pi platform: `sections` in place of its own keys."""
+    return replace(cfg, **{sec: replace(getattr(cfg, sec), **keys)
+                           for sec, keys in sections(found, limits).items()})  # fmt: skip

@@ -163,7 +163,9 @@ def load(path, samples: int | None = None, platform: Path | None = None) -> Robu
             'not: identify the pi platform, [identify] model = "pi")'
         )
     if kind != "pd":
-        study = dataclasses.replace(study, controllers=CONTROLLERS[:-1])
+        study = dataclasses.replace(
+            study, controllers=tuple(c for c in CONTROLLERS if c != "dynamic-level NN")
+        )
     for name in study.controllers:  # validate every controller's config before anything runs
         try:
             cfg = _controller_cfg(study, name, gains=(1.0, 1.0, 1.0))
