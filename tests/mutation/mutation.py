@@ -140,10 +140,10 @@ MUTANTS = [
     ("studies/result", "        if need - set(data):", "        if False:", "results: a record without a field read without a word"),
     ("plant", "load(name)(cfg if plant_cfg is None else plant_cfg)", "load(name)(cfg)", "predict: the plant made from the model's config"),
     ("studies/predict", "**{s: getattr(model_cfg, s) for s in PLATFORM_SECTIONS}", "platform=model_cfg.platform", "predict: a given model without its [robot] and [velocity_loop]"),
-    ("platform", "xi = jnp.clip(xi + wheel_rates(v_c - v0, r) * Ts, -reach, reach)", "xi = xi + wheel_rates(v_c - v0, r) * Ts", "pi: the integral part unbounded"),
+    ("platform", "return jnp.clip(xi + wheel_rates(e_c, self.robot) * Ts, -reach, reach)", "return xi + wheel_rates(e_c, self.robot) * Ts", "pi: the integral part unbounded"),
     ("platform", "-T * jnp.tanh(w / w_t)", "T * jnp.tanh(w / w_t)", "pi: the scrub pushes the turn on"),
     ("platform", "r.R * (shift[0] - shift[1]) / (2 * r.L)", "r.R * (shift[1] - shift[0]) / (2 * r.L)", "pi: the integral's turn from the wheels swapped"),
-    ("mujoco_plant", "mass = {m + 2 * I_w / R**2!r}", "mass = {m!r}", "the robot's pi file without the wheels' spin inertia"),
+    ("mujoco_plant", "robot = dict(mass=m + 2 * I_w / R**2,", "robot = dict(mass=m,", "the robot's pi file without the wheels' spin inertia"),
     ("studies/robustness", 'if kind == "velocity_input":', "if False:", "robustness: a velocity-input platform accepted"),
     ("studies/robustness", "raw=raw if platform is None else dict(raw, platform=C.read_toml(platform)),", "raw=raw,", "robustness: a folder of another platform mixed in"),
 ]
