@@ -12,7 +12,7 @@ from helpers import CONFIGS, NOISE, PIONEER, write_log
 
 from wmrjax.cli import main
 from wmrjax.platform import torque_limited
-from wmrjax.studies import excite, identify
+from wmrjax.studies import excite, identify, identify_model
 from wmrjax.studies import identify_firmware as F
 from wmrjax.studies.identify_firmware import Firmware
 
@@ -53,13 +53,41 @@ def test_the_bootstrap_sigma_is_the_gauss_newton_one_where_the_residuals_are_ind
     B, R = 200, 30
     J = rng.normal(size=(B, R, 6)) * np.array([1, 2, 0.5, 1, 3, 1])
     r = rng.normal(size=(B, R)) * 0.1
-    boot = np.asarray(identify.bootstrap(J, r))
+    u = identify_model.uncertainty(J, r)
+    boot = u["std_bootstrap"]
     Jf, rf = J.reshape(-1, 6), r.reshape(-1)
     gn = np.sqrt(np.diag(np.linalg.inv(Jf.T @ Jf)) * (rf @ rf) / (rf.size - 6))
+    np.testing.assert_allclose(u["std"], gn, rtol=1e-10)
     np.testing.assert_allclose(boot, gn, rtol=0.2)
-    assert identify._disagree(dict(std=gn.tolist(), std_bootstrap=boot.tolist())) == []
-    wide = (gn * [1, 4, 1, 1, 1, 1]).tolist()
-    assert "θ2" in identify._disagree(dict(std=gn.tolist(), std_bootstrap=wide))[0]
+    assert u["steps"].shape == (identify_model.BOOTSTRAP, 6)
+    assert identify_model.disagree(gn, boot, identify.NAMES) == []
+    wide = gn * [1, 4, 1, 1, 1, 1]
+    assert "θ2" in identify_model.disagree(gn, wide, identify.NAMES)[0]
+
+
+def test_levenberg_marquardt_reaches_the_least_squares_fit_from_afar():
+    """`polish` on a noise-free exponential, y = A exp(−k t), over windows: from (A, k) off by
+    × 3 it reaches the planted (A, k) to 1e-8, and ends at the least loss it evaluated."""
+    t = np.linspace(0, 3, 60).reshape(6, 10)
+    y = 2.0 * np.exp(-1.5 * t)
+
+    def residuals(z):
+        return z[0] * np.exp(-z[1] * t) - y
+
+    def jacobian(z):
+        return np.stack([np.exp(-z[1] * t), -z[0] * t * np.exp(-z[1] * t)], -1)
+
+    seen = []
+
+    def watched(z):
+        r = residuals(z)
+        seen.append(float(np.mean(r**2)))
+        return r
+
+    z, L, r, J = identify_model.polish(watched, jacobian, np.array([6.0, 0.5]))
+    np.testing.assert_allclose(z, [2.0, 1.5], rtol=1e-8)
+    assert L < 1e-16 and r.shape == (6, 10) and J.shape == (6, 10, 2)
+    assert L == min(seen)  # it ends at the least loss it saw: no step raised it
 
 
 def test_a_planted_delay_is_found_and_written(tmp_path, capsys):

@@ -54,17 +54,24 @@ def test_the_planted_log_is_its_own_free_run():
 
 @pytest.mark.slow
 def test_a_planted_pi_platform_is_recovered():
-    """Noise-free, from identify's start: each parameter within 5 % (a within 5 mm), and the
-    windows' loss near zero."""
+    """Noise-free, from identify's start: 200 Adam steps leave the fit short of the planted
+    platform, and Levenberg–Marquardt finishes it, each parameter to 1e-9 (a to 1e-12 m); the
+    σ of an exact fit vanish, and the bootstrap's draws are the fit itself."""
+    from wmrjax.studies.identify_model import DRAWS
+
     log = _planted()
     split = len(log["t"]) * 4 // 5
-    spec = dataclasses.replace(IdentifySection(), steps=1500, robot=BODY)
+    spec = dataclasses.replace(IdentifySection(), steps=200, robot=BODY)
     theta = (0.3, 0.3, 0.0, 1.0, 0.0, 1.0)  # a velocity-input start: τ = 0.3 s
     found = identify_pi.fit(log, split, spec, BODY, theta)
-    assert found["loss"] < 1e-4 * found["loss_start"]
+    assert found["loss_descent"] > 1e-6 > 1e-20 > found["loss"]
     for k, v in TRUE.items():
         got = found["params"][k]
-        assert (abs(got - v) < 0.005) if k == "com_offset" else got == pytest.approx(v, rel=0.05), k
+        assert (abs(got - v) < 1e-12) if k == "com_offset" else got == pytest.approx(v, rel=1e-9), k
+    assert max(found["std"] + found["std_bootstrap"]) < 1e-12
+    truth = [TRUE[k] for k in identify_pi.NAMES]
+    assert len(found["draws"]) == DRAWS
+    np.testing.assert_allclose(found["draws"], [truth] * DRAWS, rtol=1e-9, atol=1e-12)
 
 
 def test_the_pi_file_and_the_config_predict_builds_are_the_same_platform(tmp_path):

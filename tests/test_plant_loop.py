@@ -154,6 +154,7 @@ def test_predict_identifies_the_plant_and_says_where_the_prediction_holds(tmp_pa
     import json
 
     from wmrjax.cli import main
+    from wmrjax.studies.identify_model import DRAWS
 
     (tmp_path / "s.toml").write_text(
         "[excite]\nduration = 40.0\nf_min = 0.05\n\n[identify]\nsteps = 50\n"
@@ -168,6 +169,8 @@ def test_predict_identifies_the_plant_and_says_where_the_prediction_holds(tmp_pa
     assert res["rows"][-1]["gains"] == "K = (1, 30, 3)" and res["validation"]["u"]["rmse"] < 0.05
     fixed = res["rows"][0]
     assert fixed["run"] == "fixed" and fixed["verdict"] == "the prediction holds"
+    band = fixed["predicted"]["band"]  # the fit's bootstrap draws: models that differ
+    assert band["draws"] == DRAWS and band["diverged"] == 0 and band["lo"] < band["hi"]
     assert (out / "identified.toml").exists() and "predict.md" in capsys.readouterr().out
 
 
@@ -234,6 +237,29 @@ def test_a_model_given_is_all_of_a_platform_file():
     assert (got.platform, got.robot, got.velocity_loop) == (
         model.platform, model.robot, model.velocity_loop)  # fmt: skip
     assert got.sim == c.sim and got.controller == c.controller
+
+
+def test_the_bootstrap_band_says_where_the_plant_lies_outside_it_or_it_is_wide():
+    """A fixed row's band: the 5 % and 95 % draws (a diverged draw is +∞, counted); the plant
+    outside it is named as the model class's miss, a band wider than × 1.5 either way as a
+    prediction the log does not pin down, and a narrow band around the plant says nothing."""
+    from wmrjax.studies import predict
+
+    b = predict.band([*np.linspace(1.0, 2.0, 9), np.inf])
+    assert (b["lo"], b["diverged"], b["draws"]) == (1.0, 1, 10) and b["hi"] == np.inf
+    b = predict.band(list(np.linspace(1.0, 2.0, 21)))
+    assert b["lo"] == pytest.approx(1.05) and b["hi"] == pytest.approx(1.95)
+
+    def row(real, lo, hi):
+        band = dict(lo=lo, hi=hi, diverged=0, draws=40)
+        return dict(gains="K", predicted=dict(mse=lo, band=band), plant=dict(mse=real))
+
+    cases = (row(3.0, 1.0, 2.0), row(0.5, 1.0, 2.0), row(1.5, 1.0, 2.3), row(1.5, 1.0, 2.2))
+    above, below, wide, fine = (predict.band_notes([r]) for r in cases)
+    for out in (above, below):
+        assert len(out) == 1 and "lies outside the band" in out[0] and "the model class," in out[0]
+    assert len(wide) == 1 and "does not pin the prediction down" in wide[0]
+    assert fine == [] and predict.band_notes([dict(predicted=dict(mse=1.0))]) == []
 
 
 def test_predict_refuses_gains_that_are_not_three_positive_numbers(tmp_path, monkeypatch, capsys):

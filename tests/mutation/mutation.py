@@ -146,6 +146,11 @@ MUTANTS = [
     ("mujoco_plant", "robot = dict(mass=m + 2 * I_w / R**2,", "robot = dict(mass=m,", "the robot's pi file without the wheels' spin inertia"),
     ("studies/robustness", 'if kind == "velocity_input":', "if False:", "robustness: a velocity-input platform accepted"),
     ("studies/robustness", "raw=raw if platform is None else dict(raw, platform=C.read_toml(platform)),", "raw=raw,", "robustness: a folder of another platform mixed in"),
+    ("studies/identify_pi", 'lambda z: _jacobian(jnp.asarray(z), *data, n), kept["z"])', 'lambda z: _jacobian(jnp.asarray(z), *data, n), kept["z"], 0)', "identify pi: Adam's fit not finished by Levenberg–Marquardt"),
+    ("studies/identify_model", "b = rng.integers(0, len(r), len(r))", "b = np.arange(len(r))", "the bootstrap without resampling"),
+    ("studies/identify_model", "if np.isfinite(L1) and L1 < L:", "if np.isfinite(L1):", "Levenberg–Marquardt takes a step that raises the loss"),
+    ("studies/predict", "platform=dataclasses.replace(p, theta=tuple(d)))", "platform=p)", "predict: the bootstrap's draws all the fit's θ"),
+    ("studies/predict", 'if not b["lo"] <= real <= hi:', "if real > hi:", "predict: a plant below the band not named"),
 ]
 # fmt: on
 
@@ -158,6 +163,7 @@ COVERS = {
     "studies/identify": ["test_identify.py", "test_identify_firmware.py", "test_contract.py"],
     "studies/identify_model": ["test_identify.py", "test_identify_firmware.py"],
     "studies/identify_firmware": ["test_identify.py", "test_identify_firmware.py"],
+    "studies/identify_pi": ["test_identify_pi.py"],
     "studies/report": ["test_contract.py", "test_docs.py"],
     "studies/verdicts": ["test_verdicts.py", "test_study.py"],
     "studies/claims": ["test_study.py", "test_verdicts.py"],

@@ -31,12 +31,15 @@ from ..descent import descend
 from . import identify_firmware as F
 from . import identify_pi as P
 from .identify_model import (
+    DRAWS,
     NONE,
+    disagree,
     least_squares,
     loss,
     residuals,
     scale,
     simulate,
+    uncertainty,
     window_samples,
     windows,
 )
@@ -168,8 +171,9 @@ def check_log(path, d: dict) -> dict:
 
 def refine(theta0, log: dict, split: int, spec: IdentifySection, accel=NONE) -> dict:
     """Step 2 on the windows of the first `split` samples: the best θ of Adam's steps (θ0, step
-    1's, counts), its loss, θ0's loss, and θ's standard deviations, Gauss–Newton and by a block
-    bootstrap over the windows (`bootstrap`); `accel`: the torque-limited wheels, if any."""
+    1's, counts), its loss, θ0's loss, θ's standard deviations, Gauss–Newton and by a block
+    bootstrap over the windows, and `DRAWS` of the bootstrap's θ (`identify_model.uncertainty`);
+    `accel`: the torque-limited wheels, if any."""
     W = window_samples(spec.window, log["Ts"])
     v0, cmds, meas = windows(log, 0, split, W)
     sc = scale(log, split)
@@ -196,38 +200,18 @@ def refine(theta0, log: dict, split: int, spec: IdentifySection, accel=NONE) -> 
     best, best_loss = kept["theta"], kept["loss"]
     r = residuals(best, v0, cmds, meas, sc, Ts, n, acc)
     J = jax.jacfwd(lambda th: residuals(th, v0, cmds, meas, sc, Ts, n, acc))(best)
-    dof = max(1, r.size - len(NAMES))
-    cov = float(jnp.sum(r**2)) / dof * np.linalg.pinv(np.asarray(J.T @ J))
     B = int(v0.shape[0])
-    boot = bootstrap(np.asarray(J).reshape(B, -1, len(NAMES)), np.asarray(r).reshape(B, -1))
+    u = uncertainty(np.asarray(J).reshape(B, -1, len(NAMES)), np.asarray(r).reshape(B, -1))
     return dict(
         theta=np.asarray(best).tolist(),
         loss=best_loss,
         loss_step1=first,
-        std=np.sqrt(np.clip(np.diag(cov), 0, None)).tolist(),
-        std_bootstrap=boot,
-        windows=int(v0.shape[0]),
+        std=u["std"].tolist(),
+        std_bootstrap=u["std_bootstrap"].tolist(),
+        draws=(np.asarray(best) + u["steps"][:DRAWS]).tolist(),
+        windows=B,
         window_samples=W,
     )
-
-
-BOOTSTRAP = 200  # resamples of the windows
-DISAGREE = 3.0  # the two σ differ by more than this factor: a warning
-
-
-def bootstrap(J: np.ndarray, r: np.ndarray, seed: int = 0) -> list:
-    """θ's standard deviations under a block bootstrap over the windows: each of `BOOTSTRAP`
-    resamples (windows drawn with replacement) moves θ by one Gauss–Newton step on its windows,
-    from the fit (J (B, R, 6) and r (B, R): each window's Jacobian and residuals there).  A
-    window is simulated from its own measured start, so the windows are nearly independent
-    while the residuals within one are not: what the Gauss–Newton σ assumes away."""
-    rng = np.random.default_rng(seed)
-    JtJ, Jtr = np.einsum("bri,brj->bij", J, J), np.einsum("bri,br->bi", J, r)
-    steps = []
-    for _ in range(BOOTSTRAP):
-        b = rng.integers(0, len(r), len(r))
-        steps.append(-np.linalg.pinv(JtJ[b].sum(0)) @ Jtr[b].sum(0))
-    return np.std(np.asarray(steps), axis=0).tolist()
 
 
 def held_out(theta, log: dict, split: int, n: int, fw=None) -> dict:
@@ -424,7 +408,7 @@ def report(res: IdentifyResult) -> str:
             f"  {name:<6} {unit:<6} {s1['theta'][i]:>12.5g}   "
             f"{s2['theta'][i]:>16.5g} ± {s2['std'][i]:.2g}; ± {s2['std_bootstrap'][i]:.2g}"
         )
-    lines += _disagree(s2)
+    lines += disagree(s2["std"], s2["std_bootstrap"], NAMES)
     for tag, s in (("step 1", s1), ("step 2", s2)):
         h = s["held_out"]
         lines.append(
@@ -483,19 +467,6 @@ def _dead_zone(found: dict | None) -> list[str]:
                 "predicted"
             )
     return out
-
-
-def _disagree(s2: dict) -> list[str]:
-    ratio = [max(b / a, a / b) if a > 0 and b > 0 else np.inf
-             for a, b in zip(s2["std"], s2["std_bootstrap"])]  # fmt: skip
-    bad = [NAMES[i] for i, r in enumerate(ratio) if r > DISAGREE]
-    if not bad:
-        return []
-    return [
-        f"warning: the Gauss–Newton and bootstrap σ differ by more than × {DISAGREE:g} for "
-        f"{', '.join(bad)}: the residuals are correlated or the model misses part of the log; "
-        "trust the larger, and check with --validate on a log of another kind"
-    ]
 
 
 def _validation(res: IdentifyResult) -> list[str]:

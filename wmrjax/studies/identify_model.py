@@ -6,6 +6,8 @@ A log is {t, u_ref, w_ref, u, w, Ts}: row k is the sample at t_k, and command k 
 [t_k, t_k+1).  Each window is simulated from its measured first velocity under the logged
 commands through the RK4 period the platform uses (`platform.VelocityInput`); its loss is the
 mean squared error of the simulated (u, ω), each channel scaled by its standard deviation.
+A fit's uncertainty (`uncertainty`) and its Levenberg–Marquardt finish (`polish`) act on the
+windows' residuals, for this model and for the pi platform (`identify_pi`) alike.
 """
 
 from __future__ import annotations
@@ -130,3 +132,70 @@ def log_loss(theta, log: dict, split: int, W: int, n: int, sc=None, accel=NONE) 
     sc = scale(log, split) if sc is None else sc
     a = jnp.asarray(accel, float)
     return float(loss(jnp.asarray(theta, float), v0, cmds, meas, sc, log["Ts"], n, a))
+
+
+BOOTSTRAP = 200  # resamples of the windows
+DRAWS = 40  # of the resamples' models kept with a fit (`predict`'s band)
+POLISH = 30  # Levenberg–Marquardt steps at most
+DISAGREE = 3.0  # the two σ differ by more than this factor: a warning
+
+
+def uncertainty(J: np.ndarray, r: np.ndarray, seed: int = 0) -> dict:
+    """A fit's standard deviations from each window's Jacobian J (B, R, P) and residuals r
+    (B, R) there: Gauss–Newton's (the residuals taken as independent: a lower bound), and a
+    block bootstrap's, whose `BOOTSTRAP` resamples (windows drawn with replacement) each move
+    the fit by one Gauss–Newton step on their windows (`steps`).  A window is simulated from
+    its own measured start, so the windows are nearly independent while the residuals within
+    one are not: what the Gauss–Newton σ assumes away."""
+    rng = np.random.default_rng(seed)
+    JtJ, Jtr = np.einsum("bri,brj->bij", J, J), np.einsum("bri,br->bi", J, r)
+    dof = max(1, r.size - J.shape[-1])
+    cov = float(np.sum(r**2)) / dof * np.linalg.pinv(JtJ.sum(0))
+    steps = []
+    for _ in range(BOOTSTRAP):
+        b = rng.integers(0, len(r), len(r))
+        steps.append(-np.linalg.pinv(JtJ[b].sum(0)) @ Jtr[b].sum(0))
+    steps = np.asarray(steps)
+    return dict(std=np.sqrt(np.clip(np.diag(cov), 0, None)), std_bootstrap=steps.std(0),
+                steps=steps)  # fmt: skip
+
+
+def disagree(std, std_bootstrap, names) -> list[str]:
+    """The warning where the two σ of `uncertainty` differ by more than × `DISAGREE`."""
+    ratio = [max(b / a, a / b) if a > 0 and b > 0 else np.inf for a, b in zip(std, std_bootstrap)]
+    bad = [n for n, r in zip(names, ratio) if r > DISAGREE]
+    if not bad:
+        return []
+    return [
+        f"warning: the Gauss–Newton and bootstrap σ differ by more than × {DISAGREE:g} for "
+        f"{', '.join(bad)}: the residuals are correlated or the model misses part of the log; "
+        "trust the larger, and check with --validate on a log of another kind"
+    ]
+
+
+def polish(residuals, jacobian, z, iters: int = POLISH):
+    """Levenberg–Marquardt from z on the windows' residuals (`residuals(z)` (B, R), and
+    `jacobian(z)` (B, R, P)): each step solves (JᵀJ + λ diag JᵀJ) δ = −Jᵀr; a step that lowers
+    the mean square is taken (λ ÷ 3), one that does not is tried again with λ × 4, up to λ =
+    1e6; it ends where a step gains less than 1e-12 of the loss.  Returns z, its loss, r and J
+    there."""
+    z = np.asarray(z, float)
+    r, J = np.asarray(residuals(z)), np.asarray(jacobian(z))
+    lam, L = 1e-3, float(np.mean(r**2))
+    for _ in range(iters):
+        Jf = J.reshape(-1, J.shape[-1])
+        A, g = Jf.T @ Jf, Jf.T @ r.ravel()
+        while lam <= 1e6:
+            z1 = z - np.linalg.pinv(A + lam * np.diag(np.diag(A))) @ g
+            r1 = np.asarray(residuals(z1))
+            L1 = float(np.mean(r1**2))
+            if np.isfinite(L1) and L1 < L:
+                break
+            lam *= 4
+        if lam > 1e6:
+            break
+        gain, z, r, L, lam = (L - L1) / L, z1, r1, L1, lam / 3
+        J = np.asarray(jacobian(z))
+        if gain < 1e-12:
+            break
+    return z, L, r, J

@@ -4,7 +4,8 @@
 The body's scale is given, not fitted: a log of velocities shows the forces only over m, so
 m, R and L come from `[identify] robot`.  Fitted by Adam on the windows' simulated response,
 as step 2 fits θ (`identify_model`): I_c, a, the wheels' gain K_P, their torque limit τ_max,
-the integral gain k_i and the scrub (T_t, ω_t), each positive one in log space.  Each window
+the integral gain k_i and the scrub (T_t, ω_t), each positive one in log space, finished by
+Levenberg–Marquardt, with the bootstrap's spread as the velocity-input fit has.  Each window
 starts from its measured velocity and from the loop's integral at that sample, which the log
 itself gives: ξ summed from the logged wheel-rate errors, as the firmware sums what it
 measures.  The commands are the setpoint the firmware made of them (`identify_firmware`).
@@ -24,7 +25,15 @@ from ..controllers import VelocityLoop
 from ..descent import descend
 from ..platform import Disturbance, PILoop
 from ..robot import Robot
-from .identify_model import scale, window_samples, windows
+from .identify_model import (
+    DRAWS,
+    disagree,
+    polish,
+    scale,
+    uncertainty,
+    window_samples,
+    windows,
+)
 
 NAMES = ("inertia", "com_offset", "kp", "torque_limit", "integral", "scrub_torque", "scrub_rate")
 UNITS = ("kg m²", "m", "N m s/rad", "N m", "1/s", "N m", "rad/s")
@@ -70,13 +79,19 @@ def _arrays(log: dict):
     return v, jnp.asarray(np.stack([log["u_ref"], log["w_ref"]], 1))
 
 
-def window_loss(p, body, v, c, Ts, starts, cmds, meas, sc, n: int) -> jax.Array:
-    """The mean squared error of the windows (`identify_model.windows`) that start at the
-    samples `starts` of the log's velocities v and commands c, each channel over its scale."""
+def window_residuals(p, body, v, c, Ts, starts, cmds, meas, sc, n: int) -> jax.Array:
+    """Each window's simulated minus measured (u, ω), each channel over its scale (B, 2W): the
+    windows (`identify_model.windows`) start at the samples `starts` of the log's velocities v
+    and commands c."""
     P = platform(p, body)
     xi = integrals(P, v, c, Ts)[starts]
     sim = jax.vmap(lambda a, b, d: simulate(P, a, b, d, Ts, n))(meas[:, 0], xi, cmds)
-    return jnp.mean(((sim - meas[:, 1:]) / sc) ** 2)
+    return ((sim - meas[:, 1:]) / sc).reshape(len(starts), -1)
+
+
+def window_loss(p, body, v, c, Ts, starts, cmds, meas, sc, n: int) -> jax.Array:
+    """The windows' mean squared error (`window_residuals`)."""
+    return jnp.mean(window_residuals(p, body, v, c, Ts, starts, cmds, meas, sc, n) ** 2)
 
 
 @eqx.filter_jit
@@ -86,6 +101,16 @@ def _value_and_grad(z, z0, body, v, c, Ts, starts, cmds, meas, sc, n: int):
     return jax.value_and_grad(
         lambda z: window_loss(to_params(z, z0), body, v, c, Ts, starts, cmds, meas, sc, n)
     )(z)
+
+
+@eqx.filter_jit
+def _residuals(z, z0, body, v, c, Ts, starts, cmds, meas, sc, n: int):
+    return window_residuals(to_params(z, z0), body, v, c, Ts, starts, cmds, meas, sc, n)
+
+
+@eqx.filter_jit
+def _jacobian(z, z0, body, v, c, Ts, starts, cmds, meas, sc, n: int):
+    return jax.jacfwd(_residuals)(z, z0, body, v, c, Ts, starts, cmds, meas, sc, n)
 
 
 def to_params(z, z0):
@@ -107,8 +132,11 @@ def start(log: dict, split: int, body, theta) -> np.ndarray:
 
 def fit(log: dict, split: int, spec, body, theta) -> dict:
     """The pi platform's parameters over the first `split` samples: the best of `[identify]
-    steps` Adam steps of 3 × `[identify] learning_rate` in log space (the start included), its
-    loss and the start's."""
+    steps` Adam steps of 3 × `[identify] learning_rate` in log space (the start included),
+    finished by Levenberg–Marquardt (`identify_model.polish`), with the losses at the start,
+    after Adam and at the end, the parameters' standard deviations (Gauss–Newton, and a block
+    bootstrap over the windows) and `DRAWS` of the bootstrap's parameters
+    (`identify_model.uncertainty`)."""
     W, n = window_samples(spec.window, log["Ts"]), spec.substeps
     p0 = start(log, split, body, theta)
     z0 = jnp.asarray(np.where(np.arange(len(NAMES)) == REAL, p0, np.log(np.abs(p0) + 1e-300)))
@@ -133,9 +161,16 @@ def fit(log: dict, split: int, spec, body, theta) -> dict:
         return (v, None), g
 
     descend(value_and_grad, jnp.zeros_like(z0), spec.steps, 3 * spec.learning_rate, see)
-    p = np.asarray(to_params(kept["z"], z0))
+    z, loss, r, J = polish(lambda z: _residuals(jnp.asarray(z), *data, n),
+                           lambda z: _jacobian(jnp.asarray(z), *data, n), kept["z"])  # fmt: skip
+    u = uncertainty(J, r)
+    p = np.asarray(to_params(z, z0))
+    linear = np.arange(len(NAMES)) == REAL  # σ of a log-space parameter: p σ_z, to first order
+    std = {k: (np.where(linear, u[k], p * u[k])).tolist() for k in ("std", "std_bootstrap")}
+    draws = np.asarray(to_params(z[None] + u["steps"][:DRAWS], z0)).tolist()
     body = dict(zip(("mass", "wheel_radius", "half_axle"), map(float, body)))
-    return dict(params=dict(zip(NAMES, p.tolist())), loss=kept["loss"], loss_start=first, body=body)
+    return dict(params=dict(zip(NAMES, p.tolist())), loss=loss, loss_start=first,
+                loss_descent=kept["loss"], **std, draws=draws, body=body)  # fmt: skip
 
 
 def free_run(params: dict, body, log: dict, lo: int, n: int) -> dict:
@@ -214,8 +249,13 @@ def report_lines(found: dict | None) -> list[str]:
     b = found["body"]
     lines = [f"  the pi platform (its body given: m {b['mass']:g} kg, R {b['wheel_radius']:g} m, "
              f"L {b['half_axle']:g} m), windows' loss {found['loss_start']:.4g} at its start, "
-             f"{found['loss']:.4g} fitted:"]  # fmt: skip
-    lines += [f"    {k:<13} {found['params'][k]:>10.4g} {u}" for k, u in zip(NAMES, UNITS)]
+             f"{found['loss_descent']:.4g} after Adam, {found['loss']:.4g} after "
+             "Levenberg–Marquardt; ± 1 σ (Gauss–Newton, a lower bound; block bootstrap over "
+             "the windows):"]  # fmt: skip
+    sd = zip(found["std"], found["std_bootstrap"])
+    lines += [f"    {k:<13} {found['params'][k]:>10.4g} ± {gn:.2g}; ± {bs:.2g} {u}"
+              for k, u, (gn, bs) in zip(NAMES, UNITS, sd)]  # fmt: skip
+    lines += disagree(found["std"], found["std_bootstrap"], NAMES)
     ramps = {k: v for k, v in found["ramps"].items() if v is not None}
     if ramps:
         lines.append("    the setpoint ramps kept (they cut its loss too): "

@@ -87,7 +87,7 @@ def _check_excite(path, ex: ExciteSection) -> None:
 class IdentifySection:
     smooth: int = key("int", 3, "Savitzky–Golay half-window of step 1 [samples]", positive)
     window: float = key("float", 2.0, "length of step 2's simulated windows [s]", positive)
-    steps: int = key("int", 600, "Adam steps of step 2", positive)
+    steps: int = key("int", 600, "Adam steps of step 2 and of the pi fit", positive)
     learning_rate: float = key("float", 0.01, "Adam's step, relative to each θ's scale", positive)
     substeps: int = key("int", 10, "RK4 substeps per period of the simulation", positive)
     model: str = key(

@@ -10,6 +10,7 @@
 3. Each row: MSE and PI (Eq. 67, against the same gains held fixed) predicted and on the
    plant, and the verdict: the prediction holds where the MSE is within a factor of `FACTOR`
    and PI has the plant's sign (PI within ±1 point on both counts as the same sign, zero).
+   A fixed row also states the band of the fit's bootstrap draws' MSE (`band_notes`).
 With `--platform FILE` the model is that file's (`given`), and step 1 is not run.
 """
 
@@ -146,6 +147,7 @@ def predict(cfg: Config, name: str, ex, settings, workdir: Path, bar: Bar, gains
         model_cfg, found, fit = model, given(model, model_source), {}
     tuned = tuple(tuned_gains(model_cfg)["gains"])
     bar.step()
+    drawn = draws(model_cfg, fit)
     rows = []
     gain_sets = [("the config's gains", cfg.controller.gains), ("tuned on the model", tuned)]
     gain_sets += [(f"K = ({', '.join(f'{k:g}' for k in K)})", K) for K in gains]
@@ -159,6 +161,9 @@ def predict(cfg: Config, name: str, ex, settings, workdir: Path, bar: Bar, gains
             if row == "fixed":
                 base_model, base_plant = m, r
                 pred, real = dict(mse=m), dict(mse=r)
+                if drawn:
+                    pred["band"] = band([simulate(_delayed(_model_of(true, d), d))["metrics"]
+                                         ["mse"] for d in drawn])  # fmt: skip
             else:
                 pred = dict(mse=m, PI=PI(base_model, m))
                 real = dict(mse=r, PI=PI(base_plant, r))
@@ -170,6 +175,32 @@ def predict(cfg: Config, name: str, ex, settings, workdir: Path, bar: Bar, gains
         validation=(fit.get("pi") or fit).get("validation"),
         rows=rows, holds=sum(r["verdict"] == "the prediction holds" for r in rows), n=len(rows),
     )  # fmt: skip
+
+
+BAND = (0.05, 0.95)  # the quantiles of the bootstrap's predictions a fixed row states
+
+
+def draws(model_cfg: Config, fit: dict) -> list[Config]:
+    """The model at each of the fit's bootstrap draws (`identify_model.DRAWS`: the models the
+    log supports about as well); none where the model was given, not identified."""
+    if not fit:
+        return []
+    if fit.get("pi") is not None:
+        pi = fit["pi"]
+        return [dataclasses.replace(P.on_config(model_cfg, dict(pi, params=dict(zip(P.NAMES, d))),
+                                                fit["limits"]), sim=model_cfg.sim)
+                for d in pi["draws"]]  # fmt: skip
+    p = model_cfg.platform
+    return [dataclasses.replace(model_cfg, platform=dataclasses.replace(p, theta=tuple(d)))
+            for d in fit["step2"]["draws"]]  # fmt: skip
+
+
+def band(mse: list) -> dict:
+    """The `BAND` quantiles of the draws' MSE (a draw that diverged counts as +∞), and how
+    many diverged."""
+    x = np.where(np.isfinite(mse), np.asarray(mse, float), np.inf)
+    lo, hi = np.quantile(x, BAND, method="inverted_cdf")
+    return dict(lo=float(lo), hi=float(hi), diverged=int(np.sum(~np.isfinite(x))), draws=len(x))
 
 
 def _model_of(c: Config, model_cfg: Config) -> Config:
@@ -213,17 +244,49 @@ def markdown(res: dict) -> str:
         _free_run("the held-out fifth of the excitation", res["held_out"]),
         _free_run("the validation sequence (large-signal blocks only)", res.get("validation")),
         *(f"- {w}" for w in identify._dead_zone(res["identified"])),
+        *(f"- {w}" for w in band_notes(res["rows"])),
         "",
-        "| gains | run | MSE predicted [m²] | MSE on the plant [m²] | PI predicted "
-        "| PI on the plant | verdict |",
-        "|---|---|---|---|---|---|---|",
+        "| gains | run | MSE predicted [m²] | its band [m²] | MSE on the plant [m²] "
+        "| PI predicted | PI on the plant | verdict |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for r in res["rows"]:
         p, q = r["predicted"], r["plant"]
         pi = (f"{p['PI']:.1f} %", f"{q['PI']:.1f} %") if "PI" in p else ("—", "—")
-        lines.append(f"| {r['gains']} | {r['run']} | {p['mse']:.4g} | {q['mse']:.4g} | {pi[0]} | "
-                     f"{pi[1]} | {r['verdict']} |")  # fmt: skip
+        lines.append(f"| {r['gains']} | {r['run']} | {p['mse']:.4g} | {_band(p.get('band'))} | "
+                     f"{q['mse']:.4g} | {pi[0]} | {pi[1]} | {r['verdict']} |")  # fmt: skip
     return "\n".join(lines) + "\n"
+
+
+def _band(b: dict | None) -> str:
+    if b is None:
+        return "—"
+    return f"{b['lo']:.3g} – {'diverges' if b['hi'] is None else format(b['hi'], '.3g')}"
+
+
+def band_notes(rows: list) -> list[str]:
+    """What the bootstrap's band says of each fixed row: the plant outside it (the models the
+    log supports miss the plant: the model class, not the sampling error, is wrong there), or a
+    band whose ends are more than × `FACTOR`² apart (no one value is within × `FACTOR` of all
+    of it: the log does not pin the prediction down)."""
+    out = []
+    for r in rows:
+        b = r["predicted"].get("band")
+        if b is None:
+            continue
+        real, hi = r["plant"]["mse"], np.inf if b["hi"] is None else b["hi"]
+        span = f"{_band(b)} m², {BAND[0]:.0%}–{BAND[1]:.0%} of {b['draws']} draws"
+        if not b["lo"] <= real <= hi:
+            out.append(f"{r['gains']}: the plant's fixed-gain MSE {real:.4g} m² lies outside "
+                       f"the band of the fit's bootstrap ({span}): the models this log "
+                       "supports miss it, so what is wrong is the model class, not the fit's "
+                       "sampling error; a longer log of the same kind will not help"
+                       )  # fmt: skip
+        elif hi > FACTOR**2 * b["lo"]:
+            out.append(f"{r['gains']}: the fit's bootstrap predicts a fixed-gain MSE of {span}, "
+                       f"wider than × {FACTOR:g} either way: the log does not pin the "
+                       "prediction down")  # fmt: skip
+    return out
 
 
 def _free_run(what: str, fit: dict | None) -> str:
