@@ -240,9 +240,10 @@ def test_a_model_given_is_all_of_a_platform_file():
 
 
 def test_the_bootstrap_band_says_where_the_plant_lies_outside_it_or_it_is_wide():
-    """A fixed row's band: the 5 % and 95 % draws (a diverged draw is +∞, counted); the plant
-    outside it is named as the model class's miss, a band wider than × 1.5 either way as a
-    prediction the log does not pin down, and a narrow band around the plant says nothing."""
+    """A fixed row's band: the 5 % and 95 % draws (a diverged draw is +∞, counted); a plant
+    more than × 1.5 beyond it is named as the model class's miss, a band wider than × 1.5
+    either way as a prediction the log does not pin down, and a narrow band around or within
+    × 1.5 of the plant says nothing."""
     from wmrjax.studies import predict
 
     b = predict.band([*np.linspace(1.0, 2.0, 9), np.inf])
@@ -254,12 +255,14 @@ def test_the_bootstrap_band_says_where_the_plant_lies_outside_it_or_it_is_wide()
         band = dict(lo=lo, hi=hi, diverged=0, draws=40)
         return dict(gains="K", predicted=dict(mse=lo, band=band), plant=dict(mse=real))
 
-    cases = (row(3.0, 1.0, 2.0), row(0.5, 1.0, 2.0), row(1.5, 1.0, 2.3), row(1.5, 1.0, 2.2))
-    above, below, wide, fine = (predict.band_notes([r]) for r in cases)
+    cases = (row(3.1, 1.0, 2.0), row(0.66, 1.0, 2.0), row(1.5, 1.0, 2.3), row(1.5, 1.0, 2.2),
+             row(2.9, 1.0, 2.0), row(0.67, 1.0, 2.0))  # fmt: skip
+    above, below, wide, fine, near, near_below = (predict.band_notes([r]) for r in cases)
     for out in (above, below):
-        assert len(out) == 1 and "lies outside the band" in out[0] and "the model class," in out[0]
+        assert len(out) == 1 and "no model the log supports" in out[0], out
+        assert "the model class, not the fit's sampling error" in out[0]
     assert len(wide) == 1 and "does not pin the prediction down" in wide[0]
-    assert fine == [] and predict.band_notes([dict(predicted=dict(mse=1.0))]) == []
+    assert fine == near == near_below == [] and predict.band_notes([dict(predicted={})]) == []
 
 
 def test_predict_refuses_gains_that_are_not_three_positive_numbers(tmp_path, monkeypatch, capsys):

@@ -150,7 +150,7 @@ MUTANTS = [
     ("studies/identify_model", "b = rng.integers(0, len(r), len(r))", "b = np.arange(len(r))", "the bootstrap without resampling"),
     ("studies/identify_model", "if np.isfinite(L1) and L1 < L:", "if np.isfinite(L1):", "Levenberg–Marquardt takes a step that raises the loss"),
     ("studies/predict", "platform=dataclasses.replace(p, theta=tuple(d)))", "platform=p)", "predict: the bootstrap's draws all the fit's θ"),
-    ("studies/predict", 'if not b["lo"] <= real <= hi:', "if real > hi:", "predict: a plant below the band not named"),
+    ("studies/predict", 'far = real < b["lo"] / FACTOR or real > FACTOR * hi', "far = real > FACTOR * hi", "predict: a plant below the band not named"),
 ]
 # fmt: on
 

@@ -265,10 +265,11 @@ def _band(b: dict | None) -> str:
 
 
 def band_notes(rows: list) -> list[str]:
-    """What the bootstrap's band says of each fixed row: the plant outside it (the models the
-    log supports miss the plant: the model class, not the sampling error, is wrong there), or a
-    band whose ends are more than × `FACTOR`² apart (no one value is within × `FACTOR` of all
-    of it: the log does not pin the prediction down)."""
+    """What the bootstrap's band says of each fixed row: no draw within × `FACTOR` of the
+    plant, the band's ends included (the models the log supports all miss the plant: the
+    model class, not the sampling error, is wrong there), or ends more than × `FACTOR`² apart
+    (no one value is within × `FACTOR` of all of it: the log does not pin the prediction
+    down)."""
     out = []
     for r in rows:
         b = r["predicted"].get("band")
@@ -276,10 +277,11 @@ def band_notes(rows: list) -> list[str]:
             continue
         real, hi = r["plant"]["mse"], np.inf if b["hi"] is None else b["hi"]
         span = f"{_band(b)} m², {BAND[0]:.0%}–{BAND[1]:.0%} of {b['draws']} draws"
-        if not b["lo"] <= real <= hi:
-            out.append(f"{r['gains']}: the plant's fixed-gain MSE {real:.4g} m² lies outside "
-                       f"the band of the fit's bootstrap ({span}): the models this log "
-                       "supports miss it, so what is wrong is the model class, not the fit's "
+        far = real < b["lo"] / FACTOR or real > FACTOR * hi
+        if far:
+            out.append(f"{r['gains']}: no model the log supports predicts the plant's "
+                       f"fixed-gain MSE {real:.4g} m² within × {FACTOR:g} (the fit's bootstrap "
+                       f"gives {span}): what is wrong is the model class, not the fit's "
                        "sampling error; a longer log of the same kind will not help"
                        )  # fmt: skip
         elif hi > FACTOR**2 * b["lo"]:
