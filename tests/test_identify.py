@@ -9,6 +9,7 @@ from helpers import CONFIGS, NOISE, PIONEER, write_log
 
 from wmrjax.cli import main
 from wmrjax.studies import excite, identify
+from wmrjax.studies import identify_firmware as F
 
 
 def _planted(tmp_path, theta):
@@ -92,10 +93,13 @@ def test_bad_logs_are_refused_in_one_line_with_nothing_written(tmp_path, capsys)
 
 
 @pytest.mark.slow
-def test_a_run_folder_is_a_log(tmp_path, capsys):
+def test_a_run_folder_is_a_log_and_its_closed_loop_is_seen_in_any_file(tmp_path, capsys):
+    """A run folder reads as a log and is warned as closed-loop by what it is; the same log as
+    a file is warned by its numbers: its velocities explain much of its next command beyond
+    the command's own past (`identify_firmware.feedback`)."""
     run = tmp_path / "run"
     assert main(["run", str(CONFIGS / "table1_pioneer3dx.toml"), "--out", str(run), "--no-figure",
-                 "--set", "sim.duration=6", "--set", "network.warmup=10"]) == 0  # fmt: skip
+                 "--set", "sim.duration=30", "--set", "network.warmup=10"]) == 0  # fmt: skip
     log = identify.read_log(run)
     npz = np.load(run / "log.npz")
     np.testing.assert_array_equal(log["u"], npz["s"][:, 3])
@@ -103,8 +107,11 @@ def test_a_run_folder_is_a_log(tmp_path, capsys):
     assert log["Ts"] == pytest.approx(0.05)
     fit = identify.identify(log, identify.IdentifySection(steps=5))
     fit.pop("curves")
-    report = identify.report(identify.IdentifyResult(**fit, source=str(run), workdir=tmp_path))
-    assert "closed-loop commands" in report
+    assert min(fit["feedback"].values()) > 3 * F.FEEDBACK
+    for source, said in ((run, "closed-loop commands"), (tmp_path / "log.csv", "follow its vel")):
+        res = identify.IdentifyResult(**fit, source=str(source), workdir=tmp_path)
+        warned = [x for x in identify.report(res).splitlines() if "closed-loop" in x]
+        assert len(warned) == 1 and said in warned[0], warned
 
 
 @pytest.mark.slow  # two identifications of 600 steps

@@ -90,6 +90,21 @@ def test_levenberg_marquardt_reaches_the_least_squares_fit_from_afar():
     assert L == min(seen)  # it ends at the least loss it saw: no step raised it
 
 
+def test_the_feedback_test_is_quiet_on_an_open_loop_log():
+    """Open loop (identify's excitation on the Pioneer model, with and without noise, and its
+    multisine alone): the velocities explain under 5 % of the next command beyond the
+    command's own past, and nothing of a multisine, which its own past predicts exactly; a
+    short log is not tested.  (A closed loop: tests/test_identify.py, a run folder's log.)"""
+    for large, noise in ((0.5, (0.0, 0.0)), (0.5, NOISE), (0.0, NOISE)):
+        cmds = excite.commands(excite.ExciteSection(duration=120.0, large=large))
+        log = identify.synthetic_log(PIONEER["laser"], cmds, noise=noise)
+        fb = F.feedback(log)
+        assert max(fb.values()) < F.FEEDBACK, (large, noise, fb)
+        if large == 0.0:
+            assert fb == dict(u=0.0, w=0.0)
+    assert F.feedback({k: x[:500] for k, x in log.items()}) is None
+
+
 def test_a_planted_delay_is_found_and_written(tmp_path, capsys):
     res, printed = _fit(tmp_path, capsys, Firmware(delay=1))
     assert res["delay"] == 1 and not res["misaligned"]

@@ -151,6 +151,8 @@ MUTANTS = [
     ("studies/identify_model", "if np.isfinite(L1) and L1 < L:", "if np.isfinite(L1):", "Levenberg–Marquardt takes a step that raises the loss"),
     ("studies/predict", "platform=dataclasses.replace(p, theta=tuple(d)))", "platform=p)", "predict: the bootstrap's draws all the fit's θ"),
     ("studies/predict", 'far = real < b["lo"] / FACTOR or real > FACTOR * hi', "far = real > FACTOR * hi", "predict: a plant below the band not named"),
+    ("studies/identify_firmware", "for X in (own, np.concatenate([own, v], 1)))", "for X in (own, own))", "identify: the feedback test without the velocities"),
+    ("studies/identify_firmware", 'own = np.concatenate([np.ones((N - L, 1)), lags(c, OWN_LAGS)], 1)', 'own = np.concatenate([np.ones((N - L, 1)), lags(c, 1)], 1)', "identify: the feedback test without the command's own past"),
 ]
 # fmt: on
 

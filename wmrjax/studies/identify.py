@@ -248,6 +248,7 @@ def identify(log: dict, spec: IdentifySection, source: str = "the log", validate
         Ts=log["Ts"], samples=len(log["t"]), held_out_from=float(log["t"][split]),
         envelope=F.envelope(log),
         dead_zone=F.dead_zone(log, fw, split, spec.smooth),
+        feedback=F.feedback(log),
         step1=dict(ls, held_out=_fit(held_out(ls["theta"], log, split, n, fw))),
         step2=dict(ref, held_out=_fit(curves := held_out(ref["theta"], log, split, n, fw))),
         validation=None if validate is None else _fit(F.free_run(ref["theta"], validate, fw, 0, n)),
@@ -351,6 +352,7 @@ class IdentifyResult(Result):
     source: str
     validated: str | None = None  # the validation log
     pi: dict | None = optional()  # the pi platform's fit, with [identify] model = "pi"
+    feedback: dict | None = optional()  # per channel: the velocities' share of the next command
 
 
 def run(spec: IdentifySpec, workdir: Path) -> IdentifyResult:
@@ -393,6 +395,15 @@ def report(res: IdentifyResult) -> str:
             "warning: a run folder holds closed-loop commands, which excite u ω and the command "
             "limits little: θ5 and any limit are poorly determined (wmrjax excite writes a "
             "sequence that excites them)"
+        )
+    elif res.feedback and max(res.feedback.values()) > F.FEEDBACK:
+        lines.append(
+            f"warning: the log's commands follow its velocities, which explain "
+            f"{res.feedback['u']:.0%} of the next u command and {res.feedback['w']:.0%} of the "
+            f"next ω command beyond the commands' own past (an open-loop sequence leaves under "
+            f"{F.FEEDBACK:.0%}): a closed-loop log, whose commands correlate with the noise and "
+            "the disturbances the velocities carry, so θ and any limit it shows are biased "
+            "(wmrjax excite writes an open-loop sequence)"
         )
     if res.ill:
         lines.append(

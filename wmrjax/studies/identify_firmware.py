@@ -261,3 +261,35 @@ def dead_zone(log: dict, fw: Firmware, split: int, h: int) -> dict:
                 worst = dict(share=share, z=z, below=float(hi))
         out[ch] = worst
     return out
+
+
+OWN_LAGS = 40  # the command's own past the feedback test regresses on (a multisine of up to
+# 20 lines is a recurrence of this order: its own past predicts it exactly) …
+VELOCITY_LAGS = 5  # … and the measured velocities' past it adds
+FEEDBACK = 0.05  # the share of the next command the velocities explain beyond: a closed loop
+
+
+def feedback(log: dict) -> dict:
+    """{channel: the share of the next command's variance that the last `VELOCITY_LAGS`
+    measured (u, ω) explain beyond the command's own last `OWN_LAGS` values} (a partial R²:
+    Granger's test of feedback from the output to the input, the command prewhitened by its
+    own past).  A sequence played open-loop is its own past's, and the velocities, which
+    respond to it, add little; a controller's next command follows the velocities it measured.
+    A command its own past predicts exactly (to 1e-12 of its variance) has none to explain; a
+    log of fewer than 10 rows per regressor is not tested (None)."""
+    N, L = len(log["t"]), max(OWN_LAGS, VELOCITY_LAGS)
+    if N - L < 10 * (1 + OWN_LAGS + 2 * VELOCITY_LAGS):
+        return None
+
+    def lags(x, q):  # row k: x[k], x[k − 1], …, x[k − q + 1], for k = L − 1 … N − 2
+        return np.stack([np.asarray(x, float)[L - 1 - j : N - 1 - j] for j in range(q)], 1)
+
+    out = {}
+    v = np.concatenate([lags(log["u"], VELOCITY_LAGS), lags(log["w"], VELOCITY_LAGS)], 1)
+    for ch in ("u", "w"):
+        c = np.asarray(log[f"{ch}_ref"], float)
+        own = np.concatenate([np.ones((N - L, 1)), lags(c, OWN_LAGS)], 1)
+        s0, s1 = (float(np.sum((c[L:] - X @ np.linalg.lstsq(X, c[L:], rcond=None)[0]) ** 2))
+                  for X in (own, np.concatenate([own, v], 1)))  # fmt: skip
+        out[ch] = (s0 - s1) / s0 if s0 > 1e-12 * float(np.sum((c - c.mean()) ** 2)) else 0.0
+    return out
