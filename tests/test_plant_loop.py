@@ -259,7 +259,7 @@ def test_the_bootstrap_band_says_where_the_plant_lies_outside_it_or_it_is_wide()
              row(2.9, 1.0, 2.0), row(0.67, 1.0, 2.0))  # fmt: skip
     above, below, wide, fine, near, near_below = (predict.band_notes([r]) for r in cases)
     for out in (above, below):
-        assert len(out) == 1 and "no model the log supports" in out[0], out
+        assert len(out) == 1 and "none of the middle 90% of the models" in out[0], out
         assert "the model class, not the fit's sampling error" in out[0]
     assert len(wide) == 1 and "does not pin the prediction down" in wide[0]
     assert fine == near == near_below == [] and predict.band_notes([dict(predicted={})]) == []

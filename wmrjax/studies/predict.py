@@ -187,8 +187,7 @@ def draws(model_cfg: Config, fit: dict) -> list[Config]:
         return []
     if fit.get("pi") is not None:
         pi = fit["pi"]
-        return [dataclasses.replace(P.on_config(model_cfg, dict(pi, params=dict(zip(P.NAMES, d))),
-                                                fit["limits"]), sim=model_cfg.sim)
+        return [P.on_config(model_cfg, dict(pi, params=dict(zip(P.NAMES, d))), fit["limits"])
                 for d in pi["draws"]]  # fmt: skip
     p = model_cfg.platform
     return [dataclasses.replace(model_cfg, platform=dataclasses.replace(p, theta=tuple(d)))
@@ -265,8 +264,8 @@ def _band(b: dict | None) -> str:
 
 
 def band_notes(rows: list) -> list[str]:
-    """What the bootstrap's band says of each fixed row: no draw within × `FACTOR` of the
-    plant, the band's ends included (the models the log supports all miss the plant: the
+    """What the bootstrap's band says of each fixed row: the plant more than × `FACTOR` beyond
+    both of its ends (the middle `BAND` of the models the log supports all miss the plant: the
     model class, not the sampling error, is wrong there), or ends more than × `FACTOR`² apart
     (no one value is within × `FACTOR` of all of it: the log does not pin the prediction
     down)."""
@@ -279,11 +278,11 @@ def band_notes(rows: list) -> list[str]:
         span = f"{_band(b)} m², {BAND[0]:.0%}–{BAND[1]:.0%} of {b['draws']} draws"
         far = real < b["lo"] / FACTOR or real > FACTOR * hi
         if far:
-            out.append(f"{r['gains']}: no model the log supports predicts the plant's "
-                       f"fixed-gain MSE {real:.4g} m² within × {FACTOR:g} (the fit's bootstrap "
-                       f"gives {span}): what is wrong is the model class, not the fit's "
-                       "sampling error; a longer log of the same kind will not help"
-                       )  # fmt: skip
+            out.append(f"{r['gains']}: none of the middle {BAND[1] - BAND[0]:.0%} of the "
+                       "models the log supports predicts the plant's fixed-gain MSE "
+                       f"{real:.4g} m² within × {FACTOR:g} (the fit's bootstrap gives {span}): "
+                       "what is wrong is the model class, not the fit's sampling error; a "
+                       "longer log of the same kind will not help")  # fmt: skip
         elif hi > FACTOR**2 * b["lo"]:
             out.append(f"{r['gains']}: the fit's bootstrap predicts a fixed-gain MSE of {span}, "
                        f"wider than × {FACTOR:g} either way: the log does not pin the "
